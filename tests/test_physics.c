@@ -1,0 +1,96 @@
+/* Physics of the point method: energy bookkeeping of `orders` mode.
+ *
+ * With albedo 1 each point stands for a volume element V = h^3 that scatters
+ * the power sigma_e D V C of the light C it received (C is fluence per unit sun).
+ * One pass of `orders` mode moves the order-k light to every neighbour; what a
+ * neighbour intercepts is again sigma_e D V times what it gathered. Light that
+ * leaves the cloud is lost, none is made: the intercepted power of order k+1
+ * can never exceed the scattered power of order k. */
+#include "testutil.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* The built-in cloud at a coarse spacing, solved with `passes` passes of
+ * orders mode and the isotropic phase function. Returns the per-channel sum
+ * over points of D * Co (scattered light, all orders up to `passes`) and of
+ * D * Cd (the direct light, order 0). */
+static void solve_sums(int passes, double sigma_rel, double co_sum[3], double cd_sum[3])
+{
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points *pts;
+    cls_points_options po = {0};
+    po.spacing_rel = 1.0 / 20.0;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_solve_options so = {0};
+    so.passes = passes;
+    so.sigma_e_rel = sigma_rel;
+    so.iteration = CLS_ITER_ORDERS;
+    so.phase.kind = CLS_PHASE_ISOTROPIC;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    for (int c = 0; c < 3; ++c)
+        co_sum[c] = cd_sum[c] = 0;
+    for (size_t i = 0; i < v.n; ++i)
+        for (int c = 0; c < 3; ++c) {
+            co_sum[c] += (double)v.d[i] * v.co[3 * i + c];
+            cd_sum[c] += (double)v.d[i] * v.cd[3 * i + c];
+        }
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
+static void check_orders_never_create_light(double sigma_rel)
+{
+    /* orders[k] = intercepted power of order k (up to the common factor sigma_e V). */
+    double orders[5][3], prev[3] = {0, 0, 0}, cd[3];
+    for (int p = 1; p <= 4; ++p) {
+        double co[3];
+        solve_sums(p, sigma_rel, co, cd);
+        for (int c = 0; c < 3; ++c) {
+            orders[p][c] = co[c] - prev[c];
+            prev[c] = co[c];
+        }
+    }
+    for (int c = 0; c < 3; ++c)
+        orders[0][c] = cd[c];
+    for (int k = 0; k < 4; ++k)
+        for (int c = 0; c < 3; ++c) {
+            /* Each order is positive and at most the one before it. The float
+             * sums over ~1,000 points carry ~1e-6 relative rounding. */
+            if (!(orders[k + 1][c] > 0) || !(orders[k + 1][c] <= orders[k][c] * (1 + 1e-5)))
+                fail_msg("sigma %gr: order %d intercepts %.6g, order %d scattered %.6g "
+                         "(channel %d): light was created",
+                         sigma_rel, k + 1, orders[k + 1][c], k, orders[k][c], c);
+        }
+    print_message("sigma %gr: intercepted fraction per order: %.3f %.3f %.3f %.3f\n", sigma_rel,
+                  orders[1][1] / orders[0][1], orders[2][1] / orders[1][1],
+                  orders[3][1] / orders[2][1], orders[4][1] / orders[3][1]);
+}
+
+static void test_orders_never_create_light_default(void **state)
+{
+    (void)state;
+    check_orders_never_create_light(12.0);
+}
+
+/* Optically thick: most scattered light is intercepted again, so this is where
+ * a transfer weight that is too large would show. */
+static void test_orders_never_create_light_thick(void **state)
+{
+    (void)state;
+    check_orders_never_create_light(60.0);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_orders_never_create_light_default),
+        cmocka_unit_test(test_orders_never_create_light_thick),
+    };
+    return cmocka_run_group_tests(tests, NULL, tu_teardown);
+}
