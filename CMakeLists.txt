@@ -35,7 +35,8 @@ set(CLS_KERNEL_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/scatter.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/update.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/resample.cl
-  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/march.cl)
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/march.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/pathtrace.cl)
 set(CLS_EMBEDDED_C ${CMAKE_CURRENT_BINARY_DIR}/cls_kernels_embedded.c)
 string(REPLACE ";" "|" CLS_KERNEL_LIST "${CLS_KERNEL_SOURCES}")
 add_custom_command(

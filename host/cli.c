@@ -85,6 +85,14 @@ static const char *const help_text =
     "  --exposure E           PNG tone map 1 - exp(-E x) (default 8)\n"
     "  --half                 EXR in half floats (default float)\n"
     "  --transparent          PNG with alpha instead of the sky background\n"
+    "  --method M             points (default: solve, then march the points) or pathtrace\n"
+    "                         (the Monte Carlo reference on the same density grid; no solve)\n"
+    "  --spp N                pathtrace: samples per pixel, >= 1 (default 64)\n"
+    "  --pt-seed S            pathtrace: random sequence (default 0; --seed is the noise's)\n"
+    "  --albedo A             pathtrace: single-scattering albedo in (0, 1] (default 1)\n"
+    "  --export-density FILE  also write the density grid the renderer samples: raw\n"
+    "                         little-endian float32 D per node, x fastest, and FILE.json\n"
+    "                         (dims, world bounds, spacing, sigma_e, sun, sky, camera)\n"
     "mie (droplet phase tables for --phase table:FILE):\n"
     "  --reff UM --veff V     gamma size distribution (default 10 um, 0.1)\n"
     "  --radius UM            one droplet radius instead\n"
@@ -101,6 +109,7 @@ static const char *const help_text =
 
 typedef struct args {
     const char *cmd, *scene, *out, *points, *stats, *select, *device, *platform, *build_options;
+    const char *export_density;
     cls_points_options popt;
     cls_solve_options sopt;
     cls_render_options ropt;
@@ -221,6 +230,28 @@ static int parse_args(int argc, char **argv, args *a)
         else if (!strcmp(o, "--device")) a->device = v;
         else if (!strcmp(o, "--platform")) a->platform = v;
         else if (!strcmp(o, "--build-options")) a->build_options = v;
+        else if (!strcmp(o, "--export-density")) {
+            if (!*v) return usage_error("--export-density: empty file name");
+            a->export_density = v;
+        } else if (!strcmp(o, "--method")) {
+            if (!strcmp(v, "points")) a->ropt.method = CLS_METHOD_POINTS;
+            else if (!strcmp(v, "pathtrace")) a->ropt.method = CLS_METHOD_PATHTRACE;
+            else return usage_error("--method: \"%s\" is not points or pathtrace", v);
+        } else if (!strcmp(o, "--spp")) {
+            if (!(rc = parse_int(o, v, &a->ropt.spp)) && !(a->ropt.spp >= 1 && a->ropt.spp <= (1 << 24)))
+                return usage_error("--spp: %s must be a sample count in 1..%d", v, 1 << 24);
+        } else if (!strcmp(o, "--pt-seed")) {
+            char *end;
+            errno = 0;
+            unsigned long s = strtoul(v, &end, 10);
+            if (errno || end == v || *end || v[0] == '-' || s > 0xffffffffUL)
+                return usage_error("--pt-seed: \"%s\" is not an integer in 0..4294967295", v);
+            a->ropt.seed = (uint32_t)s;
+        } else if (!strcmp(o, "--albedo")) {
+            if (!(rc = parse_double(o, v, &a->ropt.albedo, NULL)) &&
+                !(a->ropt.albedo > 0 && a->ropt.albedo <= 1))
+                return usage_error("--albedo: %s must lie in (0, 1]", v);
+        }
         else if (!strcmp(o, "--spacing")) {
             if (!(rc = parse_double(o, v, &d, &rel))) {
                 if (!(d > 0)) return usage_error("--spacing: %s must be a positive length", v);
@@ -353,6 +384,8 @@ static int parse_args(int argc, char **argv, args *a)
         return usage_error("--radius (one droplet size) excludes --reff and --veff (a distribution)");
     if (a->points && (a->scene || !strcmp(a->cmd, "solve")))
         return usage_error("--points renders saved points: give no scene, and use it with render");
+    if (a->export_density && strcmp(a->cmd, "render"))
+        return usage_error("--export-density goes with render");
     if (a->points && a->have_sun_dir)
         return usage_error("--sun-dir changes the scattering: solve again instead of --points");
     return 0;
@@ -395,9 +428,9 @@ static int write_stats(const char *path, const cls_solve_stats *ss, const cls_re
         fprintf(f,
                 "  \"render\": {\"width\": %d, \"height\": %d, \"grid_cells\": %zu, "
                 "\"seconds_resample\": %.6f, \"seconds_march\": %.6f, \"seconds_download\": %.6f, "
-                "\"device_bytes\": %zu},\n",
+                "\"device_bytes\": %zu, \"paths\": %.0f, \"scatter_events\": %.0f},\n",
                 rs->width, rs->height, rs->grid_cells, rs->seconds_resample, rs->seconds_march,
-                rs->seconds_download, rs->device_bytes);
+                rs->seconds_download, rs->device_bytes, rs->paths, rs->scatter_events);
     fprintf(f, "  \"seconds_write\": %.6f\n}\n", seconds_write);
     if (fclose(f) != 0 || rename(tmp, path) != 0) {
         remove(tmp);
@@ -540,7 +573,11 @@ int main(int argc, char **argv)
         if (s == CLS_OK)
             say("device: %s (%s)", cls_context_device_name(ctx), cls_context_platform_name(ctx));
     }
-    if (s == CLS_OK && !a.points) {
+    /* The path tracer needs only the points' positions and densities. */
+    int pathtrace = render && a.ropt.method == CLS_METHOD_PATHTRACE;
+    if (pathtrace)
+        a.ropt.medium = &a.sopt; /* sigma_e, sun direction, phase of unsolved points */
+    if (s == CLS_OK && !a.points && !pathtrace) {
         say("%zu points, spacing %g", cls_points_count(pts), cls_points_spacing(pts));
         a.sopt.progress = progress;
         s = cls_solve(ctx, pts, &a.sopt, &ss);
@@ -560,8 +597,20 @@ int main(int argc, char **argv)
         }
         if (a.ropt.phase.kind == CLS_PHASE_DEFAULT)
             a.ropt.phase = a.sopt.phase;
-        say("rendering %dx%d", a.ropt.width ? a.ropt.width : 640, a.ropt.height ? a.ropt.height : 480);
-        s = cls_render(ctx, pts, &a.ropt, &img, &rs);
+        if (a.export_density) {
+            s = cls_export_density(ctx, pts, &a.ropt, a.export_density);
+            if (s == CLS_OK)
+                say("wrote %s and %s.json", a.export_density, a.export_density);
+        }
+        if (pathtrace)
+            say("path tracing %zu points, %dx%d, %d spp", cls_points_count(pts),
+                a.ropt.width ? a.ropt.width : 640, a.ropt.height ? a.ropt.height : 480,
+                a.ropt.spp ? a.ropt.spp : 64);
+        else
+            say("rendering %dx%d", a.ropt.width ? a.ropt.width : 640,
+                a.ropt.height ? a.ropt.height : 480);
+        if (s == CLS_OK)
+            s = cls_render(ctx, pts, &a.ropt, &img, &rs);
         if (s == CLS_OK) {
             double t0 = now();
             s = cls_image_write(img, a.out, &a.wopt);

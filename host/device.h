@@ -50,6 +50,30 @@ cls_status cls__enqueue_march(cls_context *ctx, const cls_grid *nodes, const cls
                               const cls__buf *b, const cls__buf *c, const cls__buf *table,
                               const cls_march_params *mp, cls__buf *fb);
 
+/* ---- Reference path tracer and density export (host/pathtrace.c). */
+/* What a render resolved from its options (world-space camera, unit sun
+ * travel direction, sun colour times intensity, sky). */
+typedef struct cls__render_setup {
+    const cls_points *pts;
+    cls_camera cam;
+    double sun_dir[3], sun_rgb[3], sky[3];
+    double sigma_e;
+    int width, height;
+    const cls_phase *phase;
+} cls__render_setup;
+/* Validates the PATHTRACE options (spp, spp_offset, albedo). */
+cls_status cls__pathtrace_check(const cls_render_options *o);
+/* sigma_e and the sun direction of unsolved points, from solve options (NULL = defaults). */
+cls_status cls__medium(const cls_points *pts, const cls_solve_options *medium, double *sigma_e,
+                       double sun_dir[3]);
+/* Path traces into px (CLS_CHANNELS floats a pixel, the mean of the samples). */
+cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
+                          const float *table_host, const cls__render_setup *su,
+                          const cls_march_params *mp, const cls_render_options *o, float *px,
+                          cls_render_stats *rs);
+cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
+                                     const cls__render_setup *su, const char *path);
+
 /* ---- Host-array entry points to single kernels, for the kernel tests and the
  * benchmark. Arrays are float4 a point (or a node), in any order; outputs come
  * back in the same order. */

@@ -70,13 +70,15 @@ cls_status cls__enqueue_march(cls_context *ctx, const cls_grid *nodes, const cls
     return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(march)");
 }
 
-cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
-                      cls_image **out, cls_render_stats *stats)
+/* cls_render, and cls_export_density when export_path is set (out unused). */
+static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
+                              cls_image **out, cls_render_stats *stats, const char *export_path)
 {
     cls__clear_error();
-    if (!ctx || !pts || !out)
+    if (!ctx || !pts || (!out && !export_path))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_render: NULL argument");
-    *out = NULL;
+    if (out)
+        *out = NULL;
     if (!ctx->k[CLS_K_MARCH])
         return cls__fail(CLS_ERROR_BUILD_PROGRAM, "cls_render: the context's kernels did not build");
     cls_render_options zero = {0};
@@ -85,10 +87,25 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
     if (w <= 0 || hgt <= 0 || w > 16384 || hgt > 16384)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "--res: %dx%d is not a resolution between 1x1 and 16384x16384", w, hgt);
-    if (!pts->solved)
+    if (o->method != CLS_METHOD_POINTS && o->method != CLS_METHOD_PATHTRACE)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--method: %d is not points (%d) or pathtrace (%d)",
+                         o->method, CLS_METHOD_POINTS, CLS_METHOD_PATHTRACE);
+    /* The path tracer and the export need only the positions and densities. */
+    if (!pts->solved && o->method == CLS_METHOD_POINTS && !export_path)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_render: the points have not been solved");
     if (pts->n == 0)
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "cls_render: the point set is empty");
+    if (o->method == CLS_METHOD_PATHTRACE && !export_path) {
+        cls_status sp = cls__pathtrace_check(o);
+        if (sp != CLS_OK)
+            return sp;
+    }
+    double sigma_e = pts->sigma_e, sun_dir[3] = {pts->sun_dir[0], pts->sun_dir[1], pts->sun_dir[2]};
+    if (!pts->solved) {
+        cls_status sm = cls__medium(pts, o->medium, &sigma_e, sun_dir);
+        if (sm != CLS_OK)
+            return sm;
+    }
     double step = o->step == 0.0 ? 0.5 : o->step;
     if (!(step > 0.0 && step <= 100.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--step: %g must lie in (0, 100]", step);
@@ -151,29 +168,31 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
     mp.rz = (float)(right[2] * th * aspect);
     mp.ux = (float)(up[0] * th); mp.uy = (float)(up[1] * th); mp.uz = (float)(up[2] * th);
     mp.fx = (float)fwd[0]; mp.fy = (float)fwd[1]; mp.fz = (float)fwd[2];
-    mp.sx = (float)pts->sun_dir[0]; mp.sy = (float)pts->sun_dir[1]; mp.sz = (float)pts->sun_dir[2];
+    mp.sx = (float)sun_dir[0]; mp.sy = (float)sun_dir[1]; mp.sz = (float)sun_dir[2];
     mp.sun_r = (float)sun_rgb[0]; mp.sun_g = (float)sun_rgb[1]; mp.sun_b = (float)sun_rgb[2];
     mp.sky_r = (float)sky[0]; mp.sky_g = (float)sky[1]; mp.sky_b = (float)sky[2];
-    mp.sigma_e = (float)pts->sigma_e;
+    mp.sigma_e = (float)sigma_e;
     mp.step = (float)(step * pts->spacing);
     mp.mie_scale = (float)mie_scale;
     /* Most gathered light comes from within a mean free path: the point
      * volume (radius a) seen from there sets the spread of its direction. */
     mp.scatter_cone = (float)atan2(cbrt(3.0 / (4.0 * M_PI)) * pts->spacing,
-                                   fmax(1.0 / pts->sigma_e, pts->spacing));
+                                   fmax(1.0 / sigma_e, pts->spacing));
     mp.iso_scale = (float)iso_scale;
     mp.resultant_cone = pts->iteration != CLS_ITER_THESIS;
     mp.width = w;
     mp.height = hgt;
 
-    cls_image *img;
-    cls_status s = cls_image_create(w, hgt, &img);
+    cls_image *img = NULL;
+    cls_status s = export_path ? CLS_OK : cls_image_create(w, hgt, &img);
     if (s != CLS_OK)
         return s;
     /* The solve's phase function unless the caller asks for another. */
+    const cls_phase *phase = &o->phase;
+    if (o->phase.kind == CLS_PHASE_DEFAULT)
+        phase = pts->solved ? &pts->phase : o->medium ? &o->medium->phase : &o->phase;
     const float *table = NULL;
-    s = cls__context_phase_table(ctx, o->phase.kind == CLS_PHASE_DEFAULT ? &pts->phase : &o->phase,
-                                 &table);
+    s = cls__context_phase_table(ctx, phase, &table);
 
     const int n = (int)pts->n;
     cls_render_stats rs;
@@ -224,17 +243,28 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
 
     t0 = cls__now();
     size_t fb_bytes = (size_t)w * hgt * CLS_CHANNELS * sizeof(float);
-    if (s == CLS_OK)
-        s = cls__buf_create(ctx, &fb, fb_bytes, NULL, "framebuffer");
-    if (s == CLS_OK)
-        s = cls__enqueue_march(ctx, &vol.nodes, &vol.a, &vol.b, &vol.c, &tab, &mp, &fb);
-    if (s == CLS_OK)
-        s = cls__finish(ctx);
-    rs.seconds_march = cls__now() - t0;
-    t0 = cls__now();
-    if (s == CLS_OK)
-        s = cls__buf_read(ctx, &fb, img->px, fb_bytes);
-    rs.seconds_download = cls__now() - t0;
+    cls__render_setup rsu = {pts, cam, {sun_dir[0], sun_dir[1], sun_dir[2]},
+                             {sun_rgb[0], sun_rgb[1], sun_rgb[2]}, {sky[0], sky[1], sky[2]},
+                             sigma_e, w, hgt, phase};
+    if (export_path) {
+        if (s == CLS_OK)
+            s = cls__export_density_write(ctx, &vol, &rsu, export_path);
+    } else if (o->method == CLS_METHOD_PATHTRACE) {
+        if (s == CLS_OK)
+            s = cls__pathtrace(ctx, &vol, &tab, table, &rsu, &mp, o, img->px, &rs);
+    } else {
+        if (s == CLS_OK)
+            s = cls__buf_create(ctx, &fb, fb_bytes, NULL, "framebuffer");
+        if (s == CLS_OK)
+            s = cls__enqueue_march(ctx, &vol.nodes, &vol.a, &vol.b, &vol.c, &tab, &mp, &fb);
+        if (s == CLS_OK)
+            s = cls__finish(ctx);
+        rs.seconds_march = cls__now() - t0;
+        t0 = cls__now();
+        if (s == CLS_OK)
+            s = cls__buf_read(ctx, &fb, img->px, fb_bytes);
+        rs.seconds_download = cls__now() - t0;
+    }
     rs.device_bytes = ctx->bytes_peak;
     cls__buf *bl[] = {&pos, &ci, &cd, &lr, &tab, &fb};
     for (size_t i = 0; i < sizeof bl / sizeof bl[0]; ++i)
@@ -247,6 +277,23 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
     }
     if (stats)
         *stats = rs;
-    *out = img;
+    if (out)
+        *out = img;
     return CLS_OK;
+}
+
+cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
+                      cls_image **out, cls_render_stats *stats)
+{
+    return render_impl(ctx, pts, opt, out, stats, NULL);
+}
+
+cls_status cls_export_density(cls_context *ctx, const cls_points *pts,
+                              const cls_render_options *opt, const char *path)
+{
+    if (!path || !*path) {
+        cls__clear_error();
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--export-density: no file name given");
+    }
+    return render_impl(ctx, pts, opt, NULL, NULL, path);
 }

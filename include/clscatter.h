@@ -288,6 +288,17 @@ enum {
     CLS_CHANNELS
 };
 
+/* Render methods. POINTS ray-marches the solved points (§5). PATHTRACE is the
+ * reference: a Monte Carlo path tracer (delta tracking, next-event estimation
+ * of the sun with ratio tracking, phase sampling, Russian roulette, unlimited
+ * depth) through exactly the density field the march samples (the points
+ * resampled to the node grid, sigma = sigma_e D), with the same camera rays,
+ * sun, sky and channels. Its DIRECT layer is the sun after one scattering,
+ * MIE the sun after two or more, ISO is 0, AMBIENT the sky after one or more,
+ * RGB their sum and A the fraction of primary rays that scatter (1 - T). It
+ * needs no solve. */
+enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
+
 typedef struct cls_render_options {
     int width, height;        /* 0 = 640 x 480                                        */
     int camera_set;           /* 1: use camera; 0: scene camera, else a default view */
@@ -300,17 +311,44 @@ typedef struct cls_render_options {
     double mie_scale;         /* 0 = 1 */
     double iso_scale;         /* A_iso; 0 = 1 */
     cls_phase phase;          /* must match the solve's for a consistent image        */
+    int method;               /* CLS_METHOD_POINTS (default) or CLS_METHOD_PATHTRACE  */
+    /* PATHTRACE: the image is the mean of samples spp_offset .. spp_offset+spp-1
+     * of each pixel, deterministic for a seed; samples are independent, so
+     * images of consecutive ranges average to the image of their union. */
+    int spp;                  /* samples per pixel, >= 1; 0 = 64                       */
+    int spp_offset;           /* index of the first sample, >= 0                       */
+    uint32_t seed;            /* random sequence                                      */
+    double albedo;            /* single-scattering albedo in (0, 1]; 0 = 1            */
+    /* PATHTRACE and cls_export_density on points that were never solved: the
+     * medium's sigma_e (sigma_e / sigma_e_rel), sun direction and phase
+     * function (when `phase` above is the default) come from these solve
+     * options as cls_solve would use them (NULL = its defaults). Solved points
+     * use their solve's sigma_e and sun direction. */
+    const cls_solve_options *medium;
 } cls_render_options;
 
 typedef struct cls_render_stats {
     int width, height;
     size_t grid_cells;
-    double seconds_resample, seconds_march, seconds_download;
+    double seconds_resample, seconds_march, seconds_download;  /* march: or the path tracing */
     size_t device_bytes;
+    double paths;             /* PATHTRACE: paths traced (pixels x spp)               */
+    double scatter_events;    /* PATHTRACE: real collisions of all paths             */
 } cls_render_stats;
 
 cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
                       cls_image **out, cls_render_stats *stats);
+
+/* Writes the node grid that cls_render samples (the same options) as raw
+ * little-endian float32, one value a node, x fastest then y then z: the
+ * density D (0..1); the extinction is sigma_e * D, interpolated trilinearly
+ * between nodes and 0 outside the lattice. Beside it, path + ".json" holds
+ * dims, the world position of node (0,0,0) (origin), the node spacing, the
+ * world bounds of the lattice, sigma_e, the value's meaning, the sun (travel
+ * direction, colour), the sky, the camera (eye, target, up, yfov_deg) and
+ * the resolution. Both are written through temporary names and renamed. */
+cls_status cls_export_density(cls_context *ctx, const cls_points *pts,
+                              const cls_render_options *opt, const char *path);
 
 cls_status cls_image_create(int width, int height, cls_image **out);
 void cls_image_destroy(cls_image *img);

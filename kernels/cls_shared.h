@@ -103,7 +103,24 @@ typedef struct cls_direct_params {
     cls_int n;
 } cls_direct_params;
 
+/* Reference path tracer (pathtrace.cl). */
+enum { CLS_PT_PHASE_TABLE = 0, CLS_PT_PHASE_HG = 1, CLS_PT_PHASE_ISO = 2 };
+
+typedef struct cls_pt_params {
+    cls_float majorant;       /* sigma_e times the largest node density: >= sigma anywhere */
+    cls_float inv_majorant;
+    cls_float albedo;         /* single-scattering albedo (grey)                     */
+    cls_float hg_g;           /* CLS_PT_PHASE_HG                                     */
+    cls_int phase_mode;       /* CLS_PT_PHASE_*: how new directions are sampled     */
+    cls_int cdf_n;            /* entries of the phase CDF (CLS_PT_PHASE_TABLE)       */
+    cls_uint seed;
+    cls_uint sample0;         /* index of this launch's first sample per pixel       */
+    cls_uint samples;         /* samples per pixel in this launch                    */
+    cls_int max_events;       /* safety bound on scattering events a path            */
+} cls_pt_params;
+
 #ifndef __OPENCL_C_VERSION__
+_Static_assert(sizeof(cls_pt_params) == 40, "cls_pt_params layout");
 _Static_assert(sizeof(cls_grid) == 36, "cls_grid layout");
 _Static_assert(sizeof(cls_pass_params) == 40, "cls_pass_params layout");
 _Static_assert(sizeof(cls_march_params) == 116, "cls_march_params layout");
