@@ -4,7 +4,7 @@
  * the same work (their Co must agree), because a comparison of different work is
  * worthless.
  *
- *   cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick]
+ *   cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick] [--pathtrace-only]
  *
  * Progress goes to stderr, the table to stdout. */
 #ifndef _GNU_SOURCE
@@ -543,6 +543,44 @@ static void mie_report(void)
     cls__phase_free_csv(&csv);
 }
 
+/* The reference path tracer's speed: the default cloud as the CLI makes it
+ * (noise 0.35, soft edge 0.03r, default spacing), not solved, at 160x120
+ * and 16 spp with the default Mie phase function, sun and sky. The time is
+ * the tracing launches alone (median of N renders); a path is one sample of
+ * one pixel, an event a real collision (scattering) of a path. */
+static void pathtrace_report(cls_context *ctx, const cls_scene *cloud, int repeats)
+{
+    progress("path tracer");
+    cls_points_options popt = {0};
+    popt.noise = 0.35;
+    popt.edge_rel = 0.03;
+    popt.seed = 1;
+    cls_points *pts = NULL;
+    check(cls_points_create(cloud, &popt, &pts), "cls_points_create (path tracer)");
+    cls_render_options ro = {0};
+    ro.width = 160;
+    ro.height = 120;
+    ro.method = CLS_METHOD_PATHTRACE;
+    ro.spp = 16;
+    double *sec = xmalloc((size_t)repeats * sizeof *sec);
+    cls_render_stats rs;
+    memset(&rs, 0, sizeof rs);
+    for (int r = 0; r < repeats; ++r) {
+        cls_image *img = NULL;
+        ro.seed = (uint32_t)r;
+        check(cls_render(ctx, pts, &ro, &img, &rs), "cls_render (path tracer)");
+        sec[r] = rs.seconds_march;
+        cls_image_destroy(img);
+    }
+    double t = median(sec, repeats);
+    printf("path tracer (default cloud, %zu points, %d x %d, %d spp, Mie table, median of %d): "
+           "%.3f s, %.4g paths/s, %.4g scattering events/s, %.2f events a path\n",
+           cls_points_count(pts), ro.width, ro.height, ro.spp, repeats, t, rs.paths / t,
+           rs.scatter_events / t, rs.scatter_events / rs.paths);
+    free(sec);
+    cls_points_destroy(pts);
+}
+
 static const char *const usage_text =
     "usage: cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick]\n"
     "                 [--cloop-budget S]\n"
@@ -551,7 +589,8 @@ static const char *const usage_text =
     "  --threads T    threads of the reference C loop (default: online CPUs)\n"
     "  --quick        coarser spacings (1/24 and 1/32 instead of 1/32 and 1/40)\n"
     "  --cloop-budget S  time the O(n^2) C loop on every k-th destination when all of\n"
-    "                 them would take longer than S seconds (default 45)\n";
+    "                 them would take longer than S seconds (default 45)\n"
+    "  --pathtrace-only  only the path tracer's paths/s and events/s\n";
 
 static int parse_int(const char *s, const char *opt, int lo)
 {
@@ -568,7 +607,7 @@ static int parse_int(const char *s, const char *opt, int lo)
 int main(int argc, char **argv)
 {
     const char *bunny = NULL;
-    int repeats = 3, quick = 0;
+    int repeats = 3, quick = 0, pt_only = 0;
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int threads = ncpu > 0 ? (int)ncpu : 1;
     for (int i = 1; i < argc; ++i) {
@@ -592,6 +631,8 @@ int main(int argc, char **argv)
                         v ? v : "nothing", usage_text);
                 return 2;
             }
+        } else if (!strcmp(a, "--pathtrace-only")) {
+            pt_only = 1;
         } else if (!strcmp(a, "--quick")) {
             quick = 1;
         } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
@@ -623,6 +664,15 @@ int main(int argc, char **argv)
     if (s == CLS_ERROR_BUILD_PROGRAM)
         die("kernel build failed:\n%s", cls_context_build_log(ctx));
     check(s, "cls_context_create");
+    if (pt_only) {
+        printf("clscatter benchmark: device %s (%s)\n", cls_context_device_name(ctx),
+               cls_context_platform_name(ctx));
+        pathtrace_report(ctx, cloud, repeats);
+        cls_context_destroy(ctx);
+        cls_scene_destroy(model);
+        cls_scene_destroy(cloud);
+        return 0;
+    }
     warm_up(ctx);
 
     int ncases = bunny ? 4 : 2;
@@ -678,6 +728,7 @@ int main(int argc, char **argv)
             printf("WARNING: %s 1/%d: pair counts differ (see above)\n", r->name, r->rel_den);
     }
     mie_report();
+    pathtrace_report(ctx, cloud, repeats);
     fflush(stdout);
     cls_context_destroy(ctx);
     cls_scene_destroy(model);
