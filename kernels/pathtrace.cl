@@ -6,7 +6,9 @@
  * march_sample does, zero outside the node lattice's box. Each sample of a
  * pixel is one path from the pixel centre (the march's ray):
  *  - free flights by delta tracking (Woodcock) against a global majorant, an
- *    unbiased sampler of the collision density T(t) sigma(t);
+ *    unbiased sampler of the collision density T(t) sigma(t) (per-brick
+ *    majorants walked with a 3D DDA were tried: on the default cloud, which
+ *    fills its box, they were 5-10% slower on PoCL);
  *  - at every real collision the path's weight is multiplied by the albedo
  *    (sigma_s / sigma_t) and the sun is added by next-event estimation:
  *    weight * sun * p(theta) * T_sun, with p the table's level 0 (the sun's
@@ -201,7 +203,10 @@ __kernel void pathtrace(const cls_grid g, __global const float *dens,
     int medium = span.y > span.x && pp.majorant > 0.0f;
     for (uint k = 0; medium && k < pp.samples; ++k) {
         pt_rng r;
-        r.key = pt_hash(pixel ^ pt_hash((pp.sample0 + k) ^ pt_hash(pp.seed + 0x2545f491U)));
+        /* hashed in turn, so that no two (pixel, sample) pairs share their
+         * numbers in a pattern */
+        r.key = pt_hash(pt_hash(pt_hash(pp.seed + 0x2545f491U) ^ pixel) +
+                        (pp.sample0 + k) * 0x9e3779b9U);
         r.dim = 0;
         float3 x = eye + rd * span.x;
         float tc;
