@@ -285,6 +285,77 @@ static void test_convergence_rate(void **state)
     cls_points_destroy(pts);
 }
 
+/* Image mean and standard error (over pixels) of channel ch. */
+static void channel_mean(const cls_image *img, int ch, double *mean, double *se)
+{
+    const float *p = cls_image_pixels_const(img);
+    int n = cls_image_width(img) * cls_image_height(img);
+    double s = 0, s2 = 0;
+    for (int i = 0; i < n; ++i) {
+        double v = p[(size_t)i * CLS_CHANNELS + ch];
+        s += v;
+        s2 += v * v;
+    }
+    *mean = s / n;
+    *se = sqrt(fmax(s2 / n - *mean * *mean, 0) / (n - 1));
+}
+
+/* The two direction samplers agree: HG g = 0.7 sampled analytically and the
+ * same function given as a table (sampled by the inverse CDF) give the same
+ * multiply scattered light (MIE layer, which depends on every sampled
+ * direction) within 4 combined standard errors plus 2% (the table is
+ * linear between 0.1 degree rows). Both are inverse CDFs fed the same random
+ * numbers (one seed), so in practice they agree far closer than that. The
+ * check has the power to see a wrong sampler: g = -0.7 sampled analytically
+ * must fall outside the tolerance. */
+static void test_phase_samplers_agree(void **state)
+{
+    (void)state;
+    char csv[4096];
+    snprintf(csv, sizeof csv, "%s", tu_tmp("hg07.csv"));
+    FILE *f = fopen(csv, "w");
+    assert_non_null(f);
+    fprintf(f, "theta_deg,r,g,b\n");
+    for (int i = 0; i <= 1800; ++i) {
+        double c = cos(i * 0.1 * M_PI / 180), g = 0.7, d = 1 + g * g - 2 * g * c;
+        double v = (1 - g * g) / (d * sqrt(d));
+        fprintf(f, "%.1f,%.9g,%.9g,%.9g\n", i * 0.1, v, v, v);
+    }
+    assert_int_equal(fclose(f), 0);
+    cls_points *pts = box_points(16, 16, 16, 0.08, lumpy);
+    cls_solve_options med = {0};
+    med.sigma_e = 12;
+    cls_render_options ro = {0};
+    ro.width = W;
+    ro.height = H;
+    front_camera(&ro, 3.5, 30);
+    ro.method = CLS_METHOD_PATHTRACE;
+    ro.medium = &med;
+    ro.no_sky = 1;
+    ro.spp = 256;
+    ro.seed = 21;
+    double m[3], se[3];
+    const char *spec[3] = {"hg:0.7", NULL, "hg:-0.7"};
+    char table[4200];
+    snprintf(table, sizeof table, "table:%s", csv);
+    spec[1] = table;
+    for (int k = 0; k < 3; ++k) {
+        tu_assert_ok(cls_phase_parse(spec[k], &ro.phase));
+        cls_image *img = render(pts, &ro);
+        channel_mean(img, CLS_CH_MIE_G, &m[k], &se[k]);
+        cls_image_destroy(img);
+    }
+    double tol = 4 * sqrt(se[0] * se[0] + se[1] * se[1]) + 0.02 * m[0];
+    print_message("MIE layer mean: hg:0.7 %.6g +- %.2g, table %.6g +- %.2g, hg:-0.7 %.6g\n", m[0],
+                  se[0], m[1], se[1], m[2]);
+    if (!(fabs(m[0] - m[1]) <= tol))
+        fail_msg("HG sampled analytically %.6g, from its table %.6g (tolerance %.3g)", m[0], m[1],
+                 tol);
+    if (!(fabs(m[2] - m[1]) > tol))
+        fail_msg("g = -0.7 (%.6g) is not told apart from 0.7 (%.6g)", m[2], m[1]);
+    cls_points_destroy(pts);
+}
+
 /* Same seed: the same bits. Another seed: another image. 2N samples: the
  * mean of samples 0..N-1 and N..2N-1 (to float rounding of the sums, 1e-5
  * relative). */
@@ -573,6 +644,7 @@ int main(void)
         cmocka_unit_test(test_white_furnace),
         cmocka_unit_test(test_thin_slab_single_scattering),
         cmocka_unit_test(test_convergence_rate),
+        cmocka_unit_test(test_phase_samplers_agree),
         cmocka_unit_test(test_deterministic_and_progressive),
         cmocka_unit_test(test_export_round_trip),
         cmocka_unit_test(test_bad_pathtrace_options_name_the_option),
