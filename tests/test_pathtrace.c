@@ -356,6 +356,80 @@ static void test_phase_samplers_agree(void **state)
     cls_points_destroy(pts);
 }
 
+/* Both methods see one medium, camera and sun: on the default cloud (points
+ * of the library's own generator, not solved for the path tracer) the path
+ * tracer's alpha and single-scattered sun match the point renderer's, whose
+ * direct light is exact up to discretisation (Cd marched towards the sun at
+ * the points, resampled, trapezoidal rule along the view). The path tracer
+ * runs as 8 independent batches, whose spread gives the standard error of
+ * its image mean. Tolerance: 4 of those plus 3% (alpha) or 8% (direct: the
+ * discretisation at 32 points across; it is 30% at 16). A swapped sun
+ * direction, camera or density would move them far more. */
+static void test_same_medium_as_points(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    po.spacing_rel = 1.0 / 32;
+    po.noise = 0.35;
+    po.edge_rel = 0.03;
+    po.seed = 1;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_scene_destroy(sc);
+    cls_solve_options so = {0};
+    so.phase.kind = CLS_PHASE_ISOTROPIC;
+    so.passes = CLS_PASSES_NONE; /* direct light only: all that is compared */
+    cls_render_options ro = {0};
+    ro.width = W;
+    ro.height = H;
+    ro.phase = so.phase;
+    ro.method = CLS_METHOD_PATHTRACE;
+    ro.medium = &so;
+    ro.seed = 2;
+    const int ch[2] = {CLS_CH_A, CLS_CH_DIRECT_G};
+    enum { BATCHES = 8, SPP = 32 };
+    double *s1 = calloc(2 * NPIX, sizeof *s1), *s2 = calloc(2 * NPIX, sizeof *s2);
+    for (int b = 0; b < BATCHES; ++b) {
+        ro.spp = SPP;
+        ro.spp_offset = b * SPP;
+        cls_image *pt = render(pts, &ro);
+        const float *p = cls_image_pixels_const(pt);
+        for (int i = 0; i < NPIX; ++i)
+            for (int k = 0; k < 2; ++k) {
+                double v = p[(size_t)i * CLS_CHANNELS + ch[k]];
+                s1[2 * i + k] += v;
+                s2[2 * i + k] += v * v;
+            }
+        cls_image_destroy(pt);
+    }
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    ro.method = CLS_METHOD_POINTS;
+    cls_image *pm = render(pts, &ro);
+    const double rel[2] = {0.03, 0.08};
+    for (int k = 0; k < 2; ++k) {
+        double m1 = 0, var = 0, m2, se2;
+        for (int i = 0; i < NPIX; ++i) {
+            double m = s1[2 * i + k] / BATCHES;
+            m1 += m;
+            var += fmax(s2[2 * i + k] / BATCHES - m * m, 0) / (BATCHES - 1);
+        }
+        m1 /= NPIX;
+        double se1 = sqrt(var) / NPIX;
+        channel_mean(pm, ch[k], &m2, &se2);
+        print_message("channel %d: path tracer %.6g +- %.2g, points %.6g\n", ch[k], m1, se1, m2);
+        assert_true(m2 > 0);
+        if (!(fabs(m1 - m2) <= 4 * se1 + rel[k] * m2))
+            fail_msg("channel %d: path tracer %.6g, points %.6g", ch[k], m1, m2);
+    }
+    free(s1);
+    free(s2);
+    cls_image_destroy(pm);
+    cls_points_destroy(pts);
+}
+
 /* Same seed: the same bits. Another seed: another image. 2N samples: the
  * mean of samples 0..N-1 and N..2N-1 (to float rounding of the sums, 1e-5
  * relative). */
@@ -645,6 +719,7 @@ int main(void)
         cmocka_unit_test(test_thin_slab_single_scattering),
         cmocka_unit_test(test_convergence_rate),
         cmocka_unit_test(test_phase_samplers_agree),
+        cmocka_unit_test(test_same_medium_as_points),
         cmocka_unit_test(test_deterministic_and_progressive),
         cmocka_unit_test(test_export_round_trip),
         cmocka_unit_test(test_bad_pathtrace_options_name_the_option),
