@@ -37,6 +37,7 @@ import OpenImageIO as oiio
 import flip_evaluator as flip
 
 CLS = os.environ.get("CLSCATTER", "./build/clscatter")
+THESIS_PASSES = [8, 1, 2, 3]  # 8 is the default
 BACKGROUND = np.array([0.08, 0.18, 0.45], dtype=np.float32)  # the PNG writer's default
 
 
@@ -171,7 +172,7 @@ def main():
     # behind-left, camera higher and to the side.
     view2 = ["--camera", "3.2,2.6,4.4:0,0.76,0:40", "--sun-dir", "-0.5,-0.6,-0.62"]
 
-    rows, calib = [], {}
+    rows, calib, calib_fit = [], {}, {}
     for sname, scene, base in scenes:
         print("trade: %s: reference (path tracer, %d spp, spacing %s)" % (sname, ref_spp,
               o.ref_spacing), flush=True)
@@ -195,42 +196,50 @@ def main():
             print("trade: %-6s %-14s %-15s %-10s %7.2f s  relMSE %.4f  MARE %.4f  FLIP %.4f" % (
                 sname, method, knob, value, row["seconds"], rel_mse, mare, f), flush=True)
 
-        # thesis mode: render once with unit scales, fit, render again.
+        # thesis mode: light grows with every pass (each re-scatters all of Ci),
+        # so each pass count gets its own scales: fitted once by least squares
+        # on the first view of the first scene, then checked unchanged on the
+        # second view and on the second scene.
         views = [("view1", [])] + ([("view2", view2)] if sname == "cloud" else [])
-        for vname, vargs in views:
-            if vname == "view2":
-                rp2 = os.path.join(tmp, "%s-ref-view2.exr" % sname)
-                vpx, vnames, _, _ = render(scene, rp2, o.res, base + vargs + [
-                    "--method", "pathtrace", "--spp", str(ref_spp), "--spacing",
-                    o.ref_spacing], tmp)
-                vref, vamb = composite(vpx, vnames), layer(vpx, vnames, "ambient.")
-            else:
-                vref, vamb = ref, ref_ambient
-            p1 = os.path.join(tmp, "%s-%s-thesis-unit.exr" % (sname, vname))
-            px, names, stats, _ = render(scene, p1, o.res, base + vargs + ["--iteration", "thesis"], tmp)
-            uncal = errors(composite(px, names), vref)
-            if "fit" not in calib:
-                # Fit on the first view of the first scene; the target is the
-                # reference's scattered light, without sky and background.
-                a = px[:, :, names.index("A")][:, :, None]
-                target = vref - BACKGROUND * (1.0 - a) - thesis_layers(px, names)["ambient"]
-                calib["fit"] = calibrate(thesis_layers(px, names), target)
-            m, s = calib["fit"]
-            p2 = os.path.join(tmp, "%s-%s-thesis-cal.exr" % (sname, vname))
-            px, names, stats, wall = render(scene, p2, o.res, base + vargs + [
-                "--iteration", "thesis", "--mie-scale", "%.6g" % m, "--iso-scale", "%.6g" % s], tmp)
-            cal = errors(composite(px, names), vref)
-            calib["%s/%s" % (sname, vname)] = dict(uncalibrated=uncal, calibrated=cal)
-            if vname == "view1":
-                solve = stats.get("solve", {})
-                rows.append(dict(scene=sname, method="points-thesis", knob="calibrated",
-                                 value="%.4g,%.4g" % (m, s), seconds=stage_seconds(stats),
-                                 wall=wall, points=solve.get("points", 0),
-                                 interactions=solve.get("interactions_per_pass", 0),
-                                 passes=solve.get("passes", 0), rel_mse=cal[0], mare=cal[1],
-                                 flip=cal[2]))
-            print("trade: %-6s thesis %s: FLIP %.4f uncalibrated, %.4f with mie-scale %.4g "
-                  "iso-scale %.4g" % (sname, vname, uncal[2], cal[2], m, s), flush=True)
+        vrefs = {"view1": ref}
+        for vname, vargs in views[1:]:
+            rp2 = os.path.join(tmp, "%s-ref-%s.exr" % (sname, vname))
+            vpx, vnames, _, _ = render(scene, rp2, o.res, base + vargs + [
+                "--method", "pathtrace", "--spp", str(ref_spp), "--spacing", o.ref_spacing], tmp)
+            vrefs[vname] = composite(vpx, vnames)
+        for passes in THESIS_PASSES if not o.quick else THESIS_PASSES[:1]:
+            targs = ["--iteration", "thesis", "--passes", str(passes)]
+            for vname, vargs in views:
+                vref = vrefs[vname]
+                p1 = os.path.join(tmp, "%s-%s-thesis%d-unit.exr" % (sname, vname, passes))
+                px, names, stats, _ = render(scene, p1, o.res, base + vargs + targs, tmp)
+                uncal = errors(composite(px, names), vref)
+                if passes not in calib_fit:
+                    # The target is the reference's scattered light: without the
+                    # sky term and the background.
+                    a = px[:, :, names.index("A")][:, :, None]
+                    lay = thesis_layers(px, names)
+                    target = vref - BACKGROUND * (1.0 - a) - lay["ambient"]
+                    calib_fit[passes] = calibrate(lay, target)
+                m, sc = calib_fit[passes]
+                p2 = os.path.join(tmp, "%s-%s-thesis%d-cal.exr" % (sname, vname, passes))
+                px, names, stats, wall = render(scene, p2, o.res, base + vargs + targs + [
+                    "--mie-scale", "%.6g" % m, "--iso-scale", "%.6g" % sc], tmp)
+                cal = errors(composite(px, names), vref)
+                calib["%s/%s/passes%d" % (sname, vname, passes)] = dict(
+                    mie_scale=m, iso_scale=sc, uncalibrated=uncal, calibrated=cal)
+                if vname == "view1":
+                    solve = stats.get("solve", {})
+                    rows.append(dict(scene=sname, method="points-thesis", knob="passes",
+                                     value="%d (mie %.4g iso %.4g)" % (passes, m, sc),
+                                     seconds=stage_seconds(stats), wall=wall,
+                                     points=solve.get("points", 0),
+                                     interactions=solve.get("interactions_per_pass", 0),
+                                     passes=solve.get("passes", 0), rel_mse=cal[0],
+                                     mare=cal[1], flip=cal[2]))
+                print("trade: %-6s thesis %d passes %s: FLIP %.4f uncalibrated, %.4f with "
+                      "mie-scale %.4g iso-scale %.4g" % (sname, passes, vname, uncal[2], cal[2],
+                                                         m, sc), flush=True)
 
     csv_path = os.path.join(o.out, "trade.csv")
     keys = ["scene", "method", "knob", "value", "seconds", "wall", "points", "interactions",
@@ -257,7 +266,8 @@ def main():
             ax.plot([r["seconds"] for r in fr], [r["flip"] for r in fr], color=col, lw=1.5,
                     marker="o", ms=4, label=method)
             for r in mr:
-                if r["knob"] in ("default", "calibrated"):
+                if r["knob"] == "default" or (method == "points-thesis" and
+                                              r["value"].startswith("8 ")):
                     ax.annotate("default", (r["seconds"], r["flip"]), fontsize=7, color=col)
         ax.set_xscale("log")
         ax.set_yscale("log")
