@@ -395,9 +395,11 @@ static int write_stats(const char *path, const cls_solve_stats *ss, const cls_re
         fprintf(f,
                 "  \"render\": {\"width\": %d, \"height\": %d, \"grid_cells\": %zu, "
                 "\"seconds_resample\": %.6f, \"seconds_march\": %.6f, \"seconds_download\": %.6f, "
-                "\"device_bytes\": %zu},\n",
+                "\"device_bytes\": %zu, \"bricks_occupied\": %zu, \"bricks_total\": %.0f, "
+                "\"rays_marched\": %zu, \"steps_per_pixel\": %.3f},\n",
                 rs->width, rs->height, rs->grid_cells, rs->seconds_resample, rs->seconds_march,
-                rs->seconds_download, rs->device_bytes);
+                rs->seconds_download, rs->device_bytes, rs->bricks_occupied, rs->bricks_total,
+                rs->rays_marched, rs->steps_per_pixel);
     fprintf(f, "  \"seconds_write\": %.6f\n}\n", seconds_write);
     if (fclose(f) != 0 || rename(tmp, path) != 0) {
         remove(tmp);

@@ -15,8 +15,8 @@ extern const char *const cls_kernel_files[];
 extern const int cls_kernel_count;
 
 static const char *const kernel_names[CLS_K_COUNT] = {
-    "direct_light", "bin_cell_ids", "scan_blocks", "scan_block_sums", "scan_add",
-    "bin_scatter", "bin_sort_cells", "permute4", "scatter_pass", "pass_update",
+    "direct_light", "bin_cell_keys",
+    "permute4", "scatter_pass", "pass_update",
     "resample_grid", "march"};
 
 cls_status cls__cl_fail(cls_context *ctx, cl_int err, const char *what)

@@ -3,32 +3,45 @@
 #define CLS_DEVICE_H
 #include "cl_util.h"
 
-/* Result of binning n points into a uniform grid: start/count per cell and the
- * point indices in cell order, ascending within each cell. */
+/* Result of binning n points into a sparse grid: the occupied cells in
+ * ascending key order (cls_shared.h) with start/count, int4 coordinates and a
+ * hash of their keys (grid.ncells of them, grid.hash_mask + 1 slots), and the
+ * point indices in cell order, ascending within each cell. Memory is O(n). */
 typedef struct cls__bins {
     cls_grid grid;
-    cls__buf cell, start, count, order;
+    cls__buf start, count, coord, hash, order;
+    int32_t *coord_host;      /* host copy of coord (4 ints a cell) */
 } cls__bins;
 
-/* A grid of `cell`-sized cells covering [lo, hi] (local frame). Refuses grids
- * of more than max_cells. */
-cls_status cls__grid_make(const double lo[3], const double hi[3], double cell, double max_cells,
-                          cls_grid *out);
+/* A grid of `cell`-sized cells covering [lo, hi] (local frame), nothing
+ * stored yet. Refuses grids of CLS_KEY_AXIS cells or more along an axis. */
+cls_status cls__grid_make(const double lo[3], const double hi[3], double cell, cls_grid *out);
 /* Bins the float4 positions of `pos` (n of them). */
 cls_status cls__bin(cls_context *ctx, const cls__buf *pos, int n, const cls_grid *g,
                     cls__bins *b);
 void cls__bins_release(cls_context *ctx, cls__bins *b);
 
 /* The resampled render grid (nodes of spacing h over the points' bounds,
- * with a margin): A = (D, Cd), B = (Co, R), C = (L, 0). */
+ * with a margin): A = (D, Cd, R), B = (Co), C = (L), all premultiplied by D,
+ * stored in bricks of CLS_BRICK^3 nodes: only the bricks with a node within
+ * one spacing of a point (nodes.ncells of them). bricks is the hash of brick
+ * keys and reach keys (cls_phase.cl, trilinear and region_empty);
+ * brick_coord lists the bricks' int4 coordinates. */
 typedef struct cls__volume {
     cls_grid nodes;
-    cls__buf a, b, c;
+    cls__buf a, b, c, bricks, brick_coord;
 } cls__volume;
 cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *ci,
                          const cls__buf *cd, const cls__buf *lr, int n, double spacing,
                          const double lo[3], const double hi[3], cls__volume *vol);
 void cls__volume_release(cls_context *ctx, cls__volume *v);
+/* For tests: a sparse volume from dense host grids over `dense` (nx*ny*nz
+ * float4 nodes, x fastest; gb, gc may be NULL), storing the bricks with a
+ * nonzero node; and the dense grids back from a volume (NULL skips one). */
+cls_status cls__volume_from_dense(cls_context *ctx, const cls_grid *dense, const float *ga,
+                                  const float *gb, const float *gc, cls__volume *vol);
+cls_status cls__volume_read_dense(cls_context *ctx, const cls__volume *vol, float *ga, float *gb,
+                                  float *gc);
 
 /* Local-frame bounds of the points (lo/hi over positions). */
 void cls__points_bounds(const cls_points *pts, double lo[3], double hi[3]);
@@ -45,10 +58,10 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
 cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
                                const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode);
 
-/* Enqueues the ray march into fb (CLS_CHANNELS floats a pixel). */
-cls_status cls__enqueue_march(cls_context *ctx, const cls_grid *nodes, const cls__buf *a,
-                              const cls__buf *b, const cls__buf *c, const cls__buf *table,
-                              const cls_march_params *mp, cls__buf *fb);
+/* Enqueues the ray march into fb (CLS_CHANNELS floats a pixel); steps gets a
+ * uint a pixel: grid samples taken, bit 31 set when the ray met the cloud. */
+cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
+                              const cls_march_params *mp, cls__buf *fb, cls__buf *steps);
 
 /* ---- Host-array entry points to single kernels, for the kernel tests and the
  * benchmark. Arrays are float4 a point (or a node), in any order; outputs come

@@ -14,12 +14,14 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
     cls_status s = cls__set_args(ctx, CLS_K_SCATTER_PASS, sizeof(cl_mem), &pos->mem,
                                  sizeof(cl_mem), &lr->mem, sizeof(cl_mem), &src->mem,
                                  sizeof(cl_mem), &bins->start.mem, sizeof(cl_mem),
-                                 &bins->count.mem, sizeof(cls_grid), &bins->grid, sizeof *pp, pp,
+                                 &bins->count.mem, sizeof(cl_mem), &bins->coord.mem,
+                                 sizeof(cl_mem), &bins->hash.mem, sizeof(cls_grid), &bins->grid,
+                                 sizeof *pp, pp,
                                  sizeof(cl_mem), &table->mem, sizeof(cl_mem), &co->mem,
                                  sizeof(cl_mem), &lsum->mem, sizeof(cl_mem), &pairs->mem, (size_t)0);
     if (s != CLS_OK)
         return s;
-    /* One work-group a cell: the group shares the cell's neighbour tiles. */
+    /* One work-group an occupied cell: the group shares the cell's neighbour tiles. */
     size_t local = CLS_WG_SCATTER, global = (size_t)bins->grid.ncells * CLS_WG_SCATTER;
     cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[CLS_K_SCATTER_PASS], 1, NULL, &global,
                                         &local, 0, NULL, NULL);
@@ -78,7 +80,7 @@ cls_status cls__scatter_pass_host(cls_context *ctx, int n, const float *pos4, co
     cls__bins bins = {0};
     cls__buf pos = {0}, posq = {0}, lrq = {0}, cq = {0}, co = {0}, ls = {0}, pr = {0}, tab = {0};
     uint32_t *order = malloc((size_t)(n ? n : 1) * 4);
-    cls_status s = order ? cls__grid_make(lo, hi, cell, 2e8, &g)
+    cls_status s = order ? cls__grid_make(lo, hi, cell, &g)
                          : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "out of host memory");
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &pos, (size_t)n * 16, pos4, "positions");
@@ -148,13 +150,37 @@ cls_status cls__bin_host(cls_context *ctx, int n, const float *pos4, const cls_g
 {
     cls__buf pos = {0};
     cls__bins bins = {0};
-    size_t nc = (size_t)g->ncells * 4;
+    size_t dense = (size_t)g->nx * g->ny * g->nz;
+    uint32_t *st = NULL, *ct = NULL;
     cls_status s = cls__buf_create(ctx, &pos, (size_t)n * 16, pos4, "positions");
     if (s == CLS_OK) s = cls__bin(ctx, &pos, n, g, &bins);
-    if (s == CLS_OK) s = cls__buf_read(ctx, &bins.cell, cell, (size_t)n * 4);
-    if (s == CLS_OK) s = cls__buf_read(ctx, &bins.start, start, nc);
-    if (s == CLS_OK) s = cls__buf_read(ctx, &bins.count, count, nc);
+    size_t nc = s == CLS_OK ? (size_t)bins.grid.ncells : 0;
+    if (s == CLS_OK) {
+        st = malloc((nc ? nc : 1) * 4);
+        ct = malloc((nc ? nc : 1) * 4);
+        if (!st || !ct) s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "out of host memory");
+    }
+    if (s == CLS_OK) s = cls__buf_read(ctx, &bins.start, st, nc * 4);
+    if (s == CLS_OK) s = cls__buf_read(ctx, &bins.count, ct, nc * 4);
     if (s == CLS_OK) s = cls__buf_read(ctx, &bins.order, order, (size_t)n * 4);
+    if (s == CLS_OK) {
+        /* The dense view of the sparse cells, for tests on small grids. */
+        memset(count, 0, dense * 4);
+        for (size_t c = 0; c < nc; ++c) {
+            const int32_t *xyz = bins.coord_host + 4 * c;
+            size_t id = ((size_t)xyz[2] * g->ny + xyz[1]) * g->nx + xyz[0];
+            count[id] = ct[c];
+            for (uint32_t j = st[c]; j < st[c] + ct[c]; ++j)
+                cell[order[j]] = (uint32_t)id;
+        }
+        uint32_t acc = 0;
+        for (size_t id = 0; id < dense; ++id) {
+            start[id] = acc;
+            acc += count[id];
+        }
+    }
+    free(st);
+    free(ct);
     cls__bins_release(ctx, &bins);
     cls__buf_release(ctx, &pos);
     return s;
@@ -164,19 +190,20 @@ cls_status cls__direct_host(cls_context *ctx, int n, const float *pos4,
                             const cls_direct_params *dp, const cls_grid *nodes, const float *ga,
                             float *cd)
 {
-    cls__buf pos = {0}, a = {0}, out = {0};
-    cls_status s = cls__buf_create(ctx, &pos, (size_t)n * 16, pos4, "positions");
-    if (s == CLS_OK) s = cls__buf_create(ctx, &a, (size_t)nodes->ncells * 16, ga, "density grid");
+    cls__buf pos = {0}, out = {0};
+    cls__volume vol;
+    cls_status s = cls__volume_from_dense(ctx, nodes, ga, NULL, NULL, &vol);
+    if (s == CLS_OK) s = cls__buf_create(ctx, &pos, (size_t)n * 16, pos4, "positions");
     if (s == CLS_OK) s = cls__buf_create(ctx, &out, (size_t)n * 4, NULL, "direct light");
     if (s == CLS_OK)
         s = cls__set_args(ctx, CLS_K_DIRECT_LIGHT, sizeof(cl_mem), &pos.mem, sizeof *dp, dp,
-                          sizeof(cls_grid), nodes, sizeof(cl_mem), &a.mem, sizeof(cl_mem), &out.mem,
-                          (size_t)0);
+                          sizeof(cls_grid), &vol.nodes, sizeof(cl_mem), &vol.bricks.mem,
+                          sizeof(cl_mem), &vol.a.mem, sizeof(cl_mem), &out.mem, (size_t)0);
     if (s == CLS_OK) s = cls__run1d(ctx, CLS_K_DIRECT_LIGHT, (size_t)n, 0);
     if (s == CLS_OK) s = cls__buf_read(ctx, &out, cd, (size_t)n * 4);
     cls__buf_release(ctx, &pos);
-    cls__buf_release(ctx, &a);
     cls__buf_release(ctx, &out);
+    cls__volume_release(ctx, &vol);
     return s;
 }
 
@@ -184,17 +211,18 @@ cls_status cls__march_host(cls_context *ctx, const cls_grid *nodes, const float 
                            const float *gb, const float *gc, const float *table,
                            const cls_march_params *mp, float *out)
 {
-    cls__buf a = {0}, b = {0}, c = {0}, tab = {0}, fb = {0};
-    size_t nb = (size_t)nodes->ncells * 16, fbb = (size_t)mp->width * mp->height * CLS_CHANNELS * 4;
-    cls_status s = cls__buf_create(ctx, &a, nb, ga, "grid A");
-    if (s == CLS_OK) s = cls__buf_create(ctx, &b, nb, gb, "grid B");
-    if (s == CLS_OK) s = cls__buf_create(ctx, &c, nb, gc, "grid C");
+    cls__buf tab = {0}, fb = {0}, steps = {0};
+    cls__volume vol;
+    size_t npx = (size_t)mp->width * mp->height, fbb = npx * CLS_CHANNELS * 4;
+    cls_status s = cls__volume_from_dense(ctx, nodes, ga, gb, gc, &vol);
     if (s == CLS_OK) s = cls__buf_create(ctx, &tab, CLS_PHASE_TABLE_BYTES, table, "phase table");
     if (s == CLS_OK) s = cls__buf_create(ctx, &fb, fbb, NULL, "framebuffer");
-    if (s == CLS_OK) s = cls__enqueue_march(ctx, nodes, &a, &b, &c, &tab, mp, &fb);
+    if (s == CLS_OK) s = cls__buf_create(ctx, &steps, npx * 4, NULL, "march steps");
+    if (s == CLS_OK) s = cls__enqueue_march(ctx, &vol, &tab, mp, &fb, &steps);
     if (s == CLS_OK) s = cls__buf_read(ctx, &fb, out, fbb);
-    cls__buf *bl[] = {&a, &b, &c, &tab, &fb};
-    for (size_t i = 0; i < 5; ++i)
+    cls__buf *bl[] = {&tab, &fb, &steps};
+    for (size_t i = 0; i < 3; ++i)
         cls__buf_release(ctx, bl[i]);
+    cls__volume_release(ctx, &vol);
     return s;
 }

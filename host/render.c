@@ -53,13 +53,14 @@ void cls__default_camera(const cls_points *pts, cls_camera *cam)
     cam->up[0] = 0; cam->up[1] = 1; cam->up[2] = 0;
 }
 
-cls_status cls__enqueue_march(cls_context *ctx, const cls_grid *nodes, const cls__buf *a,
-                              const cls__buf *b, const cls__buf *c, const cls__buf *table,
-                              const cls_march_params *mp, cls__buf *fb)
+cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
+                              const cls_march_params *mp, cls__buf *fb, cls__buf *steps)
 {
-    cls_status s = cls__set_args(ctx, CLS_K_MARCH, sizeof(cls_grid), nodes, sizeof(cl_mem), &a->mem,
-                                 sizeof(cl_mem), &b->mem, sizeof(cl_mem), &c->mem, sizeof(cl_mem),
-                                 &table->mem, sizeof *mp, mp, sizeof(cl_mem), &fb->mem, (size_t)0);
+    cls_status s = cls__set_args(ctx, CLS_K_MARCH, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
+                                 &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem),
+                                 &vol->b.mem, sizeof(cl_mem), &vol->c.mem, sizeof(cl_mem),
+                                 &table->mem, sizeof *mp, mp, sizeof(cl_mem), &fb->mem,
+                                 sizeof(cl_mem), &steps->mem, (size_t)0);
     if (s != CLS_OK)
         return s;
     /* 8x8 tiles: neighbouring rays read neighbouring grid nodes. */
@@ -183,7 +184,8 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
     ctx->bytes_peak = ctx->bytes_live;
     double lo[3], hi[3];
     cls__points_bounds(pts, lo, hi);
-    cls__buf pos = {0}, ci = {0}, cd = {0}, lr = {0}, tab = {0}, fb = {0};
+    cls__buf pos = {0}, ci = {0}, cd = {0}, lr = {0}, tab = {0}, fb = {0}, steps = {0};
+    uint32_t *steps_host = NULL;
     cls__volume vol = {0};
     float *tmp = NULL;
     double t0 = cls__now();
@@ -220,27 +222,51 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
     if (s == CLS_OK)
         s = cls__resample(ctx, &pos, &ci, &cd, &lr, n, pts->spacing, lo, hi, &vol);
     rs.seconds_resample = cls__now() - t0;
-    rs.grid_cells = s == CLS_OK ? (size_t)vol.nodes.ncells : 0;
+    if (s == CLS_OK) {
+        const cls_grid *g = &vol.nodes;
+        rs.grid_cells = (size_t)g->ncells * CLS_BRICK_NODES;
+        rs.bricks_occupied = (size_t)g->ncells;
+        rs.bricks_total = ceil(g->nx / (double)CLS_BRICK) * ceil(g->ny / (double)CLS_BRICK) *
+                          ceil(g->nz / (double)CLS_BRICK);
+    }
 
     t0 = cls__now();
     size_t fb_bytes = (size_t)w * hgt * CLS_CHANNELS * sizeof(float);
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &fb, fb_bytes, NULL, "framebuffer");
     if (s == CLS_OK)
-        s = cls__enqueue_march(ctx, &vol.nodes, &vol.a, &vol.b, &vol.c, &tab, &mp, &fb);
+        s = cls__buf_create(ctx, &steps, (size_t)w * hgt * 4, NULL, "march steps");
+    if (s == CLS_OK)
+        s = cls__enqueue_march(ctx, &vol, &tab, &mp, &fb, &steps);
     if (s == CLS_OK)
         s = cls__finish(ctx);
     rs.seconds_march = cls__now() - t0;
+    if (s == CLS_OK) {
+        steps_host = malloc((size_t)w * hgt * 4);
+        if (!steps_host)
+            s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "render: out of host memory");
+    }
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &steps, steps_host, (size_t)w * hgt * 4);
+    if (s == CLS_OK) {
+        double total = 0;
+        for (size_t i = 0; i < (size_t)w * hgt; ++i) {
+            total += steps_host[i] & 0x7fffffffu;
+            rs.rays_marched += steps_host[i] >> 31;
+        }
+        rs.steps_per_pixel = total / ((double)w * hgt);
+    }
     t0 = cls__now();
     if (s == CLS_OK)
         s = cls__buf_read(ctx, &fb, img->px, fb_bytes);
     rs.seconds_download = cls__now() - t0;
     rs.device_bytes = ctx->bytes_peak;
-    cls__buf *bl[] = {&pos, &ci, &cd, &lr, &tab, &fb};
+    cls__buf *bl[] = {&pos, &ci, &cd, &lr, &tab, &fb, &steps};
     for (size_t i = 0; i < sizeof bl / sizeof bl[0]; ++i)
         cls__buf_release(ctx, bl[i]);
     cls__volume_release(ctx, &vol);
     free(tmp);
+    free(steps_host);
     if (s != CLS_OK) {
         cls_image_destroy(img);
         return s;

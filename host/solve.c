@@ -215,8 +215,8 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
                             (float)(0.5 * h), n};
     if (s == CLS_OK)
         s = cls__set_args(ctx, CLS_K_DIRECT_LIGHT, sizeof(cl_mem), &b.pos.mem, sizeof dp, &dp,
-                          sizeof(cls_grid), &b.vol.nodes, sizeof(cl_mem), &b.vol.a.mem,
-                          sizeof(cl_mem), &b.cd.mem, (size_t)0);
+                          sizeof(cls_grid), &b.vol.nodes, sizeof(cl_mem), &b.vol.bricks.mem,
+                          sizeof(cl_mem), &b.vol.a.mem, sizeof(cl_mem), &b.cd.mem, (size_t)0);
     if (s == CLS_OK)
         s = cls__run1d(ctx, CLS_K_DIRECT_LIGHT, (size_t)n, 0);
     if (s == CLS_OK)
@@ -236,7 +236,7 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
     double cell = fmax(rc / k_cells, 2.5 * h);
     cls_grid g;
     if (s == CLS_OK)
-        s = cls__grid_make(lo, hi, cell, 2e8, &g);
+        s = cls__grid_make(lo, hi, cell, &g);
     pp.reach = (cls_int)ceil(rc / cell - 1e-6);
     if (pp.reach < 1)
         pp.reach = 1;
@@ -363,13 +363,9 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
     }
     st.seconds_download = cls__now() - t0;
     if (s == CLS_OK && stats) {
-        uint32_t *counts = malloc((size_t)g.ncells * 4);
-        if (counts && cls__buf_read(ctx, &b.bins.count, counts, (size_t)g.ncells * 4) == CLS_OK)
-            for (int c = 0; c < g.ncells; ++c)
-                st.cells_occupied += counts[c] != 0;
-        free(counts);
+        st.cells_occupied = (size_t)b.bins.grid.ncells;
         st.points = pts->n;
-        st.cells = (size_t)g.ncells;
+        st.cells = (size_t)g.nx * (size_t)g.ny * (size_t)g.nz;
         st.cutoff_radius = rc;
         st.cell_size = cell;
         st.sigma_e = pp.sigma_e;

@@ -263,7 +263,9 @@ typedef struct cls_solve_options {
 } cls_solve_options;
 
 typedef struct cls_solve_stats {
-    size_t points, cells, cells_occupied;
+    size_t points;
+    size_t cells;             /* binning cells over the bounding box (not stored)     */
+    size_t cells_occupied;    /* cells stored: binning keeps only occupied ones       */
     double cutoff_radius, cell_size, sigma_e;
     double interactions_per_pass;  /* pairs within the cutoff with Ad >= eps      */
     int passes_run;
@@ -304,9 +306,15 @@ typedef struct cls_render_options {
 
 typedef struct cls_render_stats {
     int width, height;
-    size_t grid_cells;
+    size_t grid_cells;        /* render-grid nodes stored (occupied bricks x 8^3)     */
     double seconds_resample, seconds_march, seconds_download;
     size_t device_bytes;
+    /* The render grid is sparse: only bricks of 8^3 nodes near points exist. */
+    size_t bricks_occupied;   /* bricks stored                                        */
+    double bricks_total;      /* bricks a dense grid over the bounding box would need */
+    size_t rays_marched;      /* pixels whose ray met the cloud (a sample with density) */
+    double steps_per_pixel;   /* grid samples taken a pixel, mean over the image: empty
+                                 space and rays that miss the cloud cost next to nothing */
 } cls_render_stats;
 
 cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,

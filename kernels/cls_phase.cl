@@ -54,27 +54,185 @@ static int grid_index(const cls_grid g, int3 c)
     return (c.z * g.ny + c.y) * g.nx + c.x;
 }
 
-/* Trilinear interpolation on a node grid (nodes at origin + i * cell): the 8
- * node indices around p and their weights; nodes outside the grid get index
- * -1 (weight kept, value taken as 0). */
+/* ---- Sparse grids (cls_shared.h, cls_grid). A cell (or brick) with
+ * coordinates c, 0 <= c < CLS_KEY_AXIS, has the key x + y 2^20 + z 2^40; the
+ * host lists the occupied ones in ascending key order (z, then y, then x: the
+ * order of the former dense index) and fills an open-addressing table with
+ * linear probing (host/binning.c, cls__hash_build; the same hash on both
+ * sides). Lookups cost one slot read when the table is at most half full. */
+static ulong grid_key(int3 c)
+{
+    return (ulong)(uint)c.x | ((ulong)(uint)c.y << CLS_KEY_BITS) |
+           ((ulong)(uint)c.z << (2 * CLS_KEY_BITS));
+}
+
+/* The value stored under key (split in 32-bit words), or -1 when absent. */
+static int hash_find(__global const uint4 *tab, uint mask, uint klo, uint khi)
+{
+    ulong key = ((ulong)khi << 32) | (ulong)klo;
+    uint s = (uint)((key * 0x9E3779B97F4A7C15UL) >> 32) & mask;
+    for (uint probe = 0; probe <= mask; ++probe) {
+        uint4 e = tab[s];
+        if (e.x == klo && e.y == khi)
+            return (int)e.z;
+        if (e.x == CLS_HASH_EMPTY && e.y == CLS_HASH_EMPTY)
+            return -1;
+        s = (s + 1) & mask;
+    }
+    return -1;
+}
+
+/* Index of cell c in a binning grid's list of occupied cells (its start and
+ * count), or -1 when the cell is empty or outside the grid. */
+static int grid_find(const cls_grid g, __global const uint4 *tab, int3 c)
+{
+    if (any(c < (int3)(0)) || c.x >= g.nx || c.y >= g.ny || c.z >= g.nz)
+        return -1;
+    ulong k = grid_key(c);
+    return hash_find(tab, g.hash_mask, (uint)k, (uint)(k >> 32));
+}
+
+/* Brick b of a node grid: its index in the stored brick list (its nodes are
+ * CLS_BRICK_NODES entries from index * CLS_BRICK_NODES of every channel
+ * buffer), or -1 when absent (every node in it is 0). */
+static int brick_find(const cls_grid g, __global const uint4 *bricks, int3 b)
+{
+    if (any(b < (int3)(0)) || b.x * CLS_BRICK >= g.nx || b.y * CLS_BRICK >= g.ny ||
+        b.z * CLS_BRICK >= g.nz)
+        return -1;
+    ulong k = grid_key(b);
+    return hash_find(bricks, g.hash_mask, (uint)k, (uint)(k >> 32));
+}
+
+/* Trilinear interpolation on a sparse node grid (nodes at origin + i * cell,
+ * stored in bricks): the 8 node indices around p into the grid's channel
+ * buffers and their weights. Nodes outside the grid or in an absent brick get
+ * index -1 (weight kept, value 0). This is the one way every kernel reads the
+ * render grid:
+ *     trilinear_t t = trilinear(g, bricks, p);
+ *     for (k = 0; k < 8; ++k) if (t.id[k] >= 0) v += t.w[k] * channel[t.id[k]];
+ * or grid_sample4 / grid_density below. */
 typedef struct trilinear_t {
     int id[8];
     float w[8];
 } trilinear_t;
 
-static trilinear_t trilinear(const cls_grid g, float3 p)
+static trilinear_t trilinear(const cls_grid g, __global const uint4 *bricks, float3 p)
 {
     float3 u = (p - (float3)(g.ox, g.oy, g.oz)) * g.inv_cell;
     float3 f = floor(u);
     int3 i = convert_int3(f);
     float3 t = u - f;
+    /* the 8 nodes lie in at most 2 x 2 x 2 bricks; one lookup each */
+    int3 b0 = i >> 3; /* arithmetic shift: floor(i / 8), also for i < 0 */
+    int3 l0 = i & (CLS_BRICK - 1);
+    int bid[8];
+    for (int k = 0; k < 8; ++k)
+        bid[k] = -2;
     trilinear_t r;
     for (int k = 0; k < 8; ++k) {
-        int3 j = i + (int3)(k & 1, (k >> 1) & 1, (k >> 2) & 1);
+        int3 o = (int3)(k & 1, (k >> 1) & 1, (k >> 2) & 1);
+        int3 j = i + o;
         int out = any(j < (int3)(0)) || j.x >= g.nx || j.y >= g.ny || j.z >= g.nz;
-        r.id[k] = out ? -1 : grid_index(g, j);
+        /* which neighbouring brick: +1 on an axis where the node crosses over */
+        int3 cross = select((int3)(0), o, l0 + o >= (int3)(CLS_BRICK));
+        int slot = cross.x | (cross.y << 1) | (cross.z << 2);
+        int id = -1;
+        if (!out) {
+            if (bid[slot] == -2)
+                bid[slot] = brick_find(g, bricks, b0 + cross);
+            if (bid[slot] >= 0) {
+                int3 l = (l0 + o) & (CLS_BRICK - 1);
+                id = bid[slot] * CLS_BRICK_NODES + (l.z * CLS_BRICK + l.y) * CLS_BRICK + l.x;
+            }
+        }
+        r.id[k] = id;
         r.w[k] = ((k & 1) ? t.x : 1.0f - t.x) * ((k & 2) ? t.y : 1.0f - t.y) *
                  ((k & 4) ? t.z : 1.0f - t.z);
     }
     return r;
+}
+
+/* One channel of the sparse render grid, trilinearly interpolated at p. */
+static float4 grid_sample4(const cls_grid g, __global const uint4 *bricks,
+                           __global const float4 *channel, float3 p)
+{
+    trilinear_t t = trilinear(g, bricks, p);
+    float4 acc = (float4)(0.0f);
+    for (int k = 0; k < 8; ++k)
+        if (t.id[k] >= 0)
+            acc += t.w[k] * channel[t.id[k]];
+    return acc;
+}
+
+/* The density (channel A's x) at p; 0 outside the cloud. */
+static float grid_density(const cls_grid g, __global const uint4 *bricks,
+                          __global const float4 *ga, float3 p)
+{
+    trilinear_t t = trilinear(g, bricks, p);
+    float acc = 0.0f;
+    for (int k = 0; k < 8; ++k)
+        if (t.id[k] >= 0)
+            acc += t.w[k] * ga[t.id[k]].x;
+    return acc;
+}
+
+/* Empty-space skipping. A "region" is the CLS_BRICK^3 cells whose lower node
+ * lies in one brick; a sample in region R reads nodes of bricks R + {0,1}^3
+ * only, so when none of those is stored every sample in R is exactly 0. The
+ * host stores one reach key (CLS_KEY_REACH_BIT set) for every region that
+ * some stored brick touches. region_of gives the region of p as trilinear
+ * computes it (the same float arithmetic), so two samples in one region see
+ * the same answer. */
+static int3 region_of(const cls_grid g, float3 p)
+{
+    float3 u = (p - (float3)(g.ox, g.oy, g.oz)) * g.inv_cell;
+    return convert_int3(floor(u)) >> 3;
+}
+
+static int region_empty(const cls_grid g, __global const uint4 *bricks, int3 r)
+{
+    if (any(r < (int3)(-1)) || r.x * CLS_BRICK >= g.nx || r.y * CLS_BRICK >= g.ny ||
+        r.z * CLS_BRICK >= g.nz)
+        return 1; /* no brick at or above it (region -1 touches brick 0) */
+    int3 q = r + 1; /* keys are non-negative: reach keys are stored shifted by one */
+    ulong k = grid_key(q);
+    return hash_find(bricks, g.hash_mask, (uint)k, (uint)(k >> 32) | CLS_KEY_REACH_BIT) < 0;
+}
+
+/* The ray parameter where the ray o + d t leaves region r (inv_d = 1 / d,
+ * infinite components allowed). */
+static float region_exit(const cls_grid g, int3 r, float3 o, float3 inv_d)
+{
+    float3 lo = (float3)(g.ox, g.oy, g.oz) + convert_float3(r * CLS_BRICK) * g.cell;
+    float3 hi = lo + (float3)(CLS_BRICK * g.cell);
+    float3 t0 = (lo - o) * inv_d, t1 = (hi - o) * inv_d;
+    float3 tf = fmax(t0, t1);
+    tf = select(tf, (float3)(INFINITY), isnan(tf));
+    return fmin(fmin(tf.x, tf.y), tf.z);
+}
+
+/* Samples of a march at t_k = t0 + step * k (k <= kmax): when the sample at k
+ * lies in an empty region, the last index k' <= kmax whose sample lies in the
+ * same region, so that samples k..k' are all exactly 0 and can be skipped
+ * (positions are monotone in k, so every sample between two samples of a box
+ * lies in it); k itself otherwise. The march keeps its global parameterisation
+ * and drops only zero samples: the sum is the dense march's, bit for bit. */
+static int march_skip(const cls_grid g, __global const uint4 *bricks, float3 o, float3 d,
+                      float3 inv_d, float t0, float step, int k, int kmax)
+{
+    float3 p = o + d * (t0 + step * (float)k);
+    int3 r = region_of(g, p);
+    if (!region_empty(g, bricks, r))
+        return k;
+    float te = region_exit(g, r, o, inv_d);
+    float kf = floor((te - t0) / step);
+    int kk = kf >= (float)kmax ? kmax : (int)kf;
+    /* rounding at the exit face: step back until the sample is inside */
+    for (int tries = 0; kk > k && tries < 4; ++tries, --kk) {
+        int3 rr = region_of(g, o + d * (t0 + step * (float)kk));
+        if (all(rr == r))
+            return kk;
+    }
+    return k;
 }

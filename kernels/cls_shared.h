@@ -54,14 +54,35 @@ typedef float cls_float;
 #define CLS_LUM_G 0.7152f
 #define CLS_LUM_B 0.0722f
 
-/* A uniform grid over the local (cloud-centred) frame. */
+/* A uniform grid over the local (cloud-centred) frame, stored sparsely: only
+ * occupied cells (binning) or occupied bricks of CLS_BRICK^3 nodes (the render
+ * grid) exist, listed in ascending key order and found through an
+ * open-addressing hash table of hash_mask + 1 slots (cls_phase.cl,
+ * hash_find). nx, ny, nz bound the cell coordinates (the bounding box); they
+ * cost nothing, and each is below CLS_KEY_AXIS so that a cell's coordinates
+ * pack into one 64-bit key x + y 2^20 + z 2^40. */
 typedef struct cls_grid {
     cls_float ox, oy, oz;     /* world-local position of cell (0,0,0)'s lower corner */
-    cls_float cell;           /* cell edge length                                     */
+    cls_float cell;           /* cell edge length (node spacing for a node grid)      */
     cls_float inv_cell;
     cls_int nx, ny, nz;
-    cls_int ncells;           /* nx * ny * nz                                         */
+    cls_int ncells;           /* occupied cells (binning) or bricks (node grid) stored */
+    cls_uint hash_mask;       /* hash slots - 1 (a power of two minus one)            */
 } cls_grid;
+
+/* Cell coordinates are below 2^20 on every axis. */
+#define CLS_KEY_BITS 20
+#define CLS_KEY_AXIS (1 << CLS_KEY_BITS)
+/* The render grid's bricks: CLS_BRICK^3 nodes each, node (i, j, k) of a brick
+ * at offset i + j B + k B^2 of the brick's block of B^3 nodes. */
+#define CLS_BRICK 8
+#define CLS_BRICK_NODES (CLS_BRICK * CLS_BRICK * CLS_BRICK)
+/* A hash slot is a uint4 (key low, key high, value, 0); an empty slot has
+ * both key words all ones, which no packed key reaches. Keys with this bit of
+ * the high word set mark the render grid's "reach" entries (march.cl): cell
+ * regions some of whose nodes lie in an occupied brick. */
+#define CLS_HASH_EMPTY 0xffffffffu
+#define CLS_KEY_REACH_BIT 0x80000000u
 
 enum { CLS_MODE_THESIS = 0, CLS_MODE_ORDERS = 1 };
 enum { CLS_LSUMF_ARRIVING = 0, CLS_LSUMF_PRINTED = 1 };
@@ -104,7 +125,7 @@ typedef struct cls_direct_params {
 } cls_direct_params;
 
 #ifndef __OPENCL_C_VERSION__
-_Static_assert(sizeof(cls_grid) == 36, "cls_grid layout");
+_Static_assert(sizeof(cls_grid) == 40, "cls_grid layout");
 _Static_assert(sizeof(cls_pass_params) == 40, "cls_pass_params layout");
 _Static_assert(sizeof(cls_march_params) == 116, "cls_march_params layout");
 _Static_assert(sizeof(cls_direct_params) == 24, "cls_direct_params layout");

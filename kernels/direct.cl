@@ -5,17 +5,6 @@
 #include "cls_phase.cl"
 #endif
 
-/* Trilinear density from a node grid; 0 outside. */
-static float density_at(const cls_grid g, __global const float4 *gridA, float3 p)
-{
-    trilinear_t t = trilinear(g, p);
-    float acc = 0.0f;
-    for (int k = 0; k < 8; ++k)
-        if (t.id[k] >= 0)
-            acc += t.w[k] * gridA[t.id[k]].x;
-    return acc;
-}
-
 /* Ray/box exit distance along dir from p inside or on the box [lo, hi]. */
 static float box_exit(float3 p, float3 dir, float3 lo, float3 hi)
 {
@@ -27,8 +16,8 @@ static float box_exit(float3 p, float3 dir, float3 lo, float3 hi)
 }
 
 __kernel void direct_light(__global const float4 *pos, const cls_direct_params dp,
-                           const cls_grid g, __global const float4 *gridA,
-                           __global float *cd)
+                           const cls_grid g, __global const uint4 *bricks,
+                           __global const float4 *gridA, __global float *cd)
 {
     int i = get_global_id(0);
     if (i >= dp.n)
@@ -42,14 +31,23 @@ __kernel void direct_light(__global const float4 *pos, const cls_direct_params d
      * exit: tau is continuous in the path length (dividing the path evenly
      * would jump whenever the step count changes). */
     int full = (int)(len / dp.step);
-    float prev = density_at(g, gridA, p), tau = 0.0f;
+    float3 inv = 1.0f / to_sun;
+    float prev = grid_density(g, bricks, gridA, p), tau = 0.0f;
     for (int k = 1; k <= full; ++k) {
-        float cur = density_at(g, gridA, p + to_sun * (dp.step * (float)k));
+        /* Empty space: skip the samples that are exactly 0 (cls_phase.cl). */
+        if (prev == 0.0f) {
+            int kk = march_skip(g, bricks, p, to_sun, inv, 0.0f, dp.step, k, full);
+            if (kk > k) {
+                k = kk; /* the sample at kk is 0: prev stays 0 */
+                continue;
+            }
+        }
+        float cur = grid_density(g, bricks, gridA, p + to_sun * (dp.step * (float)k));
         tau += 0.5f * (prev + cur) * dp.step;
         prev = cur;
     }
     float rest = len - dp.step * (float)full;
     if (rest > 0.0f)
-        tau += 0.5f * (prev + density_at(g, gridA, p + to_sun * len)) * rest;
+        tau += 0.5f * (prev + grid_density(g, bricks, gridA, p + to_sun * len)) * rest;
     cd[i] = exp(-dp.sigma_e * tau);
 }

@@ -15,12 +15,12 @@ typedef struct sample_t {
     float3 direct, mie, iso;  /* radiance per unit length at T=1 */
 } sample_t;
 
-static sample_t march_sample(const cls_grid g, __global const float4 *ga,
-                             __global const float4 *gb, __global const float4 *gc,
-                             __global const float4 *table, const cls_march_params mp,
-                             float3 p, float3 to_eye, float3 am_sun)
+static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
+                             __global const float4 *ga, __global const float4 *gb,
+                             __global const float4 *gc, __global const float4 *table,
+                             const cls_march_params mp, float3 p, float3 to_eye, float3 am_sun)
 {
-    trilinear_t t = trilinear(g, p);
+    trilinear_t t = trilinear(g, bricks, p);
     float4 a = (float4)(0.0f), b = (float4)(0.0f), c = (float4)(0.0f);
     for (int k = 0; k < 8; ++k) {
         if (t.id[k] < 0)
@@ -48,9 +48,18 @@ static sample_t march_sample(const cls_grid g, __global const float4 *ga,
     return s;
 }
 
-__kernel void march(const cls_grid g, __global const float4 *ga, __global const float4 *gb,
-                    __global const float4 *gc, __global const float4 *table,
-                    const cls_march_params mp, __global float *out)
+static int sample_zero(const sample_t s)
+{
+    return s.sigma == 0.0f && all(s.direct == (float3)(0.0f)) && all(s.mie == (float3)(0.0f)) &&
+           all(s.iso == (float3)(0.0f));
+}
+
+/* steps_out: per pixel, the grid samples taken, with bit 31 set when the ray
+ * met the cloud (a sample with density). */
+__kernel void march(const cls_grid g, __global const uint4 *bricks, __global const float4 *ga,
+                    __global const float4 *gb, __global const float4 *gc,
+                    __global const float4 *table, const cls_march_params mp,
+                    __global float *out, __global uint *steps_out)
 {
     int px = get_global_id(0), py = get_global_id(1);
     if (px >= mp.width || py >= mp.height)
@@ -76,18 +85,41 @@ __kernel void march(const cls_grid g, __global const float4 *ga, __global const 
 
     float3 direct = (float3)(0.0f), mie = (float3)(0.0f), iso = (float3)(0.0f);
     float trans = 1.0f;
+    uint samples = 0, met = 0;
     if (tmax > tmin) {
         /* Steps of mp.step and a last, shorter one to the exit, so that the
-         * result is continuous in the ray's span through the box. */
+         * result is continuous in the ray's span through the box. Samples
+         * stay at t = tmin + k step, and runs of them in empty regions are
+         * skipped (march_skip): only zero samples are dropped, so the sum is
+         * that of marching every step. */
         int full = (int)((tmax - tmin) / mp.step);
         float rest = (tmax - tmin) - mp.step * (float)full;
         int steps = full + (rest > 0.0f);
         float tau = 0.0f;
-        sample_t prev = march_sample(g, ga, gb, gc, table, mp, eye + rd * tmin, to_eye, am_sun);
-        for (int k = 1; k <= steps; ++k) {
+        sample_t zero;
+        zero.sigma = 0.0f;
+        zero.direct = zero.mie = zero.iso = (float3)(0.0f);
+        sample_t prev = zero;
+        int prev_zero = 1, k0 = march_skip(g, bricks, eye, rd, inv, tmin, mp.step, 0, full);
+        if (k0 == 0) {
+            prev = march_sample(g, bricks, ga, gb, gc, table, mp, eye + rd * tmin, to_eye, am_sun);
+            prev_zero = sample_zero(prev);
+            met = prev.sigma > 0.0f;
+            samples++;
+        }
+        for (int k = k0 + 1; k <= steps; ++k) {
+            if (prev_zero && k <= full) {
+                int kk = march_skip(g, bricks, eye, rd, inv, tmin, mp.step, k, full);
+                if (kk > k) {
+                    k = kk; /* samples k..kk are 0; prev stays the zero sample */
+                    continue;
+                }
+            }
             float dt = k <= full ? mp.step : rest;
             float t = k <= full ? tmin + mp.step * (float)k : tmax;
-            sample_t cur = march_sample(g, ga, gb, gc, table, mp, eye + rd * t, to_eye, am_sun);
+            sample_t cur = march_sample(g, bricks, ga, gb, gc, table, mp, eye + rd * t, to_eye,
+                                        am_sun);
+            samples++;
             float tau1 = tau + 0.5f * (prev.sigma + cur.sigma) * dt;
             float T0 = exp(-tau), T1 = exp(-tau1);
             direct += 0.5f * dt * (prev.direct * T0 + cur.direct * T1);
@@ -95,6 +127,8 @@ __kernel void march(const cls_grid g, __global const float4 *ga, __global const 
             iso += 0.5f * dt * (prev.iso * T0 + cur.iso * T1);
             tau = tau1;
             prev = cur;
+            prev_zero = sample_zero(cur);
+            met |= cur.sigma > 0.0f;
             /* Past optical depth 12 (T < 6e-6) nothing further is visible in a
              * float image; stopping there bounds the cost of opaque clouds. */
             if (tau > 12.0f)
@@ -102,6 +136,7 @@ __kernel void march(const cls_grid g, __global const float4 *ga, __global const 
         }
         trans = exp(-tau);
     }
+    steps_out[py * mp.width + px] = samples | (met ? 0x80000000u : 0u);
     float alpha = 1.0f - trans;
     float3 ambient = (float3)(mp.sky_r, mp.sky_g, mp.sky_b) * alpha;
     float3 rgb = direct + mie + iso + ambient;

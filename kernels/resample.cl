@@ -10,7 +10,12 @@
  * an edge node, reached by one point with a tent weight of 1e-7, that point's
  * full light, and the density interpolated separately next to it would
  * multiply it in. Points are found through a binning grid with cells of the
- * node spacing (binning.cl), so a node visits 27 cells. */
+ * node spacing (binning.cl), so a node visits 27 cells.
+ *
+ * Only occupied bricks of CLS_BRICK^3 nodes are stored (cls_shared.h): the
+ * bricks that hold a node within one spacing of a point. Work-item id is node
+ * id % CLS_BRICK_NODES of brick id / CLS_BRICK_NODES; brick_coord lists the
+ * bricks' coordinates. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
 #include "cls_phase.cl"
@@ -19,14 +24,18 @@
 __kernel void resample_grid(__global const float4 *pos, __global const float4 *ci,
                             __global const float *cd, __global const float4 *lr,
                             __global const uint *order, __global const uint *cell_start,
-                            __global const uint *cell_count, const cls_grid bins,
-                            const cls_grid nodes, __global float4 *ga, __global float4 *gb,
-                            __global float4 *gc)
+                            __global const uint *cell_count, __global const uint4 *cell_hash,
+                            const cls_grid bins, const cls_grid nodes,
+                            __global const int4 *brick_coord, __global float4 *ga,
+                            __global float4 *gb, __global float4 *gc)
 {
     int id = get_global_id(0);
-    if (id >= nodes.ncells)
+    if (id >= nodes.ncells * CLS_BRICK_NODES)
         return;
-    int ix = id % nodes.nx, iy = (id / nodes.nx) % nodes.ny, iz = id / (nodes.nx * nodes.ny);
+    int4 bc = brick_coord[id / CLS_BRICK_NODES];
+    int l = id % CLS_BRICK_NODES;
+    int ix = bc.x * CLS_BRICK + l % CLS_BRICK, iy = bc.y * CLS_BRICK + (l / CLS_BRICK) % CLS_BRICK,
+        iz = bc.z * CLS_BRICK + l / (CLS_BRICK * CLS_BRICK);
     float3 x = (float3)(nodes.ox, nodes.oy, nodes.oz) + (float3)(ix, iy, iz) * nodes.cell;
     int3 c0 = convert_int3_rtn((x - (float3)(bins.ox, bins.oy, bins.oz)) * bins.inv_cell);
     float dsum = 0.0f, cdsum = 0.0f, rsum = 0.0f;
@@ -34,10 +43,9 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
     for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)
     for (int dx = -1; dx <= 1; ++dx) {
-        int3 c = c0 + (int3)(dx, dy, dz);
-        if (any(c < (int3)(0)) || c.x >= bins.nx || c.y >= bins.ny || c.z >= bins.nz)
+        int cell = grid_find(bins, cell_hash, c0 + (int3)(dx, dy, dz));
+        if (cell < 0)
             continue;
-        int cell = grid_index(bins, c);
         uint s = cell_start[cell], k = cell_count[cell];
         for (uint j = s; j < s + k; ++j) {
             uint p = order[j];

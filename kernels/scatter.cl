@@ -2,7 +2,9 @@
  * the light its neighbours send it. A work-group takes one grid cell; its
  * work-items are that cell's points, and the group loads each neighbour cell's
  * points into local memory a tile at a time, so each source is read from
- * global memory once per group instead of once per destination.
+ * global memory once per group instead of once per destination. Only occupied
+ * cells exist (binning.cl): group c takes the c-th of them, and neighbour
+ * cells are found through the grid's hash table (cls_phase.cl, grid_find).
  *
  * Point data is in cell order (binning.cl): pos = (x, y, z, D), lr = (L, R),
  * csrc = the light being scattered this pass (Ci for `thesis`, the previous
@@ -22,7 +24,8 @@
 __kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
 void scatter_pass(__global const float4 *pos, __global const float4 *lr,
                   __global const float4 *csrc, __global const uint *cell_start,
-                  __global const uint *cell_count, const cls_grid g,
+                  __global const uint *cell_count, __global const int4 *cell_coord,
+                  __global const uint4 *cell_hash, const cls_grid g,
                   const cls_pass_params pp, __global const float4 *table,
                   __global float4 *co_out, __global float4 *lsum_out,
                   __global uint *pairs_out)
@@ -33,7 +36,8 @@ void scatter_pass(__global const float4 *pos, __global const float4 *lr,
     const uint dstart = cell_start[c], dcount = cell_count[c];
     if (dcount == 0)
         return; /* the whole group leaves together */
-    const int cx = c % g.nx, cy = (c / g.nx) % g.ny, cz = c / (g.nx * g.ny);
+    const int4 cc = cell_coord[c];
+    const int cx = cc.x, cy = cc.y, cz = cc.z;
 
     for (uint base = 0; base < dcount; base += CLS_WG_SCATTER) {
         const uint di = dstart + base + (uint)lid;
@@ -55,7 +59,9 @@ void scatter_pass(__global const float4 *pos, __global const float4 *lr,
                   gz = fmax(fabs((float)dz) - 1.0f, 0.0f);
             if ((gx * gx + gy * gy + gz * gz) * g.cell * g.cell > pp.cutoff2)
                 continue;
-            const int nc = (nz * g.ny + ny) * g.nx + nx;
+            const int nc = grid_find(g, cell_hash, (int3)(nx, ny, nz));
+            if (nc < 0)
+                continue; /* empty: uniform over the group, like the tests above */
             const uint sstart = cell_start[nc], scount = cell_count[nc];
             for (uint sb = 0; sb < scount; sb += CLS_WG_SCATTER) {
                 barrier(CLK_LOCAL_MEM_FENCE);

@@ -276,7 +276,14 @@ static cls_grid node_grid(double ox, double oy, double oz, double cell, int nx, 
     g.ny = ny;
     g.nz = nz;
     g.ncells = nx * ny * nz;
+    g.hash_mask = 0;
     return g;
+}
+
+/* Cells of a dense grid over g's box (the binning grid stores only occupied ones). */
+static int dense_cells(const cls_grid *g)
+{
+    return g->nx * g->ny * g->nz;
 }
 
 /* Is x within tol of an integer? */
@@ -294,7 +301,7 @@ static void check_binning(const char *label, int n, const float *pos4, const cls
 {
     chk c;
     chk_init(&c, label);
-    const size_t nc = (size_t)g->ncells;
+    const size_t nc = (size_t)dense_cells(g);
     uint32_t *hist = xcalloc(nc, 4);
     const double o[3] = {g->ox, g->oy, g->oz};
     const int dims[3] = {g->nx, g->ny, g->nz};
@@ -387,8 +394,8 @@ static void run_binning(int n, const float *pos4, const cls_grid *g, bin_result 
 {
     r->cell = xcalloc((size_t)n, 4);
     r->order = xcalloc((size_t)n, 4);
-    r->start = xcalloc((size_t)g->ncells, 4);
-    r->count = xcalloc((size_t)g->ncells, 4);
+    r->start = xcalloc((size_t)dense_cells(g), 4);
+    r->count = xcalloc((size_t)dense_cells(g), 4);
     double t0 = cls__now();
     tu_assert_ok(cls__bin_host(g_ctx, n, pos4, g, r->cell, r->start, r->count, r->order));
     r->seconds = cls__now() - t0;
@@ -407,8 +414,8 @@ static void test_binning_random_points_match_c(void **state)
     (void)state;
     const double lo[3] = {-1.0, -0.5, 0.0}, hi[3] = {1.3, 0.8, 0.9};
     cls_grid g;
-    tu_assert_ok(cls__grid_make(lo, hi, 0.2, 1e9, &g));
-    assert_true(g.ncells >= 200 && g.ncells <= 1000); /* a few hundred: 12 x 7 x 5 */
+    tu_assert_ok(cls__grid_make(lo, hi, 0.2, &g));
+    assert_true(dense_cells(&g) >= 200 && dense_cells(&g) <= 1000); /* a few hundred: 12 x 7 x 5 */
     const int n = 5000;
     float *pos = xcalloc((size_t)n, 16);
     lcg r = {12345};
@@ -436,13 +443,13 @@ static void test_binning_random_points_match_c(void **state)
 static void test_binning_grid_beyond_one_block_of_block_sums(void **state)
 {
     (void)state;
-    /* 67^3 = 300763 cells: 1175 scan blocks of 256 (more than 256 block sums,
-     * a partial last block); the second level of the scan is serial. */
+    /* A box of 67^3 = 300763 cells with 200000 points, half of them clustered:
+     * the occupied cells are a fraction of the box, in several sort passes'
+     * worth of keys (z reaches the key's third 16-bit digit). */
     const double lo[3] = {0, 0, 0}, hi[3] = {6.65, 6.65, 6.65};
     cls_grid g;
-    tu_assert_ok(cls__grid_make(lo, hi, 0.1, 1e9, &g));
-    assert_int_equal(g.ncells, 67 * 67 * 67);
-    assert_true(g.ncells > 256 * 256);
+    tu_assert_ok(cls__grid_make(lo, hi, 0.1, &g));
+    assert_int_equal(dense_cells(&g), 67 * 67 * 67);
     const int n = 200000;
     float *pos = xcalloc((size_t)n, 16);
     lcg r = {777};
@@ -461,7 +468,7 @@ static void test_binning_grid_beyond_one_block_of_block_sums(void **state)
     run_binning(n, pos, &g, &br);
     check_binning("binning 200000 points, 300763 cells", n, pos, &g, br.cell, br.start, br.count,
                   br.order);
-    print_message("  binning %d points into %d cells: %.3f s\n", n, g.ncells, br.seconds);
+    print_message("  binning %d points into %d cells: %.3f s\n", n, dense_cells(&g), br.seconds);
     free_binning(&br);
     free(pos);
 }
@@ -471,7 +478,7 @@ static void test_binning_every_point_in_one_cell(void **state)
     (void)state;
     const double lo[3] = {-1, -1, -1}, hi[3] = {1, 1, 1};
     cls_grid g;
-    tu_assert_ok(cls__grid_make(lo, hi, 0.25, 1e9, &g));
+    tu_assert_ok(cls__grid_make(lo, hi, 0.25, &g));
     /* 5000 coincident points, then 100000: a quadratic
      * per-cell sort would take minutes there; the heapsort takes milliseconds. */
     const int sizes[2] = {5000, 100000};
@@ -1622,11 +1629,10 @@ static void test_resample_matches_tent_weights(void **state)
     tu_assert_ok(cls__buf_create(g_ctx, &blr, (size_t)n * 16, lr, "test L, R"));
     tu_assert_ok(cls__resample(g_ctx, &bpos, &bci, &bcd, &blr, n, h, lo, hi, &vol));
     const cls_grid g = vol.nodes;
-    size_t nn = (size_t)g.ncells;
+    size_t nn = (size_t)dense_cells(&g);
     float *ga = xcalloc(nn, 16), *gb = xcalloc(nn, 16), *gc = xcalloc(nn, 16);
-    tu_assert_ok(cls__buf_read(g_ctx, &vol.a, ga, nn * 16));
-    tu_assert_ok(cls__buf_read(g_ctx, &vol.b, gb, nn * 16));
-    tu_assert_ok(cls__buf_read(g_ctx, &vol.c, gc, nn * 16));
+    /* the sparse bricks expanded: nodes in absent bricks read 0 */
+    tu_assert_ok(cls__volume_read_dense(g_ctx, &vol, ga, gb, gc));
     cls__volume_release(g_ctx, &vol);
     cls__buf_release(g_ctx, &bpos);
     cls__buf_release(g_ctx, &bci);
