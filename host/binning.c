@@ -340,7 +340,8 @@ cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *
 }
 
 cls_status cls__volume_from_dense(cls_context *ctx, const cls_grid *dense, const float *ga,
-                                  const float *gb, const float *gc, cls__volume *vol)
+                                  const float *gb, const float *gc, int all_bricks,
+                                  cls__volume *vol)
 {
     memset(vol, 0, sizeof *vol);
     vol->nodes = *dense;
@@ -355,7 +356,7 @@ cls_status cls__volume_from_dense(cls_context *ctx, const cls_grid *dense, const
     for (int z = 0; z < bz; ++z)
         for (int y = 0; y < by; ++y)
             for (int x = 0; x < bx; ++x) {
-                int any = 0;
+                int any = all_bricks;
                 for (int k = 0; k < CLS_BRICK_NODES && !any; ++k) {
                     int ix = x * CLS_BRICK + k % CLS_BRICK, iy = y * CLS_BRICK + (k / CLS_BRICK) % CLS_BRICK,
                         iz = z * CLS_BRICK + k / (CLS_BRICK * CLS_BRICK);

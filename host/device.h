@@ -37,9 +37,11 @@ cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *
 void cls__volume_release(cls_context *ctx, cls__volume *v);
 /* For tests: a sparse volume from dense host grids over `dense` (nx*ny*nz
  * float4 nodes, x fastest; gb, gc may be NULL), storing the bricks with a
- * nonzero node; and the dense grids back from a volume (NULL skips one). */
+ * nonzero node (all_bricks: every brick, so nothing can be skipped: the dense
+ * march); and the dense grids back from a volume (NULL skips one). */
 cls_status cls__volume_from_dense(cls_context *ctx, const cls_grid *dense, const float *ga,
-                                  const float *gb, const float *gc, cls__volume *vol);
+                                  const float *gb, const float *gc, int all_bricks,
+                                  cls__volume *vol);
 cls_status cls__volume_read_dense(cls_context *ctx, const cls__volume *vol, float *ga, float *gb,
                                   float *gc);
 

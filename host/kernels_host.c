@@ -192,7 +192,7 @@ cls_status cls__direct_host(cls_context *ctx, int n, const float *pos4,
 {
     cls__buf pos = {0}, out = {0};
     cls__volume vol;
-    cls_status s = cls__volume_from_dense(ctx, nodes, ga, NULL, NULL, &vol);
+    cls_status s = cls__volume_from_dense(ctx, nodes, ga, NULL, NULL, 0, &vol);
     if (s == CLS_OK) s = cls__buf_create(ctx, &pos, (size_t)n * 16, pos4, "positions");
     if (s == CLS_OK) s = cls__buf_create(ctx, &out, (size_t)n * 4, NULL, "direct light");
     if (s == CLS_OK)
@@ -214,7 +214,7 @@ cls_status cls__march_host(cls_context *ctx, const cls_grid *nodes, const float 
     cls__buf tab = {0}, fb = {0}, steps = {0};
     cls__volume vol;
     size_t npx = (size_t)mp->width * mp->height, fbb = npx * CLS_CHANNELS * 4;
-    cls_status s = cls__volume_from_dense(ctx, nodes, ga, gb, gc, &vol);
+    cls_status s = cls__volume_from_dense(ctx, nodes, ga, gb, gc, 0, &vol);
     if (s == CLS_OK) s = cls__buf_create(ctx, &tab, CLS_PHASE_TABLE_BYTES, table, "phase table");
     if (s == CLS_OK) s = cls__buf_create(ctx, &fb, fbb, NULL, "framebuffer");
     if (s == CLS_OK) s = cls__buf_create(ctx, &steps, npx * 4, NULL, "march steps");

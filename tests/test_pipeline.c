@@ -426,6 +426,139 @@ static void test_render_values_finite_and_bounded(void **state)
     cls_points_destroy(pts);
 }
 
+/* Light-weighted statistics of one view for comparing two renders. */
+static void view_stats(const cls_image *img, double *alpha, double *lum)
+{
+    const float *px = cls_image_pixels_const(img);
+    size_t n = (size_t)cls_image_width(img) * cls_image_height(img);
+    *alpha = *lum = 0;
+    for (size_t i = 0; i < n; ++i) {
+        const float *p = px + i * CLS_CHANNELS;
+        *alpha += p[CLS_CH_A] / n;
+        *lum += (0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]) / n;
+    }
+}
+
+/* Two copies of a cloud 1000 units apart (issue 6): binning and the render
+ * grid store only what is occupied, so points, cells and device memory are
+ * about twice one cloud's (the bounding box is 400 times longer), each copy
+ * gets the light one cloud alone gets, and a view of each from the middle,
+ * 500 units of empty box away, shows it as the lone cloud's view does. */
+static void test_two_far_apart_clouds_cost_twice_one(void **state)
+{
+    (void)state;
+    cls_points *base = default_cloud(1.0 / 20);
+    cls_points_view v;
+    cls_points_get_view(base, &v);
+    const size_t n = v.n;
+    /* a whole number of spacings, so that the render grid's nodes sit on both
+     * copies' lattices alike (resampling an offset lattice changes the edge) */
+    const double gap = round(1000.0 / v.spacing) * v.spacing;
+    double *xyz = malloc(2 * n * 3 * sizeof *xyz);
+    float *d = malloc(2 * n * sizeof *d);
+    for (size_t i = 0; i < n; ++i) {
+        for (int c = 0; c < 3; ++c)
+            xyz[3 * (n + i) + c] = xyz[3 * i + c] = v.p[3 * i + c] + v.origin[c];
+        xyz[3 * (n + i)] += gap;
+        d[i] = d[n + i] = v.d[i];
+    }
+    cls_points *one, *two;
+    tu_assert_ok(cls_points_from_arrays(n, xyz, d, v.spacing, &one));
+    tu_assert_ok(cls_points_from_arrays(2 * n, xyz, d, v.spacing, &two));
+    cls_points_destroy(base);
+    free(d);
+    /* Absolute settings: relative ones would follow the pair's bounding box. */
+    cls_solve_options so = {0};
+    so.sigma_e = 5.0;
+    so.passes = 3;
+    cls_solve_stats s1, s2;
+    tu_assert_ok(cls_solve(tu_context(), one, &so, &s1));
+    tu_assert_ok(cls_solve(tu_context(), two, &so, &s2));
+    print_message("  one cloud: %zu points, %zu of %zu cells, %zu device bytes; "
+                  "two: %zu points, %zu of %zu cells, %zu device bytes\n",
+                  s1.points, s1.cells_occupied, s1.cells, s1.device_bytes, s2.points,
+                  s2.cells_occupied, s2.cells, s2.device_bytes);
+    assert_true(s2.points == 2 * s1.points);
+    assert_true(s2.cells > 100 * s1.cells); /* the box is far larger ... */
+    assert_true(s2.cells_occupied <= 2.5 * s1.cells_occupied); /* ... what is stored is not */
+    assert_true(s2.device_bytes <= 2.5 * s1.device_bytes);
+    assert_true(s1.cutoff_radius == s2.cutoff_radius && s1.cell_size == s2.cell_size);
+
+    /* Each copy gets the lone cloud's light. The pair's local frame is centred
+     * 500 units away, where a float position carries 3e-5 of rounding (2e-4
+     * of a spacing): 1e-3 relative on the mean and 2e-2 on any point. */
+    cls_points_view v1, v2;
+    cls_points_get_view(one, &v1);
+    cls_points_get_view(two, &v2);
+    double m1 = 0, m2[2] = {0, 0}, worst = 0;
+    for (size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) {
+            double a = v1.ci[3 * i + c];
+            m1 += a;
+            for (int k = 0; k < 2; ++k) {
+                double b = v2.ci[3 * (k * n + i) + c];
+                m2[k] += b;
+                worst = fmax(worst, fabs(b - a) / fmax(fabs(a), 1e-3));
+            }
+        }
+    print_message("  mean Ci: one %.6g, copies %.6g and %.6g; worst point %.2g relative\n",
+                  m1 / (3.0 * n), m2[0] / (3.0 * n), m2[1] / (3.0 * n), worst);
+    for (int k = 0; k < 2; ++k)
+        assert_true(fabs(m2[k] - m1) <= 1e-3 * m1);
+    assert_true(worst <= 2e-2);
+
+    /* Views: from the middle of the pair towards each copy (the rays cross 500
+     * units of empty box first), against the lone cloud seen from the same
+     * place relative to it. A narrow field of view frames the cloud. */
+    double c0[3];
+    for (int c = 0; c < 3; ++c)
+        c0[c] = v1.origin[c];
+    cls_render_options ro = {0};
+    ro.width = 48;
+    ro.height = 32;
+    ro.no_sky = 1;
+    ro.camera_set = 1;
+    ro.camera.up[1] = 1;
+    ro.camera.yfov_deg = 0.2;
+    for (int k = 0; k < 2; ++k) {
+        cls_camera *cam = &ro.camera;
+        cls_image *img1, *img2;
+        cls_render_stats r1, r2;
+        /* the lone cloud, 500 units to its +x (k = 0) or -x (k = 1) */
+        for (int c = 0; c < 3; ++c)
+            cam->eye[c] = cam->target[c] = c0[c];
+        cam->eye[0] += k == 0 ? gap / 2 : -gap / 2;
+        cam->eye[2] += 0.1; /* not quite along the axis */
+        tu_assert_ok(cls_render(tu_context(), one, &ro, &img1, &r1));
+        /* the pair: the same view of copy k */
+        cam->eye[0] += k * gap;
+        cam->target[0] += k * gap;
+        tu_assert_ok(cls_render(tu_context(), two, &ro, &img2, &r2));
+        double a1, l1, a2, l2;
+        view_stats(img1, &a1, &l1);
+        view_stats(img2, &a2, &l2);
+        print_message("  view of copy %d: alpha %.4f / %.4f, luminance %.5f / %.5f (one / two); "
+                      "bricks %zu / %zu of %.0f / %.0f; %.2f / %.2f samples a pixel; "
+                      "%zu / %zu device bytes\n",
+                      k, a1, a2, l1, l2, r1.bricks_occupied, r2.bricks_occupied, r1.bricks_total,
+                      r2.bricks_total, r1.steps_per_pixel, r2.steps_per_pixel, r1.device_bytes,
+                      r2.device_bytes);
+        /* each copy is in view and looks like the lone cloud */
+        assert_true(a1 > 0.15 && l1 > 0.0);
+        assert_true(fabs(a2 - a1) <= 0.01 * a1 && fabs(l2 - l1) <= 0.02 * l1);
+        assert_true(r2.bricks_total > 100 * r1.bricks_total);
+        assert_true(r2.bricks_occupied <= 2.5 * r1.bricks_occupied);
+        assert_true(r2.device_bytes <= 2.5 * r1.device_bytes);
+        assert_true(r2.steps_per_pixel <= 2.5 * r1.steps_per_pixel);
+        assert_true(r2.rays_marched > 0 && r2.rays_marched <= (size_t)ro.width * ro.height);
+        cls_image_destroy(img1);
+        cls_image_destroy(img2);
+    }
+    free(xyz);
+    cls_points_destroy(one);
+    cls_points_destroy(two);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -438,6 +571,7 @@ int main(void)
         cmocka_unit_test(test_glory_red_ring_outside_blue),
         cmocka_unit_test(test_two_runs_bitwise_identical),
         cmocka_unit_test(test_render_values_finite_and_bounded),
+        cmocka_unit_test(test_two_far_apart_clouds_cost_twice_one),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }
