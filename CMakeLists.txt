@@ -109,6 +109,10 @@ if(CLS_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench.c)
   target_include_directories(cls_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host
                              ${CMAKE_CURRENT_SOURCE_DIR}/kernels)
 endif()
+if(CLS_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/scene_bench.c)
+  add_executable(cls_scene_bench tools/scene_bench.c)
+  target_link_libraries(cls_scene_bench PRIVATE clscatter)
+endif()
 
 if(CLS_BUILD_TESTS)
   enable_testing()
