@@ -126,10 +126,24 @@ static trilinear_t trilinear(const cls_grid g, __global const uint4 *bricks, flo
     /* the 8 nodes lie in at most 2 x 2 x 2 bricks; one lookup each */
     int3 b0 = i >> 3; /* arithmetic shift: floor(i / 8), also for i < 0 */
     int3 l0 = i & (CLS_BRICK - 1);
+    trilinear_t r;
+    for (int k = 0; k < 8; ++k)
+        r.w[k] = ((k & 1) ? t.x : 1.0f - t.x) * ((k & 2) ? t.y : 1.0f - t.y) *
+                 ((k & 4) ? t.z : 1.0f - t.z);
+    if (all(l0 < (int3)(CLS_BRICK - 1)) && all(i >= (int3)(0)) &&
+        all(i + 1 < (int3)(g.nx, g.ny, g.nz))) {
+        /* all 8 inside the grid and in one brick (343 of 512 cells): one lookup */
+        int bi = brick_find(g, bricks, b0);
+        int base = bi * CLS_BRICK_NODES + (l0.z * CLS_BRICK + l0.y) * CLS_BRICK + l0.x;
+        for (int k = 0; k < 8; ++k)
+            r.id[k] = bi < 0 ? -1
+                             : base + (k & 1) + ((k >> 1) & 1) * CLS_BRICK +
+                                   ((k >> 2) & 1) * CLS_BRICK * CLS_BRICK;
+        return r;
+    }
     int bid[8];
     for (int k = 0; k < 8; ++k)
         bid[k] = -2;
-    trilinear_t r;
     for (int k = 0; k < 8; ++k) {
         int3 o = (int3)(k & 1, (k >> 1) & 1, (k >> 2) & 1);
         int3 j = i + o;
@@ -147,8 +161,6 @@ static trilinear_t trilinear(const cls_grid g, __global const uint4 *bricks, flo
             }
         }
         r.id[k] = id;
-        r.w[k] = ((k & 1) ? t.x : 1.0f - t.x) * ((k & 2) ? t.y : 1.0f - t.y) *
-                 ((k & 4) ? t.z : 1.0f - t.z);
     }
     return r;
 }
