@@ -349,7 +349,7 @@ cls_status cls__volume_from_dense(cls_context *ctx, const cls_grid *dense, const
     const int bx = (nx + CLS_BRICK - 1) / CLS_BRICK, by = (ny + CLS_BRICK - 1) / CLS_BRICK,
               bz = (nz + CLS_BRICK - 1) / CLS_BRICK;
     size_t total = (size_t)bx * by * bz, nb = 0;
-    uint64_t *bkey = malloc((total ? total : 1) * 8);
+    uint64_t *bkey = calloc(total ? total : 1, 8);
     if (!bkey)
         return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "render grid: out of host memory");
     /* Keys in ascending order: z, then y, then x. */

@@ -86,6 +86,22 @@ static void test_cli_renders_default_cloud_png_and_exr(void **state)
     char *stats = slurp(tu_tmp("stats.json"));
     assert_non_null(strstr(stats, "\"interactions_per_pass\""));
     assert_non_null(strstr(stats, "\"seconds_march\""));
+    /* the sparse render grid and the march's counts (issue 6) */
+    double bricks = -1, bricks_total = -1, rays = -1, steps = -1;
+    const char *q;
+    if ((q = strstr(stats, "\"bricks_occupied\": ")))
+        sscanf(q + strlen("\"bricks_occupied\": "), "%lf", &bricks);
+    if ((q = strstr(stats, "\"bricks_total\": ")))
+        sscanf(q + strlen("\"bricks_total\": "), "%lf", &bricks_total);
+    if ((q = strstr(stats, "\"rays_marched\": ")))
+        sscanf(q + strlen("\"rays_marched\": "), "%lf", &rays);
+    if ((q = strstr(stats, "\"steps_per_pixel\": ")))
+        sscanf(q + strlen("\"steps_per_pixel\": "), "%lf", &steps);
+    print_message("  stats: %.0f of %.0f bricks, %.0f rays met the cloud, %.2f samples a pixel\n",
+                  bricks, bricks_total, rays, steps);
+    assert_true(bricks >= 1 && bricks <= bricks_total);
+    assert_true(rays >= opaque && rays <= w * h); /* every opaque pixel's ray met it */
+    assert_true(steps > 0);
     free(stats);
 }
 
