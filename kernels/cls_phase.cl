@@ -58,8 +58,8 @@ static int grid_index(const cls_grid g, int3 c)
  * coordinates c, 0 <= c < CLS_KEY_AXIS, has the key x + y 2^20 + z 2^40; the
  * host lists the occupied ones in ascending key order (z, then y, then x: the
  * order of the former dense index) and fills an open-addressing table with
- * linear probing (host/binning.c, cls__hash_build; the same hash on both
- * sides). Lookups cost one slot read when the table is at most half full. */
+ * linear probing (host/binning.c, hash_new and hash_put; the same hash on both
+ * sides). The table is at most half full: a lookup reads about 1.5 slots. */
 static ulong grid_key(int3 c)
 {
     return (ulong)(uint)c.x | ((ulong)(uint)c.y << CLS_KEY_BITS) |
