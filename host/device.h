@@ -26,7 +26,11 @@ void cls__bins_release(cls_context *ctx, cls__bins *b);
  * stored in bricks of CLS_BRICK^3 nodes: only the bricks with a node within
  * one spacing of a point (nodes.ncells of them). bricks is the hash of brick
  * keys and reach keys (cls_phase.cl, trilinear and region_empty);
- * brick_coord lists the bricks' int4 coordinates. */
+ * brick_coord lists the bricks' int4 coordinates. Bound: a brick is 8^3 x 48
+ * bytes of nodes; the hash holds it and at most 8 reach keys in a table at most
+ * half full, at most 36 slots of 16 bytes (576 bytes, 2.4% of the brick).
+ * Nothing is sized by the bounding box: two clouds 1000 units apart cost the
+ * bricks of two clouds. */
 typedef struct cls__volume {
     cls_grid nodes;
     cls__buf a, b, c, bricks, brick_coord;

@@ -483,6 +483,18 @@ static void test_two_far_apart_clouds_cost_twice_one(void **state)
     assert_true(s2.cells_occupied <= 2.5 * s1.cells_occupied); /* ... what is stored is not */
     assert_true(s2.device_bytes <= 2.5 * s1.device_bytes);
     assert_true(s1.cutoff_radius == s2.cutoff_radius && s1.cell_size == s2.cell_size);
+    /* Determinism through the sparse binning and hashes: solving again gives
+     * the same light bit for bit. */
+    {
+        cls_points_view a;
+        cls_points_get_view(two, &a);
+        float *ci0 = malloc(2 * n * 3 * sizeof *ci0);
+        memcpy(ci0, a.ci, 2 * n * 3 * sizeof *ci0);
+        tu_assert_ok(cls_solve(tu_context(), two, &so, NULL));
+        cls_points_get_view(two, &a);
+        assert_memory_equal(ci0, a.ci, 2 * n * 3 * sizeof *ci0);
+        free(ci0);
+    }
 
     /* Each copy gets the lone cloud's light. The pair's local frame is centred
      * 500 units away, where a float position carries 3e-5 of rounding (2e-4
