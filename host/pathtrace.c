@@ -52,10 +52,11 @@ cls_status cls__medium(const cls_points *pts, const cls_solve_options *medium, d
     return cls__sun_direction(sun, sun_dir);
 }
 
-/* The density channel (D) of the resampled grid, read back; *dmax its maximum. */
+/* The density channel (D) of the resampled grid's stored nodes (occupied
+ * bricks), read back; *dmax its maximum. */
 static cls_status read_density(cls_context *ctx, const cls__volume *vol, float **out, float *dmax)
 {
-    size_t n = (size_t)vol->nodes.ncells;
+    size_t n = (size_t)vol->nodes.ncells * CLS_BRICK_NODES;
     float *a = malloc(n * 16), *d = malloc(n * sizeof *d);
     cls_status s = (a && d) ? CLS_OK : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "density grid: out of host memory");
     if (s == CLS_OK)
@@ -158,7 +159,7 @@ cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__b
     pp.majorant = (float)((double)mp->sigma_e * dmax * 1.0001);
     pp.inv_majorant = pp.majorant > 0 ? 1.0f / pp.majorant : 0.0f;
     if (s == CLS_OK)
-        s = cls__buf_create(ctx, &bd, (size_t)vol->nodes.ncells * sizeof(float), dens,
+        s = cls__buf_create(ctx, &bd, (size_t)vol->nodes.ncells * CLS_BRICK_NODES * sizeof(float), dens,
                             "pathtrace: density grid");
     int ncdf = 1;
     float dummy[4] = {0, 0, 0, 0};
@@ -189,7 +190,7 @@ cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__b
         pp.sample0 = (cls_uint)(o->spp_offset + done);
         pp.samples = (cls_uint)((size_t)(spp - done) < batch ? (size_t)(spp - done) : batch);
         s = cls__set_args(ctx, CLS_K_PATHTRACE, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
-                          &bd.mem, sizeof(cl_mem), &table->mem, sizeof(cl_mem), &bc.mem,
+                          &vol->bricks.mem, sizeof(cl_mem), &bd.mem, sizeof(cl_mem), &table->mem, sizeof(cl_mem), &bc.mem,
                           sizeof *mp, mp, sizeof pp, &pp, sizeof(cl_mem), &bs.mem,
                           sizeof(cl_mem), &be.mem, (size_t)0);
         if (s != CLS_OK)
@@ -272,12 +273,30 @@ static FILE *open_temp(const char *path, char **tmp, cls_status *s)
 cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
                                      const cls__render_setup *su, const char *path)
 {
-    float *dens = NULL, dmax = 0;
-    cls_status s = read_density(ctx, vol, &dens, &dmax);
-    if (s != CLS_OK)
-        return s;
+    /* The file is the dense lattice over the cloud's box (absent bricks are
+     * zero), which any reader can index; refuse what would not fit in memory
+     * as one array rather than write gigabytes of zeros. */
     const cls_grid *g = &vol->nodes;
-    size_t n = (size_t)g->ncells;
+    size_t n = (size_t)g->nx * g->ny * g->nz;
+    if ((double)g->nx * g->ny * g->nz > (double)(1u << 28))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "--export-density %s: the dense grid would have %dx%dx%d nodes (more "
+                         "than 2^28, %.1f GB); export a coarser --spacing or one cloud at a time",
+                         path, g->nx, g->ny, g->nz, 4.0 * g->nx * g->ny * g->nz / 1e9);
+    float *ga = malloc(n * 16), *dens = malloc(n * sizeof *dens), dmax = 0;
+    cls_status s = ga && dens ? CLS_OK
+                              : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "--export-density %s: out of memory", path);
+    if (s == CLS_OK)
+        s = cls__volume_read_dense(ctx, vol, ga, NULL, NULL);
+    for (size_t i = 0; s == CLS_OK && i < n; ++i) {
+        dens[i] = ga[4 * i];
+        dmax = fmaxf(dmax, dens[i]);
+    }
+    free(ga);
+    if (s != CLS_OK) {
+        free(dens);
+        return s;
+    }
     size_t jlen = strlen(path) + 6;
     char *jpath = malloc(jlen);
     unsigned char *buf = malloc(n * 4);

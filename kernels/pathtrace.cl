@@ -63,9 +63,10 @@ static float pt_rand(pt_rng *r)
     return (float)(h >> 8) * (1.0f / 16777216.0f);
 }
 
-static float pt_density(const cls_grid g, __global const float *dens, float3 p)
+static float pt_density(const cls_grid g, __global const uint4 *bricks,
+                        __global const float *dens, float3 p)
 {
-    trilinear_t t = trilinear(g, p);
+    trilinear_t t = trilinear(g, bricks, p);
     float d = 0.0f;
     for (int k = 0; k < 8; ++k)
         if (t.id[k] >= 0)
@@ -88,7 +89,8 @@ static float2 pt_clip(const cls_grid g, float3 o, float3 d)
 
 /* Delta tracking from o along d up to tmax: 1 and the collision distance *tc
  * when a real collision happens before tmax. */
-static int pt_track(const cls_grid g, __global const float *dens, const cls_pt_params pp,
+static int pt_track(const cls_grid g, __global const uint4 *bricks, __global const float *dens,
+                    const cls_pt_params pp,
                     float sigma_e, float3 o, float3 d, float tmax, pt_rng *r, float *tc)
 {
     float t = 0.0f;
@@ -96,7 +98,7 @@ static int pt_track(const cls_grid g, __global const float *dens, const cls_pt_p
         t -= log(1.0f - pt_rand(r)) * pp.inv_majorant;
         if (!(t < tmax))
             return 0;
-        float s = sigma_e * pt_density(g, dens, o + t * d);
+        float s = sigma_e * pt_density(g, bricks, dens, o + t * d);
         if (pt_rand(r) * pp.majorant < s) {
             *tc = t;
             return 1;
@@ -106,7 +108,8 @@ static int pt_track(const cls_grid g, __global const float *dens, const cls_pt_p
 
 /* Ratio tracking: an unbiased estimate of the transmittance from o along d
  * over [0, tmax]. */
-static float pt_transmit(const cls_grid g, __global const float *dens, const cls_pt_params pp,
+static float pt_transmit(const cls_grid g, __global const uint4 *bricks,
+                         __global const float *dens, const cls_pt_params pp,
                          float sigma_e, float3 o, float3 d, float tmax, pt_rng *r)
 {
     float T = 1.0f, t = 0.0f;
@@ -114,7 +117,7 @@ static float pt_transmit(const cls_grid g, __global const float *dens, const cls
         t -= log(1.0f - pt_rand(r)) * pp.inv_majorant;
         if (!(t < tmax))
             return T;
-        float s = sigma_e * pt_density(g, dens, o + t * d);
+        float s = sigma_e * pt_density(g, bricks, dens, o + t * d);
         T *= fmax(1.0f - s * pp.inv_majorant, 0.0f);
         if (T < 0.1f) { /* roulette: keeps the estimate unbiased, ends dark paths */
             if (pt_rand(r) < 0.5f)
@@ -176,7 +179,8 @@ static float3 pt_scatter(__global const float4 *table, __global const float4 *cd
     return pt_turn(d, c, sqrt(fmax(s2, 0.0f)), v);
 }
 
-__kernel void pathtrace(const cls_grid g, __global const float *dens,
+__kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
+                        __global const float *dens,
                         __global const float4 *table, __global const float4 *cdf,
                         const cls_march_params mp, const cls_pt_params pp,
                         __global float *sum, __global uint *events)
@@ -210,7 +214,7 @@ __kernel void pathtrace(const cls_grid g, __global const float *dens,
         r.dim = 0;
         float3 x = eye + rd * span.x;
         float tc;
-        if (!pt_track(g, dens, pp, mp.sigma_e, x, rd, span.y - span.x, &r, &tc))
+        if (!pt_track(g, bricks, dens, pp, mp.sigma_e, x, rd, span.y - span.x, &r, &tc))
             continue;
         alpha += 1.0f;
         x += rd * tc;
@@ -220,7 +224,7 @@ __kernel void pathtrace(const cls_grid g, __global const float *dens,
             w *= pp.albedo;
             if (use_sun) {
                 float3 f = phase_lookup(table, dot(sun_dir, -d));
-                float T = pt_transmit(g, dens, pp, mp.sigma_e, x, -sun_dir,
+                float T = pt_transmit(g, bricks, dens, pp, mp.sigma_e, x, -sun_dir,
                                       pt_clip(g, x, -sun_dir).y, &r);
                 float3 l = w * f * (CLS_INV_4PI * T) * sun;
                 if (depth == 1)
@@ -237,7 +241,7 @@ __kernel void pathtrace(const cls_grid g, __global const float *dens,
             }
             if (depth >= pp.max_events)
                 break;
-            if (!pt_track(g, dens, pp, mp.sigma_e, x, d, pt_clip(g, x, d).y, &r, &tc)) {
+            if (!pt_track(g, bricks, dens, pp, mp.sigma_e, x, d, pt_clip(g, x, d).y, &r, &tc)) {
                 ambient += w * sky;
                 break;
             }
