@@ -37,6 +37,13 @@ struct cls_context {
 /* The phase table for ph, built on first use and cached in the context (a
  * table file is read again when its path changes, not when its contents do). */
 cls_status cls__context_phase_table(cls_context *ctx, const cls_phase *ph, const float **out);
+/* Checks ph and says how the kernels evaluate it (CLS_PHASE_EVAL_*, HG g); the
+ * table (cached per context) only when they read it, else *table = NULL. */
+cls_status cls__context_phase_setup(cls_context *ctx, const cls_phase *ph, const float **table,
+                                     int *eval, float *g);
+/* Bytes of the phase-table buffer for a table from cls__context_phase_setup
+ * (a small unread one for the analytic path). */
+#define CLS__PHASE_BUF_BYTES(table) ((table) ? CLS_PHASE_TABLE_BYTES : (size_t)16)
 
 /* Records a failed OpenCL call (raw code kept in ctx) and returns CLS_ERROR_OPENCL
  * (or CLS_ERROR_DEVICE_OUT_OF_MEMORY for allocation failures). */

@@ -242,6 +242,17 @@ cls_status cls__context_phase_table(cls_context *ctx, const cls_phase *ph, const
     return CLS_OK;
 }
 
+cls_status cls__context_phase_setup(cls_context *ctx, const cls_phase *ph, const float **table,
+                                     int *eval, float *g)
+{
+    if (ph->kind == CLS_PHASE_HG && !(ph->g > -1.0 && ph->g < 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "phase: hg needs an anisotropy g with -1 < g < 1, not %g", ph->g);
+    *eval = cls__phase_eval_mode(ph, g);
+    *table = NULL;
+    return *eval == CLS_PHASE_EVAL_TABLE ? cls__context_phase_table(ctx, ph, table) : CLS_OK;
+}
+
 int cls_context_cl_error(const cls_context *ctx) { return ctx ? ctx->last_cl_error : 0; }
 const char *cls_context_build_log(const cls_context *ctx)
 {

@@ -50,13 +50,15 @@ cls_status cls_phase_parse(const char *spec, cls_phase *out)
         out->kind = CLS_PHASE_ISOTROPIC;
         return CLS_OK;
     }
-    if (!strncmp(spec, "hg:", 3)) {
+    if (!strncmp(spec, "hg:", 3) || !strncmp(spec, "hg-table:", 9)) {
+        const char *num = spec[2] == ':' ? spec + 3 : spec + 9;
         errno = 0;
-        out->g = strtod(spec + 3, &end);
-        if (errno || end == spec + 3 || *end || !(out->g > -1.0 && out->g < 1.0))
+        out->g = strtod(num, &end);
+        if (errno || end == num || *end || !(out->g > -1.0 && out->g < 1.0))
             return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                              "--phase %s: hg needs an anisotropy g with -1 < g < 1", spec);
         out->kind = CLS_PHASE_HG;
+        out->tabulate = spec[2] != ':';
         return CLS_OK;
     }
     if (!strncmp(spec, "draine:", 7)) {
@@ -76,7 +78,7 @@ cls_status cls_phase_parse(const char *spec, cls_phase *out)
         return CLS_OK;
     }
     return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                     "--phase %s: unknown phase (use mie, hg:G, draine:D_UM, table:FILE or isotropic)",
+                     "--phase %s: unknown phase (use mie, hg:G, hg-table:G, draine:D_UM, table:FILE or isotropic)",
                      spec);
 }
 
@@ -359,6 +361,12 @@ static double cone_average(const double *th, const double *f, size_t m, double t
     return den > 0 ? num / den : f[a];
 }
 
+int cls__phase_eval_mode(const cls_phase *ph, float *g)
+{
+    *g = ph->kind == CLS_PHASE_HG ? (float)ph->g : 0.0f;
+    return ph->kind == CLS_PHASE_HG && !ph->tabulate ? CLS_PHASE_EVAL_HG : CLS_PHASE_EVAL_TABLE;
+}
+
 cls_status cls__phase_table(const cls_phase *ph, float *table4)
 {
     cls__phase_csv t = {0};
@@ -414,7 +422,7 @@ cls_status cls__phase_table(const cls_phase *ph, float *table4)
 void cls__phase_format(const cls_phase *ph, char *buf, size_t cap)
 {
     switch (ph->kind) {
-    case CLS_PHASE_HG: snprintf(buf, cap, "hg:%.17g", ph->g); break;
+    case CLS_PHASE_HG: snprintf(buf, cap, "%s:%.17g", ph->tabulate ? "hg-table" : "hg", ph->g); break;
     case CLS_PHASE_DRAINE: snprintf(buf, cap, "draine:%.17g", ph->diameter_um); break;
     case CLS_PHASE_TABLE: snprintf(buf, cap, "table:%s", ph->path ? ph->path : ""); break;
     case CLS_PHASE_ISOTROPIC: snprintf(buf, cap, "isotropic"); break;

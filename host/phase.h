@@ -18,6 +18,9 @@ void cls__phase_free_csv(cls__phase_csv *t);
 /* The angle of table entry i (the kernels' mapping). */
 double cls__phase_theta(int i);
 #define CLS_PHASE_TABLE_BYTES ((size_t)CLS_PHASE_LEVELS * CLS_PHASE_N * 16)
+/* How the kernels evaluate ph (CLS_PHASE_EVAL_*), and the HG g for the
+ * analytic path (0 otherwise). The table is not read in CLS_PHASE_EVAL_HG. */
+int cls__phase_eval_mode(const cls_phase *ph, float *g);
 /* Fills the CLS_PHASE_LEVELS x CLS_PHASE_N float4 entries (cls_shared.h). */
 cls_status cls__phase_table(const cls_phase *ph, float *table4);
 #endif

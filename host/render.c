@@ -172,8 +172,12 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
         return s;
     /* The solve's phase function unless the caller asks for another. */
     const float *table = NULL;
-    s = cls__context_phase_table(ctx, o->phase.kind == CLS_PHASE_DEFAULT ? &pts->phase : &o->phase,
-                                 &table);
+    int eval = CLS_PHASE_EVAL_TABLE;
+    float hg_g = 0.0f;
+    s = cls__context_phase_setup(ctx, o->phase.kind == CLS_PHASE_DEFAULT ? &pts->phase : &o->phase,
+                                 &table, &eval, &hg_g);
+    mp.phase_eval = eval;
+    mp.hg_g = hg_g;
 
     const int n = (int)pts->n;
     cls_render_stats rs;
@@ -216,7 +220,7 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
         s = cls__buf_create(ctx, &lr, (size_t)n * 16, tmp, "render: directions");
     }
     if (s == CLS_OK)
-        s = cls__buf_create(ctx, &tab, CLS_PHASE_TABLE_BYTES, table, "phase table");
+        s = cls__buf_create(ctx, &tab, CLS__PHASE_BUF_BYTES(table), table, "phase table");
     if (s == CLS_OK)
         s = cls__resample(ctx, &pos, &ci, &cd, &lr, n, pts->spacing, lo, hi, &vol);
     rs.seconds_resample = cls__now() - t0;

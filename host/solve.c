@@ -164,9 +164,13 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
     if (s != CLS_OK)
         return s;
     const float *table;
-    s = cls__context_phase_table(ctx, &o->phase, &table);
+    int eval;
+    float hg_g;
+    s = cls__context_phase_setup(ctx, &o->phase, &table, &eval, &hg_g);
     if (s != CLS_OK)
         return s;
+    pp.phase_eval = eval;
+    pp.hg_g = hg_g;
 
     const int n = (int)pts->n;
     const double h = pts->spacing;
@@ -184,7 +188,7 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
     if (s == CLS_OK)
         s = cls__upload_pos(ctx, pts, &b.pos);
     if (s == CLS_OK)
-        s = cls__buf_create(ctx, &b.table, CLS_PHASE_TABLE_BYTES, table, "phase table");
+        s = cls__buf_create(ctx, &b.table, CLS__PHASE_BUF_BYTES(table), table, "phase table");
     if (s == CLS_OK) {
         for (int i = 0; i < n; ++i) {
             host4[4 * i] = (float)sun[0];

@@ -186,7 +186,9 @@ void cls_points_get_view(const cls_points *pts, cls_points_view *out);
 typedef enum cls_phase_kind {
     CLS_PHASE_DEFAULT = 0,    /* the built-in Lorenz-Mie table: cumulus droplets, gamma
                                  distribution r_eff 10 um, v_eff 0.1, 680/550/440 nm    */
-    CLS_PHASE_HG,             /* Henyey-Greenstein, parameter g                       */
+    CLS_PHASE_HG,             /* Henyey-Greenstein, parameter g; the kernels evaluate the
+                                 formula (cone average: HG of g (1 + cos c) / 2) unless
+                                 tabulate is set                                        */
     CLS_PHASE_DRAINE,         /* Jendersie & d'Eon 2023 HG + Draine fit, diameter_um  */
     CLS_PHASE_TABLE,          /* tabulated from a CSV file (theta_deg, r, g, b)       */
     CLS_PHASE_ISOTROPIC
@@ -197,9 +199,13 @@ typedef struct cls_phase {
     double g;                 /* HG */
     double diameter_um;       /* DRAINE, 5..50 */
     const char *path;         /* TABLE */
+    int tabulate;             /* HG: 1 = read the tabulated, cone-averaged table like the
+                                 other kinds instead of the formula; 0 = the formula    */
 } cls_phase;
 
-/* Parse "mie" (the built-in table), "hg:G", "draine:D_UM", "table:FILE" or "isotropic". */
+/* Parse "mie" (the built-in table), "hg:G" (HG formula in the kernels),
+ * "hg-table:G" (the same HG through the kernels' table), "draine:D_UM",
+ * "table:FILE" or "isotropic". */
 cls_status cls_phase_parse(const char *spec, cls_phase *out);
 /* The phase value relative to isotropic (4*pi*p) at angle theta for channel c,
  * evaluated exactly (no table); for TABLE kinds, the table's interpolation. */

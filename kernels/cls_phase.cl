@@ -18,14 +18,9 @@ static float3 phase_level(__global const float4 *table, int level, float c)
     return mix(row[i].xyz, row[i + 1].xyz, t);
 }
 
-/* Level-0 lookup: the sun's disc. */
-static float3 phase_lookup(__global const float4 *table, float c)
-{
-    return phase_level(table, 0, c);
-}
-
 /* Lookup for light arriving from a volume element seen under a cone of
- * half-angle `cone` (radians): blends the two nearest cone levels. */
+ * half-angle `cone` (radians): blends the two nearest cone levels. A cone of
+ * CLS_PHASE_CONE0 is level 0, the sun's disc. */
 static float3 phase_cone(__global const float4 *table, float c, float cone)
 {
     float lf = clamp(log2(cone * (1.0f / CLS_PHASE_CONE0)), 0.0f,
@@ -36,6 +31,33 @@ static float3 phase_cone(__global const float4 *table, float c, float cone)
     if (l + 1 >= CLS_PHASE_LEVELS || t == 0.0f)
         return a;
     return mix(a, phase_level(table, l + 1, c), t);
+}
+
+/* Henyey-Greenstein relative to isotropic: 4 pi p_HG(cos theta = c). */
+static float hg_rel(float g, float c)
+{
+    float d = fmax(1.0f + g * g - 2.0f * g * c, 1e-12f);
+    return (1.0f - g * g) / (d * sqrt(d));
+}
+
+/* HG averaged over a cone of half-angle `cone`, approximated by HG with the
+ * cone-averaged first moment: averaging over a cap of half-angle c multiplies
+ * the first Legendre moment g by (1 + cos c) / 2, and HG keeps normalisation.
+ * The cone is clamped to the table's level range so that both paths widen the
+ * lobe alike. Higher moments are attenuated less than by the true average, so
+ * for strong forward scattering and wide cones the peak is too high (host/phase.c
+ * and tests/test_kernels.c state by how much). */
+static float3 phase_cone_hg(float g, float c, float cone)
+{
+    cone = clamp(cone, CLS_PHASE_CONE0, CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1)));
+    return (float3)(hg_rel(g * 0.5f * (1.0f + cos(cone)), clamp(c, -1.0f, 1.0f)));
+}
+
+/* The phase function for light spread over `cone`, by the evaluation mode. */
+static float3 phase_eval_cone(__global const float4 *table, int eval, float g, float c,
+                              float cone)
+{
+    return eval == CLS_PHASE_EVAL_HG ? phase_cone_hg(g, c, cone) : phase_cone(table, c, cone);
 }
 
 static float lum3(float3 v)

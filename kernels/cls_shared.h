@@ -35,6 +35,12 @@ typedef float cls_float;
 #define CLS_PHASE_LEVELS 8
 #define CLS_PHASE_CONE0 0.004651f
 
+/* How the kernels evaluate the phase function: from the table above, or, for
+ * Henyey-Greenstein (--phase hg:G), from the HG formula with parameter hg_g.
+ * The analytic path replaces the cone average by HG with g (1 + cos c) / 2,
+ * the exact cone-averaged first moment (cls_phase.cl). */
+enum { CLS_PHASE_EVAL_TABLE = 0, CLS_PHASE_EVAL_HG = 1 };
+
 /* Work-group sizes. The scattering pass and the scan use local memory sized by
  * these, so they are compile-time constants of the program. */
 #define CLS_WG_SCATTER 64
@@ -78,6 +84,8 @@ typedef struct cls_pass_params {
     cls_int lsum_form;        /* CLS_LSUMF_*                                         */
     cls_int reach;            /* neighbour cells visited in each direction           */
     cls_int n;                /* number of points                                    */
+    cls_float hg_g;           /* HG anisotropy when phase_eval is CLS_PHASE_EVAL_HG  */
+    cls_int phase_eval;       /* CLS_PHASE_EVAL_*                                    */
 } cls_pass_params;
 
 typedef struct cls_march_params {
@@ -94,6 +102,8 @@ typedef struct cls_march_params {
     cls_float scatter_cone;   /* cone half-angle of the gathered light's direction */
     cls_int resultant_cone;   /* 1: R is a mean resultant length (orders): widen by acos R */
     cls_int width, height;
+    cls_float hg_g;           /* HG anisotropy when phase_eval is CLS_PHASE_EVAL_HG  */
+    cls_int phase_eval;       /* CLS_PHASE_EVAL_*                                    */
 } cls_march_params;
 
 typedef struct cls_direct_params {
@@ -105,8 +115,8 @@ typedef struct cls_direct_params {
 
 #ifndef __OPENCL_C_VERSION__
 _Static_assert(sizeof(cls_grid) == 36, "cls_grid layout");
-_Static_assert(sizeof(cls_pass_params) == 40, "cls_pass_params layout");
-_Static_assert(sizeof(cls_march_params) == 116, "cls_march_params layout");
+_Static_assert(sizeof(cls_pass_params) == 48, "cls_pass_params layout");
+_Static_assert(sizeof(cls_march_params) == 124, "cls_march_params layout");
 _Static_assert(sizeof(cls_direct_params) == 24, "cls_direct_params layout");
 #endif
 

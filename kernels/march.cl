@@ -40,7 +40,8 @@ static sample_t march_sample(const cls_grid g, __global const float4 *ga,
     /* The gathered light arrives from neighbours spread over a cone, so its
      * Mie lobe is the phase function averaged over that cone. */
     float cone = mp.resultant_cone ? fmax(mp.scatter_cone, acos(r)) : mp.scatter_cone;
-    float3 am = ll > 0.0f ? phase_cone(table, dot(c.xyz / ll, to_eye), cone) : (float3)(1.0f);
+    float3 am = ll > 0.0f ? phase_eval_cone(table, mp.phase_eval, mp.hg_g, dot(c.xyz / ll, to_eye), cone)
+                          : (float3)(1.0f);
     float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
     s.direct = k * mp.mie_scale * am_sun * a.y * sun; /* D Cd: equal channels */
     s.mie = k * mp.mie_scale * am * r * b.xyz * sun;
@@ -61,7 +62,8 @@ __kernel void march(const cls_grid g, __global const float4 *ga, __global const 
     float3 rd = normalize((float3)(mp.fx, mp.fy, mp.fz) + sx * (float3)(mp.rx, mp.ry, mp.rz) +
                           sy * (float3)(mp.ux, mp.uy, mp.uz));
     float3 to_eye = -rd;
-    float3 am_sun = phase_lookup(table, dot((float3)(mp.sx, mp.sy, mp.sz), to_eye));
+    float3 am_sun = phase_eval_cone(table, mp.phase_eval, mp.hg_g,
+                                    dot((float3)(mp.sx, mp.sy, mp.sz), to_eye), CLS_PHASE_CONE0);
 
     /* Clip the ray to the grid's box (slab test). */
     float3 lo = (float3)(g.ox, g.oy, g.oz);

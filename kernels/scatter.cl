@@ -92,7 +92,7 @@ void scatter_pass(__global const float4 *pos, __global const float4 *lr,
                         float cone = pp.a / d; /* ~ the half-angle, a/d < 0.62 */
                         if (pp.mode == CLS_MODE_ORDERS)
                             cone = fmax(cone, acos(ls.w));
-                        am = phase_cone(table, dot(ls.xyz, w), cone);
+                        am = phase_eval_cone(table, pp.phase_eval, pp.hg_g, dot(ls.xyz, w), cone);
                     } else {
                         am = (float3)(1.0f); /* coincident: no direction, isotropic */
                     }

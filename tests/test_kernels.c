@@ -237,6 +237,27 @@ static void ref_phase_cone(const float *table, double c, double cone, double out
         out[ch] += (b[ch] - out[ch]) * t;
 }
 
+/* The kernels' analytic HG path (cls_phase.cl, CLS_PHASE_EVAL_HG) in double:
+ * HG with g (1 + cos cone) / 2, the cone clamped to the table's level range. */
+static void ref_phase_cone_hg(double g, double c, double cone, double out[3])
+{
+    double lo = (double)CLS_PHASE_CONE0, hi = lo * (1 << (CLS_PHASE_LEVELS - 1));
+    cone = cone < lo ? lo : cone > hi ? hi : cone;
+    c = c > 1.0 ? 1.0 : c < -1.0 ? -1.0 : c;
+    double gc = g * 0.5 * (1.0 + cos(cone)), d = 1.0 + gc * gc - 2.0 * gc * c;
+    out[0] = out[1] = out[2] = (1.0 - gc * gc) / (d * sqrt(d));
+}
+
+/* The lookup by the params' evaluation mode (kernels/cls_phase.cl phase_eval_cone). */
+static void ref_phase_eval(const float *table, int eval, double g, double c, double cone,
+                           double out[3])
+{
+    if (eval == CLS_PHASE_EVAL_HG)
+        ref_phase_cone_hg(g, c, cone, out);
+    else
+        ref_phase_cone(table, c, cone, out);
+}
+
 /* Trilinear interpolation of a float4 node grid (nodes at origin + i * cell,
  * zero outside), like density_at (direct.cl) and march_sample (march.cl). */
 static void ref_trilinear4(const cls_grid *g, const float *grid4, const double p[3], double out[4])
@@ -653,13 +674,13 @@ static void ref_scatter(const scatter_case *sc, const cls_pass_params *pp, const
                 if (orders)
                     cone = fmax(cone, acos(R));
                 double cth = dot3(L, wd), lo3[3], hi3[3];
-                ref_phase_cone(table, cth, cone, am);
+                ref_phase_eval(table, pp->phase_eval, pp->hg_g, cth, cone, am);
                 /* The kernel's float cos(theta) is good to a few ulps of 1 only:
                  * near the forward direction acos() then moves theta by
                  * dc / sin(theta), and where the table is steep (up to 2% an
                  * entry) that moves the phase value. dam bounds that change. */
-                ref_phase_cone(table, cth - COS_ULPS, cone, lo3);
-                ref_phase_cone(table, cth + COS_ULPS, cone, hi3);
+                ref_phase_eval(table, pp->phase_eval, pp->hg_g, cth - COS_ULPS, cone, lo3);
+                ref_phase_eval(table, pp->phase_eval, pp->hg_g, cth + COS_ULPS, cone, hi3);
                 for (int c = 0; c < 3; ++c)
                     dam[c] = fmax(fabs(lo3[c] - am[c]), fabs(hi3[c] - am[c]));
             }
@@ -780,17 +801,21 @@ static void run_scatter_mode(int mode)
     float *co4 = xcalloc((size_t)n, 16), *ls4 = xcalloc((size_t)n, 16);
     uint32_t *pairs = xcalloc((size_t)n, 4);
     static const struct {
-        int table;
+        int table, eval;
         const char *name;
-    } tabs[2] = {{TAB_HG07, "hg 0.7"}, {TAB_DEFAULT, "hg+draine 20 um"}};
+    } tabs[3] = {{TAB_HG07, CLS_PHASE_EVAL_TABLE, "hg 0.7"},
+                 {TAB_DEFAULT, CLS_PHASE_EVAL_TABLE, "hg+draine 20 um"},
+                 {TAB_HG07, CLS_PHASE_EVAL_HG, "hg 0.7 formula"}};
     /* Cells of the cutoff (27 cells), of half and of a third of it: reach 3
      * also exercises the skip of cells whose nearest point is beyond r_c. */
     static const int reaches[3] = {1, 2, 3};
-    for (int t = 0; t < 2; ++t) {
+    for (int t = 0; t < 3; ++t) {
         const float *table = phase_table(tabs[t].table);
         for (int form = 0; form < 2; ++form) {
             cls_pass_params pp = sc.pp;
             pp.mode = mode;
+            pp.phase_eval = tabs[t].eval;
+            pp.hg_g = tabs[t].eval == CLS_PHASE_EVAL_HG ? 0.7f : 0.0f;
             pp.lsum_form = form == 0 ? CLS_LSUMF_ARRIVING : CLS_LSUMF_PRINTED;
             scatter_ref ref;
             ref_scatter(&sc, &pp, table, &ref);
@@ -1212,7 +1237,7 @@ static msample ref_march_sample(const march_case *m, const double p[3], const do
     double am[3] = {1, 1, 1};
     if (ll > 0) {
         double l[3] = {c[0] / ll, c[1] / ll, c[2] / ll};
-        ref_phase_cone(m->table, dot3(l, to_eye), cone, am);
+        ref_phase_eval(m->table, mp->phase_eval, mp->hg_g, dot3(l, to_eye), cone, am);
     }
     const double sun[3] = {mp->sun_r, mp->sun_g, mp->sun_b};
     for (int ch = 0; ch < 3; ++ch) {
@@ -1240,7 +1265,8 @@ static int ref_march_pixel(const march_case *m, int px, int py, int steps_delta,
     const double to_eye[3] = {-rd[0], -rd[1], -rd[2]};
     const double sund[3] = {mp->sx, mp->sy, mp->sz};
     double am_sun[3];
-    ref_phase_level(m->table, 0, dot3(sund, to_eye), am_sun);
+    ref_phase_eval(m->table, mp->phase_eval, mp->hg_g, dot3(sund, to_eye), (double)CLS_PHASE_CONE0,
+                   am_sun);
     const float lo[3] = {g->ox, g->oy, g->oz};
     const int nn[3] = {g->nx, g->ny, g->nz};
     double tmin = 0.0, tmax = INFINITY;
@@ -1444,6 +1470,10 @@ static void test_march_matches_reference_camera_inside_box(void **state)
     march_common_params(&m, 1);
     m.mp.step = 0.037f;
     run_march("march, camera inside the box", &m, 0);
+    /* the same with the HG formula instead of the table */
+    m.mp.phase_eval = CLS_PHASE_EVAL_HG;
+    m.mp.hg_g = 0.7f;
+    run_march("march, camera inside the box, hg formula", &m, 0);
     free_march_case(&m);
 }
 
@@ -1541,6 +1571,70 @@ static void test_phase_table_hg_normalised_and_smoothed(void **state)
     ph.kind = CLS_PHASE_HG;
     ph.g = 0.85;
     check_phase_table("phase table hg 0.85", TAB_HG085, &ph, 180);
+}
+
+/* The analytic path's cone average (HG of g (1 + cos c) / 2, the exact first
+ * moment) against the table's cone-averaged levels, which integrate HG over
+ * each cap (host/phase.c), at every table angle: the largest relative error
+ * and the fraction of the light the approximation puts in the wrong place
+ * (half the integral of |approx - table| over the sphere, from
+ * table_integral's rule). A single HG keeps the first moment but attenuates
+ * the higher moments less than a cap does, so its forward peak is too high
+ * for cones comparable to the lobe's width (1 - g radians). The bounds are the
+ * measured values plus 10 %: a change of the formula or the table shows. */
+static void check_hg_formula_levels(double g, int which, const double max_rel[CLS_PHASE_LEVELS],
+                                    const double max_moved[CLS_PHASE_LEVELS])
+{
+    const float *table = phase_table(which);
+    char label[64];
+    snprintf(label, sizeof label, "hg %.2f formula vs table levels", g);
+    chk c;
+    chk_init(&c, label);
+    float *diff = xcalloc((size_t)CLS_PHASE_N, 16);
+    for (int l = 0; l < CLS_PHASE_LEVELS; ++l) {
+        const float *row = table + (size_t)4 * CLS_PHASE_N * l;
+        double cone = (double)CLS_PHASE_CONE0 * ldexp(1.0, l), worst = 0;
+        int at = 0;
+        for (int i = 0; i < CLS_PHASE_N; ++i) {
+            double v[3];
+            ref_phase_cone_hg(g, cos(table_theta(i)), cone, v);
+            double rel = fabs(v[0] / row[4 * i] - 1.0);
+            if (rel > worst) {
+                worst = rel;
+                at = i;
+            }
+            diff[4 * i] = (float)fabs(v[0] - row[4 * i]);
+        }
+        double moved = 0.5 * table_integral(diff, 0);
+        print_message("  %s: level %d (cone %.2f deg): max relative %.3e at %.2f deg, "
+                      "light moved %.3e\n",
+                      label, l, cone * 180.0 / PI, worst, table_theta(at) * 180.0 / PI, moved);
+        chk_near(&c, "max relative error", (size_t)l, worst, 0.0, max_rel[l], 0.0);
+        chk_near(&c, "light moved", (size_t)l, moved, 0.0, max_moved[l], 0.0);
+    }
+    free(diff);
+    chk_finish(&c);
+}
+
+static void test_hg_formula_cone_average_vs_table(void **state)
+{
+    (void)state;
+    /* Measured (PoCL and host agree: this is double arithmetic on the float
+     * table): the error grows as cone^2, about 6.3 cone^2 (g 0.7) and
+     * 25 cone^2 (g 0.85) relative at the forward peak, so it is within 1 % for
+     * cones up to 2.1 degrees (g 0.7) and 1.1 degrees (g 0.85); at the widest
+     * cone (34 degrees) the formula's peak is 1.9 (g 0.7) and 3.9 (g 0.85)
+     * times the cap average and moves 10 % and 24 % of the light. */
+    const double rel07[CLS_PHASE_LEVELS] = {1.1e-4, 4.4e-4, 1.8e-3, 7.0e-3,
+                                            2.8e-2, 0.106, 0.371, 0.959};
+    const double mov07[CLS_PHASE_LEVELS] = {1.2e-5, 4.7e-5, 1.9e-4, 7.4e-4,
+                                            2.9e-3, 1.13e-2, 3.96e-2, 0.106};
+    const double rel085[CLS_PHASE_LEVELS] = {6.1e-4, 2.5e-3, 9.7e-3, 3.9e-2,
+                                             0.150, 0.546, 1.66, 3.14};
+    const double mov085[CLS_PHASE_LEVELS] = {5.9e-5, 2.4e-4, 9.5e-4, 3.8e-3,
+                                             1.46e-2, 5.2e-2, 0.145, 0.260};
+    check_hg_formula_levels(0.7, TAB_HG07, rel07, mov07);
+    check_hg_formula_levels(0.85, TAB_HG085, rel085, mov085);
 }
 
 static void test_phase_table_default_draine_normalised_and_smoothed(void **state)
@@ -1783,6 +1877,7 @@ int main(void)
         cmocka_unit_test(test_march_matches_reference_camera_inside_box),
         cmocka_unit_test(test_phase_table_hg_normalised_and_smoothed),
         cmocka_unit_test(test_phase_table_default_draine_normalised_and_smoothed),
+        cmocka_unit_test(test_hg_formula_cone_average_vs_table),
         cmocka_unit_test(test_phase_table_builtin_mie_normalised_and_smoothed),
         cmocka_unit_test(test_phase_table_isotropic_is_one),
         cmocka_unit_test(test_resample_matches_tent_weights),

@@ -3,6 +3,7 @@
 #include "testutil.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -426,6 +427,101 @@ static void test_render_values_finite_and_bounded(void **state)
     cls_points_destroy(pts);
 }
 
+/* The analytic Henyey-Greenstein path (hg:G, the formula in the kernels)
+ * against the same HG read from the cone-averaged table (hg-table:G): solve
+ * and render the default cloud both ways. The two differ by the table's
+ * interpolation (0.2 %) and by the analytic cone average, which keeps the
+ * first moment exactly but not the peak (tests/test_kernels.c measures it per
+ * cone); the scattered light Co sums many neighbours, so the pass compares the
+ * total and the points' mean relative difference, and the image its pixels. */
+static void hg_paths(double g, int passes, double *co_tot_rel, double *co_mean_rel,
+                     double *px_max_rel, double *px_sum_rel)
+{
+    char spec[2][64];
+    snprintf(spec[0], sizeof spec[0], "hg:%g", g);
+    snprintf(spec[1], sizeof spec[1], "hg-table:%g", g);
+    cls_points *pts[2];
+    cls_image *img[2];
+    for (int k = 0; k < 2; ++k) {
+        pts[k] = default_cloud(1.0 / 20);
+        cls_solve_options so = {0};
+        so.passes = passes;
+        tu_assert_ok(cls_phase_parse(spec[k], &so.phase));
+        assert_int_equal(so.phase.tabulate, k);
+        tu_assert_ok(cls_solve(tu_context(), pts[k], &so, NULL));
+        img[k] = render_front(pts[k], 64, 48);
+    }
+    cls_points_view v[2];
+    cls_points_get_view(pts[0], &v[0]);
+    cls_points_get_view(pts[1], &v[1]);
+    assert_int_equal(v[0].n, v[1].n);
+    double ta = 0, tb = 0, mean = 0;
+    size_t cnt = 0;
+    for (size_t i = 0; i < 3 * v[0].n; ++i) {
+        double a = v[0].co[i], b = v[1].co[i];
+        ta += a;
+        tb += b;
+        if (b > 0) {
+            mean += fabs(a - b) / b;
+            ++cnt;
+        }
+    }
+    assert_true(cnt > 0 && tb > 0);
+    *co_tot_rel = fabs(ta - tb) / tb;
+    *co_mean_rel = mean / cnt;
+    const float *pa = cls_image_pixels_const(img[0]), *pb = cls_image_pixels_const(img[1]);
+    double peak = 0, mx = 0, sa = 0, sb = 0;
+    for (size_t i = 0; i < (size_t)64 * 48; ++i)
+        for (int c = 0; c < 3; ++c)
+            peak = fmax(peak, pb[i * CLS_CHANNELS + c]);
+    assert_true(peak > 0);
+    for (size_t i = 0; i < (size_t)64 * 48; ++i)
+        for (int c = 0; c < 3; ++c) {
+            double a = pa[i * CLS_CHANNELS + c], b = pb[i * CLS_CHANNELS + c];
+            mx = fmax(mx, fabs(a - b) / peak);
+            sa += a;
+            sb += b;
+        }
+    *px_max_rel = mx;
+    *px_sum_rel = fabs(sa - sb) / sb;
+    for (int k = 0; k < 2; ++k) {
+        cls_image_destroy(img[k]);
+        cls_points_destroy(pts[k]);
+    }
+}
+
+static void test_hg_formula_matches_hg_table(void **state)
+{
+    (void)state;
+    /* g 0.5: the formula's cone average is within 2 % of the cap average up
+     * to 17 degrees (test_kernels.c), and measured differences are Co 0.53 %
+     * in total and 0.61 % on average, the image 3.6 % of its peak at the worst
+     * pixel and 0.9 % in sum: bounds 1 %, 1 %, 5 %, 1.5 %. */
+    double tot, mean, pxmax, pxsum;
+    hg_paths(0.5, 3, &tot, &mean, &pxmax, &pxsum);
+    print_message("hg 0.50: Co total %.3e, Co mean %.3e; image max %.3e of peak, sum %.3e\n", tot,
+                  mean, pxmax, pxsum);
+    assert_true(tot < 0.01 && mean < 0.01 && pxmax < 0.05 && pxsum < 0.015);
+    /* g 0.85, a cloud's g: the single HG overstates the forward peak at wide
+     * cones (up to 3.9 times at 34 degrees), which the orders iteration uses
+     * where the light has spread (acos R). Measured: Co 14.4 % in total and
+     * 13.5 % on average, the image 58 % of its peak at the worst pixel and
+     * 8.1 % in sum. The bounds are those plus about 10 %, so this documents
+     * the limit of the analytic path and catches a change of it. */
+    hg_paths(0.85, 3, &tot, &mean, &pxmax, &pxsum);
+    print_message("hg 0.85: Co total %.3e, Co mean %.3e; image max %.3e of peak, sum %.3e\n", tot,
+                  mean, pxmax, pxsum);
+    assert_true(tot < 0.16 && mean < 0.15 && pxmax < 0.65 && pxsum < 0.09);
+    /* an HG g the formula cannot take is refused, through the API too */
+    cls_points *pts = default_cloud(1.0 / 12);
+    cls_solve_options so = {0};
+    so.phase.kind = CLS_PHASE_HG;
+    so.phase.g = 1.5;
+    assert_int_equal(cls_solve(tu_context(), pts, &so, NULL), CLS_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(cls_last_error(), "hg needs an anisotropy g"));
+    cls_points_destroy(pts);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -438,6 +534,7 @@ int main(void)
         cmocka_unit_test(test_glory_red_ring_outside_blue),
         cmocka_unit_test(test_two_runs_bitwise_identical),
         cmocka_unit_test(test_render_values_finite_and_bounded),
+        cmocka_unit_test(test_hg_formula_matches_hg_table),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }
