@@ -5,6 +5,7 @@
  * worthless.
  *
  *   cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick]
+ *             [--phase-cost-only] [--phase-g G]
  *
  * Progress goes to stderr, the table to stdout. */
 #ifndef _GNU_SOURCE
@@ -494,6 +495,126 @@ static void warm_up(cls_context *ctx)
     cls_scene_destroy(scene);
 }
 
+/* ----------------------------------------- HG formula against the table */
+
+/* The cost of the phase lookup: the same cloud and the same HG g with the
+ * kernels reading the cone-averaged table (hg-table:G) and evaluating the HG
+ * formula (hg:G), interleaved run by run so that drift of a shared machine
+ * hits both alike. Three figures a path: one scattering pass alone on the
+ * direct light (cls__scatter_pass_host), the s/pass of a full solve (4 passes,
+ * scatter + update) and the march of a 640x480 render of the same solved
+ * points (resample excluded: it reads no phase function). */
+static void phase_cost_report(cls_context *ctx, const cls_scene *scene, int rel_den, int repeats,
+                              double g)
+{
+    const int reps = repeats < 5 ? 5 : repeats;
+    cls_points_options popt = {0};
+    popt.spacing_rel = 1.0 / rel_den;
+    cls_points *pts = NULL;
+    check(cls_points_create(scene, &popt, &pts), "cls_points_create");
+    const int n = (int)cls_points_count(pts);
+    const double h = cls_points_spacing(pts);
+    cls_solve_options dopt = {0};
+    dopt.passes = CLS_PASSES_NONE;
+    check(cls_solve(ctx, pts, &dopt, NULL), "cls_solve (direct light only)");
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    float *pos4 = xmalloc((size_t)n * 16), *lr4 = xmalloc((size_t)n * 16);
+    float *c4 = xmalloc((size_t)n * 16), *co4 = xmalloc((size_t)n * 16);
+    float *ls4 = xmalloc((size_t)n * 16);
+    uint32_t *pairs = xmalloc((size_t)n * 4);
+    for (int i = 0; i < n; ++i) {
+        for (int k = 0; k < 3; ++k) {
+            pos4[4 * i + k] = v.p[3 * i + k];
+            lr4[4 * i + k] = (float)pts->sun_dir[k];
+            c4[4 * i + k] = v.cd[3 * i + k];
+        }
+        pos4[4 * i + 3] = v.d[i];
+        lr4[4 * i + 3] = 1.0f;
+        c4[4 * i + 3] = 0.0f;
+    }
+    char spec[2][48];
+    snprintf(spec[0], sizeof spec[0], "hg-table:%g", g);
+    snprintf(spec[1], sizeof spec[1], "hg:%g", g);
+    cls_phase ph[2];
+    for (int k = 0; k < 2; ++k)
+        check(cls_phase_parse(spec[k], &ph[k]), "cls_phase_parse");
+    float *table = xmalloc(CLS_PHASE_TABLE_BYTES);
+    check(cls__phase_table(&ph[0], table), "phase table");
+    double *tk[2], *ts[2], *tr[2], total[2] = {0, 0};
+    for (int k = 0; k < 2; ++k) {
+        tk[k] = xmalloc(sizeof(double) * (size_t)reps);
+        ts[k] = xmalloc(sizeof(double) * (size_t)reps);
+        tr[k] = xmalloc(sizeof(double) * (size_t)reps);
+    }
+    cls_solve_options sopt = {0};
+    sopt.passes = 4;
+    cls_pass_params pp;
+    double rc;
+    check(cls__solve_settings(pts, &sopt, &pp, &rc), "pass settings");
+    pp.reach = 1;
+    for (int r = 0; r < reps; ++r)
+        for (int k = 0; k < 2; ++k) {
+            progress("phase cost 1/%d: %s, run %d/%d", rel_den, spec[k], r + 1, reps);
+            pp.phase_eval = k ? CLS_PHASE_EVAL_HG : CLS_PHASE_EVAL_TABLE;
+            pp.hg_g = (float)g;
+            check(cls__scatter_pass_host(ctx, n, pos4, lr4, c4, &pp, fmax(rc, h), table, co4, ls4,
+                                         pairs, &tk[k][r]),
+                  "kernel pass (cls__scatter_pass_host)");
+            if (r == 0)
+                for (int i = 0; i < n; ++i)
+                    total[k] += co4[4 * i] + co4[4 * i + 1] + co4[4 * i + 2];
+            sopt.phase = ph[k];
+            cls_solve_stats st;
+            check(cls_solve(ctx, pts, &sopt, &st), "cls_solve");
+            ts[k][r] = st.seconds_per_pass;
+        }
+    /* Render the same solved points both ways: only the march's phase differs. */
+    sopt.phase = ph[0];
+    check(cls_solve(ctx, pts, &sopt, NULL), "cls_solve");
+    for (int r = 0; r < reps; ++r)
+        for (int k = 0; k < 2; ++k) {
+            cls_render_options ropt = {0};
+            ropt.width = 640;
+            ropt.height = 480;
+            ropt.phase = ph[k];
+            cls_image *img = NULL;
+            cls_render_stats rs;
+            check(cls_render(ctx, pts, &ropt, &img, &rs), "cls_render");
+            cls_image_destroy(img);
+            tr[k][r] = rs.seconds_march;
+        }
+    double mk[2], ms[2], mr[2];
+    for (int k = 0; k < 2; ++k) {
+        mk[k] = median(tk[k], reps);
+        ms[k] = median(ts[k], reps);
+        mr[k] = median(tr[k], reps);
+    }
+    printf("\nPhase lookup cost: the default cloud at 1/%d (%d points), HG g = %g, medians of %d "
+           "interleaved runs\n", rel_den, n, g, reps);
+    printf("%-34s %14s %14s %18s\n", "", "table s", "formula s", "table / formula");
+    printf("%-34s %14.4f %14.4f %18.3f\n", "scattering pass alone (kernel)", mk[0], mk[1],
+           mk[0] / mk[1]);
+    printf("%-34s %14.4f %14.4f %18.3f\n", "solve s/pass (4 passes, + update)", ms[0], ms[1],
+           ms[0] / ms[1]);
+    printf("%-34s %14.4f %14.4f %18.3f\n", "render march 640x480", mr[0], mr[1], mr[0] / mr[1]);
+    printf("(first pass total Co: table %.6g, formula %.6g, relative difference %.3g)\n",
+           total[0], total[1], fabs(total[1] - total[0]) / total[0]);
+    for (int k = 0; k < 2; ++k) {
+        free(tk[k]);
+        free(ts[k]);
+        free(tr[k]);
+    }
+    free(table);
+    free(pos4);
+    free(lr4);
+    free(c4);
+    free(co4);
+    free(ls4);
+    free(pairs);
+    cls_points_destroy(pts);
+}
+
 /* ------------------------------------------------------------------ main */
 
 /* The Lorenz-Mie table: the solver's time for the default table, the memory
@@ -545,11 +666,14 @@ static void mie_report(void)
 
 static const char *const usage_text =
     "usage: cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick]\n"
-    "                 [--cloop-budget S]\n"
+    "                 [--cloop-budget S] [--phase-cost-only] [--phase-g G]\n"
     "  --bunny PATH   also benchmark a glTF model (e.g. the Stanford bunny .glb)\n"
     "  --repeats N    runs of each timed stage; the median is reported (default 3)\n"
     "  --threads T    threads of the reference C loop (default: online CPUs)\n"
     "  --quick        coarser spacings (1/24 and 1/32 instead of 1/32 and 1/40)\n"
+    "  --phase-cost-only  only the phase lookup cost: HG through the table against the\n"
+    "                 HG formula (pass, solve and render), on the cloud at the first spacing\n"
+    "  --phase-g G    the HG g of that comparison (default 0.85)\n"
     "  --cloop-budget S  time the O(n^2) C loop on every k-th destination when all of\n"
     "                 them would take longer than S seconds (default 45)\n";
 
@@ -568,7 +692,8 @@ static int parse_int(const char *s, const char *opt, int lo)
 int main(int argc, char **argv)
 {
     const char *bunny = NULL;
-    int repeats = 3, quick = 0;
+    int repeats = 3, quick = 0, phase_only = 0;
+    double phase_g = 0.85;
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int threads = ncpu > 0 ? (int)ncpu : 1;
     for (int i = 1; i < argc; ++i) {
@@ -589,6 +714,17 @@ int main(int argc, char **argv)
             g_cloop_budget = v ? strtod(v, &end) : 0;
             if (!v || end == v || *end != '\0' || !(g_cloop_budget > 0) || !isfinite(g_cloop_budget)) {
                 fprintf(stderr, "cls_bench: error: --cloop-budget needs seconds > 0 (got %s)\n%s",
+                        v ? v : "nothing", usage_text);
+                return 2;
+            }
+        } else if (!strcmp(a, "--phase-cost-only")) {
+            phase_only = 1;
+        } else if (!strcmp(a, "--phase-g")) {
+            const char *v = ++i < argc ? argv[i] : NULL;
+            char *end = NULL;
+            phase_g = v ? strtod(v, &end) : NAN;
+            if (!v || *end || !(phase_g > -1 && phase_g < 1)) {
+                fprintf(stderr, "cls_bench: error: --phase-g needs -1 < G < 1 (got %s)\n%s",
                         v ? v : "nothing", usage_text);
                 return 2;
             }
@@ -625,6 +761,16 @@ int main(int argc, char **argv)
     check(s, "cls_context_create");
     warm_up(ctx);
 
+    if (phase_only) {
+        printf("clscatter benchmark: device %s (%s)\n", cls_context_device_name(ctx),
+               cls_context_platform_name(ctx));
+        phase_cost_report(ctx, cloud, dens[0], repeats, phase_g);
+        fflush(stdout);
+        cls_context_destroy(ctx);
+        cls_scene_destroy(model);
+        cls_scene_destroy(cloud);
+        return 0;
+    }
     int ncases = bunny ? 4 : 2;
     case_result res[4];
     for (int c = 0; c < ncases; ++c)
@@ -678,6 +824,7 @@ int main(int argc, char **argv)
             printf("WARNING: %s 1/%d: pair counts differ (see above)\n", r->name, r->rel_den);
     }
     mie_report();
+    phase_cost_report(ctx, cloud, dens[0], repeats, phase_g);
     fflush(stdout);
     cls_context_destroy(ctx);
     cls_scene_destroy(model);

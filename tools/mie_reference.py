@@ -3,6 +3,8 @@
 
     python3 -m pip install miepython==3.3.0     # numpy comes with it
     python3 tools/mie_reference.py -o tests/data/mie_reference.csv
+    MIEPYTHON_USE_JIT=1 python3 tools/mie_reference.py --distribution \
+        -o tests/data/mie_distribution_reference.csv [--step 1/512] [--jobs 2]
 
 Writes one row per sphere: x, m_re, m_im, Q_ext, Q_sca, g and the normalised
 phase function p(theta) (per steradian; its integral over the sphere is 1) at
@@ -26,6 +28,19 @@ Before writing, the script checks miepython itself:
     Gauss-Legendre rule in theta (40,000 points; to 1e-9), and p(0) against the optical
     theorem form |S(0)|^2 / (pi x^2 Q_sca) with Re S(0) = x^2 Q_ext / 4.
 It stops with an error if any check fails.
+
+--distribution writes the default droplet distribution instead (host/mie.c):
+the gamma distribution of Hansen & Travis, n(r) ~ r^((1-3v)/v) exp(-r/(r_eff v)),
+r_eff 10 um, v_eff 0.1, cut where n(r) r^2 is exp(-20) of its peak, at 680, 550
+and 440 nm with water's index from Hale & Querry (1973) (n linear, k log-linear
+between the 25 nm rows, as host/mie.c). The radius integral is independent of
+the C solver's: a plain trapezoid rule with an equal step in size parameter
+over the whole range (the C code uses a weight-adapted step), one miepython
+call per radius. The same sum with every other radius (twice the step) is
+written beside it: their difference is the reference's own sampling error
+estimate, per angle. One row per wavelength: 4 pi p(theta) at DIST_ANGLES_DEG,
+g and Q_ext, then the same at twice the step. MIEPYTHON_USE_JIT=1 (numba)
+makes it ~100x faster.
 """
 import argparse
 import datetime
@@ -135,10 +150,154 @@ def check_row(x, m, qe, qs, p):
             fail("x=%g normalisation: integral of p over the sphere %.12g" % (x, total))
 
 
+DIST_ANGLES_DEG = [0.0, 5.0, 30.0, 60.0, 90.0, 120.0, 140.0, 160.0, 175.0, 179.0, 180.0]
+DIST_WAVELENGTHS_NM = [680.0, 550.0, 440.0]
+R_EFF_UM, V_EFF, TAIL = 10.0, 0.1, 20.0
+
+# Hale & Querry (1973) Table I, 25 C: wavelength um, n, k (as host/mie.c).
+WATER_HQ = [(0.400, 1.339, 1.86e-9), (0.425, 1.338, 1.30e-9), (0.450, 1.337, 1.02e-9),
+            (0.475, 1.336, 9.35e-10), (0.500, 1.335, 1.00e-9), (0.525, 1.334, 1.32e-9),
+            (0.550, 1.333, 1.96e-9), (0.575, 1.333, 3.60e-9), (0.600, 1.332, 1.09e-8),
+            (0.625, 1.332, 1.39e-8), (0.650, 1.331, 1.64e-8), (0.675, 1.331, 2.23e-8),
+            (0.700, 1.331, 3.35e-8)]
+
+
+def water_index(nm):
+    um = nm * 1e-3
+    for (w0, n0, k0), (w1, n1, k1) in zip(WATER_HQ, WATER_HQ[1:]):
+        if w0 - 1e-12 <= um <= w1 + 1e-12:
+            t = (um - w0) / (w1 - w0)
+            return n0 + t * (n1 - n0), math.exp(math.log(k0) + t * (math.log(k1) - math.log(k0)))
+    raise ValueError("wavelength %g nm outside 400..700" % nm)
+
+
+def gamma_bounds():
+    """Radii (um) where (a2) ln r - r/b is TAIL below its peak, a2 = (1-3v)/v + 2."""
+    b = R_EFF_UM * V_EFF
+    a2 = (1.0 - 3.0 * V_EFF) / V_EFF + 2.0
+    f = lambda r: a2 * math.log(r) - r / b
+    rp = a2 * b
+    target = f(rp) - TAIL
+
+    def bisect(lo, hi, below_is_lo):
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            if (f(mid) < target) == below_is_lo:
+                lo = mid
+            else:
+                hi = mid
+        return 0.5 * (lo + hi)
+    return bisect(rp * 1e-6, rp, True), bisect(rp, rp * 100.0, False)
+
+
+def dist_one(args):
+    nm, step = args
+    n_re, k_im = water_index(nm)
+    m = complex(n_re, -k_im)  # miepython's sign convention
+    kwav = 2.0 * math.pi / (nm * 1e-3)
+    rlo, rhi = gamma_bounds()
+    xlo, xhi = kwav * rlo, kwav * rhi
+    nint = int(math.ceil((xhi - xlo) / step))
+    nint += nint % 2  # even: the sum at twice the step uses every other node
+    xs = np.linspace(xlo, xhi, nint + 1)
+    mu = np.cos(np.radians(DIST_ANGLES_DEG))
+    mu[4] = 0.0
+    mu[-1] = -1.0
+    a = (1.0 - 3.0 * V_EFF) / V_EFF
+    b = R_EFF_UM * V_EFF
+    rp = a * b
+    # sums of trapezoid weight x n(r) times: (|S1|^2+|S2|^2) per angle, x^2 Q_sca,
+    # x^2 Q_sca g, x^2 Q_ext, x^2; fine (all nodes) and coarse (even nodes, 2 step)
+    fine = np.zeros(len(mu) + 4)
+    coarse = np.zeros(len(mu) + 4)
+    t0 = datetime.datetime.now()
+    for i, x in enumerate(xs):
+        r = x / kwav
+        wn = math.exp(a * math.log(r / rp) - (r - rp) / b)  # n(r), 1 at its mode
+        s1, s2 = miepython.S1_S2(m, float(x), mu, norm="wiscombe")
+        qe, qs, _, g = miepython.efficiencies_mx(m, float(x))
+        v = np.concatenate([np.abs(s1) ** 2 + np.abs(s2) ** 2,
+                            [x * x * qs, x * x * qs * g, x * x * qe, x * x]])
+        end = i == 0 or i == nint
+        fine += (0.5 if end else 1.0) * wn * v
+        if i % 2 == 0:
+            coarse += (0.5 if end else 1.0) * wn * v
+    secs = (datetime.datetime.now() - t0).total_seconds()
+
+    def reduce(sv):
+        # 4 pi p = 4 pi int n (|S1|^2+|S2|^2)/(2 k^2) dr / int n pi r^2 Q_sca dr
+        phase = 2.0 * sv[:len(mu)] / sv[len(mu)]
+        return phase, sv[len(mu) + 1] / sv[len(mu)], sv[len(mu) + 2] / sv[len(mu) + 3]
+    return dict(nm=nm, m_re=n_re, m_im=k_im, step=(xhi - xlo) / nint, radii=nint + 1,
+                rlo=rlo, rhi=rhi, fine=reduce(fine), coarse=reduce(coarse), seconds=secs)
+
+
+def write_distribution(args):
+    step = float(eval(args.step, {"__builtins__": {}}))  # "1/512" or 0.002
+    jobs = [(nm, step) for nm in DIST_WAVELENGTHS_NM]
+    if args.jobs > 1:
+        import multiprocessing
+        with multiprocessing.Pool(args.jobs) as pool:
+            res = pool.map(dist_one, jobs)
+    else:
+        res = [dist_one(j) for j in jobs]
+    cmd = ("MIEPYTHON_USE_JIT=1 python3 tools/mie_reference.py --distribution --step %s -o %s"
+           % (args.step, args.output))
+    names = ["p_%g" % a for a in DIST_ANGLES_DEG] + ["g", "qext"]
+    with open(args.output, "w") as f:
+        f.write("# Lorenz-Mie reference for the default droplet distribution, tests/test_mie.c,\n")
+        f.write("# from an independent code: miepython %s (S. Prahl, PyPI, numba %s), numpy %s,\n"
+                % (miepython.__version__, _numba_version(), np.__version__))
+        f.write("# Python %s; %s; command: %s\n"
+                % (sys.version.split()[0], datetime.date.today().isoformat(), cmd))
+        f.write("# Gamma distribution n(r) ~ r^((1-3v)/v) exp(-r/(r_eff v)), r_eff %g um, v_eff %g,\n"
+                % (R_EFF_UM, V_EFF))
+        f.write("# radii %.9g..%.9g um (n r^2 at exp(-%g) of its peak); water m = m_re + i m_im,\n"
+                % (res[0]["rlo"], res[0]["rhi"], TAIL))
+        f.write("# Hale & Querry 1973 interpolated as host/mie.c. Trapezoid rule in size\n")
+        f.write("# parameter x with an equal step over the whole range, one miepython call a\n")
+        f.write("# radius (S1_S2 norm='wiscombe', efficiencies_mx): p_DEG = 4 pi p(theta)\n")
+        f.write("# relative to isotropic, g, Q_ext; c_* = the same sum over every other radius\n")
+        f.write("# (twice the step): |p - c_p| / p estimates the reference's own sampling error.\n")
+        for r in res:
+            f.write("# %g nm: %d radii, step %.6g in x, %.0f s\n"
+                    % (r["nm"], r["radii"], r["step"], r["seconds"]))
+        f.write("wavelength_nm,m_re,m_im,step_x,radii," + ",".join(names) + ","
+                + ",".join("c_" + n for n in names) + "\n")
+        for r in res:
+            row = [r["nm"], r["m_re"], r["m_im"], r["step"], r["radii"]]
+            for key in ("fine", "coarse"):
+                ph, g, qe = r[key]
+                row += list(ph) + [g, qe]
+            f.write(",".join("%.17g" % float(v) for v in row) + "\n")
+    worst = max(float(np.max(np.abs(r["fine"][0] / r["coarse"][0] - 1))) for r in res)
+    print("wrote %s (%d wavelengths); fine vs twice the step: max relative %.2e"
+          % (args.output, len(res), worst))
+
+
+def _numba_version():
+    try:
+        import numba
+        return numba.__version__
+    except ImportError:
+        return "not installed"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("-o", "--output", default="tests/data/mie_reference.csv")
+    ap.add_argument("-o", "--output", default=None)
+    ap.add_argument("--distribution", action="store_true",
+                    help="the default gamma distribution instead of single spheres")
+    ap.add_argument("--step", default="1/512", help="radius step in size parameter x")
+    ap.add_argument("--jobs", type=int, default=1, help="processes (one per wavelength)")
     args = ap.parse_args()
+    if args.distribution:
+        args.output = args.output or "tests/data/mie_distribution_reference.csv"
+        check_wiscombe()
+        check_bhmie()
+        write_distribution(args)
+        return
+    args.output = args.output or "tests/data/mie_reference.csv"
 
     worst = check_wiscombe()
     check_bhmie()
