@@ -46,7 +46,8 @@ static const char *const help_text =
     "usage: clscatter render [SCENE.gltf|SCENE.glb] -o OUT.exr|OUT.png [options]\n"
     "       clscatter render --points POINTS.ply -o OUT.exr|OUT.png [render options]\n"
     "       clscatter solve [SCENE] -o POINTS.ply [options]\n"
-    "       clscatter mie [--reff UM --veff V | --radius UM] [--wavelengths R,G,B] -o TABLE.csv\n"
+    "       clscatter mie [--reff UM --veff V | --radius UM] [--wavelengths R,G,B]\n"
+    "                     [--mie-step X] -o TABLE.csv\n"
     "       clscatter devices\n"
     "\n"
     "Without SCENE the built-in cumulus is used. Lengths may be given relative to the\n"
@@ -92,6 +93,10 @@ static const char *const help_text =
     "  --reff UM --veff V     gamma size distribution (default 10 um, 0.1)\n"
     "  --radius UM            one droplet radius instead\n"
     "  --wavelengths R,G,B    nm, 400..700 (default 680,550,440)\n"
+    "  --mie-step X           radius step in size parameter at the distribution's peak\n"
+    "                         (default 0.015625 = 1/64: ~1e-3 from the converged phase\n"
+    "                         function at 30-180 deg; 0.0009765625 = 1/1024 for 1e-4, 16x\n"
+    "                         the time)\n"
     "general:\n"
     "  -o, --output FILE      output image (.exr, .png) or points (.ply)\n"
     "  --points FILE          render saved points instead of solving\n"
@@ -317,6 +322,10 @@ static int parse_args(int argc, char **argv, args *a)
         } else if (!strcmp(o, "--radius")) {
             if (!(rc = parse_double(o, v, &a->mie.radius_um, NULL)) && !(a->mie.radius_um > 0))
                 return usage_error("--radius: %s must be a positive radius in um", v);
+        } else if (!strcmp(o, "--mie-step")) {
+            if (!(rc = parse_double(o, v, &a->mie.step_x, NULL)) &&
+                !(a->mie.step_x > 0 && a->mie.step_x <= 10))
+                return usage_error("--mie-step: %s must lie in (0, 10] (size parameter)", v);
         } else if (!strcmp(o, "--wavelengths")) {
             if (!(rc = parse_vec3(o, v, a->mie.wavelength_nm)))
                 for (int c = 0; c < 3; ++c)

@@ -27,7 +27,13 @@
  * theta: the table's angle grid is symmetric about 90 degrees for that reason.
  * Checked in tests/test_mie.c against Wiscombe's MIEV0 test answers (x = 0.056
  * to 10000, m from 0.75 to 10 + 10i: 4e-7) and against miepython
- * (tests/data/mie_reference.csv from tools/mie_reference.py: 1e-8).
+ * (tests/data/mie_reference.csv from tools/mie_reference.py: 1e-8). The
+ * default distribution is checked against miepython summed independently on
+ * equal steps of 1/1024 in x, 0.4-0.6 million radii a channel
+ * (tests/data/mie_distribution_reference.csv): within 1e-4 at 0 and 5 degrees
+ * and in g and Q_ext at the default step; 1e-3..3.2e-3 at 30-180 degrees at
+ * the default step, 1e-4 plus the reference's own sampling error at step 1/1024
+ * (see the radius step below and test_dist_reference).
  *
  * Size distributions
  * ------------------

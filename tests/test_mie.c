@@ -349,6 +349,97 @@ static void test_dist_convergence(void **state)
     }
 }
 
+/* The default distribution (gamma, r_eff 10 um, v_eff 0.1) against miepython
+ * with an independent, much finer radius integral (tools/mie_reference.py
+ * --distribution: equal steps in x, see the file's header), at 11 angles, g and
+ * Q_ext per channel. Each row also holds the reference summed at twice its
+ * step; |p - p_2h| / p estimates the reference's own sampling error u (up to
+ * 1e-4 at 160-180 degrees). Measured: at the default step (1/64) the C solver
+ * agrees within 1e-4 at 0 and 5 degrees and in g and Q_ext (2e-5), but only
+ * to 1e-3..3e-3 from 30 to 180 degrees (the narrow single-droplet resonances
+ * are sampled, host/mie.c); at step 1/1024 it agrees within 1e-4 + u at every
+ * angle. Bounds: 1e-4 (0-5 deg, g, Q_ext) and 5e-3 (30-180) at the default
+ * step, 1e-4 + u at 1/1024 (550 nm only: 2-4 s). */
+#define DIST_NA 11
+static void test_dist_reference(void **state)
+{
+    (void)state;
+    const char *path = CLS_SOURCE_DIR "/tests/data/mie_distribution_reference.csv";
+    FILE *f = fopen(path, "r");
+    if (!f)
+        fail_msg("cannot open %s", path);
+    const double deg[DIST_NA] = {0, 5, 30, 60, 90, 120, 140, 160, 175, 179, 180};
+    double mu[DIST_NA];
+    for (int j = 0; j < DIST_NA; ++j)
+        mu[j] = cos(deg[j] * PI / 180.0);
+    mu[4] = 0.0;
+    mu[DIST_NA - 1] = -1.0;
+    enum { NV = 5 + 2 * (DIST_NA + 2) };
+    char line[4096];
+    int rows = 0;
+    while (fgets(line, sizeof line, f)) {
+        if (line[0] == '#' || line[0] == 'w' || line[0] == '\n')
+            continue;
+        double v[NV];
+        char *p = line, *end;
+        for (int k = 0; k < NV; ++k) {
+            v[k] = strtod(p, &end);
+            assert_true(end != p);
+            p = end + (*end == ',');
+        }
+        const double wl = v[0], *ref = v + 5, *ref2 = v + 5 + DIST_NA + 2;
+        /* the same water index as the reference was given */
+        double n_re, k_im;
+        tu_assert_ok(cls__water_index(wl, &n_re, &k_im));
+        tu_assert_near(n_re, v[1], 0, 1e-12, "m_re vs the reference's, row", rows);
+        tu_assert_near(k_im, v[2], 0, 1e-12, "m_im vs the reference's, row", rows);
+        const double steps[2] = {CLS_MIE_DEFAULT_STEP_X, 1.0 / 1024};
+        for (int si = 0; si < (wl == 550 ? 2 : 1); ++si) {
+            cls__mie_dist d;
+            memset(&d, 0, sizeof d);
+            d.wavelength_nm = wl;
+            d.m_re = v[1];
+            d.m_im = v[2];
+            d.step_x = steps[si];
+            double ph[DIST_NA];
+            cls__mie_dist_out o;
+            tu_assert_ok(cls__mie_dist_phase(&d, DIST_NA, mu, ph, NULL, &o));
+            double e_g = fabs(o.g / ref[DIST_NA] - 1), e_q = fabs(o.q_ext / ref[DIST_NA + 1] - 1);
+            double fwd = 0, side = 0, worst_ratio = 0;
+            char buf[512];
+            int len = 0;
+            for (int j = 0; j < DIST_NA; ++j) {
+                double e = fabs(ph[j] / ref[j] - 1), u = fabs(ref2[j] / ref[j] - 1);
+                len += snprintf(buf + len, sizeof buf - (size_t)len, " %g:%.1e", deg[j], e);
+                if (deg[j] <= 5)
+                    fwd = fmax(fwd, e);
+                else
+                    side = fmax(side, e);
+                worst_ratio = fmax(worst_ratio, e / (1e-4 + u));
+                if (si == 1 && e > 1e-4 + u)
+                    fail_msg("%.0f nm, step 1/1024: 4 pi p(%g deg) %.9g vs miepython %.9g: "
+                             "%.2e > 1e-4 + the reference's own %.1e",
+                             wl, deg[j], ph[j], ref[j], e, u);
+            }
+            print_message("%.0f nm, step 1/%.0f (%zu radii, %.2f s): g %.1e, Q_ext %.1e; "
+                          "4 pi p:%s (max %.1e at 0-5 deg, %.1e at 30-180; error / (1e-4 + u) "
+                          "%.2f)\n",
+                          wl, 1.0 / steps[si], o.radii, o.seconds, e_g, e_q, buf, fwd, side,
+                          worst_ratio);
+            tu_assert_near(o.g, ref[DIST_NA], 0, si ? 1e-5 : 1e-4, "g vs miepython, row", rows);
+            tu_assert_near(o.q_ext, ref[DIST_NA + 1], 0, si ? 1e-5 : 1e-4,
+                           "Q_ext vs miepython, row", rows);
+            if (si == 0 && (fwd > 1e-4 || side > 5e-3))
+                fail_msg("%.0f nm, default step: 4 pi p off miepython by %.2e at 0-5 deg "
+                         "(bound 1e-4), %.2e at 30-180 (bound 5e-3)",
+                         wl, fwd, side);
+        }
+        ++rows;
+    }
+    fclose(f);
+    assert_int_equal(rows, 3);
+}
+
 /* The result does not depend on the number of threads, bit for bit. */
 static void test_dist_threads(void **state)
 {
@@ -619,6 +710,7 @@ int main(void)
         cmocka_unit_test(test_large_x),
         cmocka_unit_test(test_water_index),
         cmocka_unit_test(test_dist_convergence),
+        cmocka_unit_test(test_dist_reference),
         cmocka_unit_test(test_dist_threads),
         cmocka_unit_test(test_glory_mono),
         cmocka_unit_test(test_default_table),
