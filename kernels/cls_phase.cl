@@ -45,8 +45,9 @@ static float hg_rel(float g, float c)
  * the first Legendre moment g by (1 + cos c) / 2, and HG keeps normalisation.
  * The cone is clamped to the table's level range so that both paths widen the
  * lobe alike. Higher moments are attenuated less than by the true average, so
- * for strong forward scattering and wide cones the peak is too high (host/phase.c
- * and tests/test_kernels.c state by how much). */
+ * for strong forward scattering and wide cones the peak is too high: within 1 %
+ * of the cap average up to cones of 1.1 degrees for g = 0.85, 3.9 times it at
+ * 34 degrees (test_hg_formula_cone_average_vs_table in tests/test_kernels.c). */
 static float3 phase_cone_hg(float g, float c, float cone)
 {
     cone = clamp(cone, CLS_PHASE_CONE0, CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1)));
