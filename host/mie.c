@@ -29,11 +29,12 @@
  * to 10000, m from 0.75 to 10 + 10i: 4e-7) and against miepython
  * (tests/data/mie_reference.csv from tools/mie_reference.py: 1e-8). The
  * default distribution is checked against miepython summed independently on
- * equal steps of 1/1024 in x, 0.4-0.6 million radii a channel
- * (tests/data/mie_distribution_reference.csv): within 1e-4 at 0 and 5 degrees
- * and in g and Q_ext at the default step; 1e-3..3.2e-3 at 30-180 degrees at
- * the default step, 1e-4 plus the reference's own sampling error at step 1/1024
- * (see the radius step below and test_dist_reference).
+ * equal steps of 1/4096 in x, 1.6-2.5 million radii a channel, its own
+ * sampling error < 5e-5 (tests/data/mie_distribution_reference.csv): within
+ * 1e-4 at 0 and 5 degrees and in g and Q_ext (2e-5) at the default step, but
+ * only to 1e-4..3.3e-3 at 30-180 degrees; within 1e-4 everywhere at step
+ * 1/1024, 16x the radii and the time (see the radius step below and
+ * test_dist_reference).
  *
  * Size distributions
  * ------------------

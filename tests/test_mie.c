@@ -351,15 +351,15 @@ static void test_dist_convergence(void **state)
 
 /* The default distribution (gamma, r_eff 10 um, v_eff 0.1) against miepython
  * with an independent, much finer radius integral (tools/mie_reference.py
- * --distribution: equal steps in x, see the file's header), at 11 angles, g and
- * Q_ext per channel. Each row also holds the reference summed at twice its
- * step; |p - p_2h| / p estimates the reference's own sampling error u (up to
- * 1e-4 at 160-180 degrees). Measured: at the default step (1/64) the C solver
- * agrees within 1e-4 at 0 and 5 degrees and in g and Q_ext (2e-5), but only
- * to 1e-3..3e-3 from 30 to 180 degrees (the narrow single-droplet resonances
- * are sampled, host/mie.c); at step 1/1024 it agrees within 1e-4 + u at every
- * angle. Bounds: 1e-4 (0-5 deg, g, Q_ext) and 5e-3 (30-180) at the default
- * step, 1e-4 + u at 1/1024 (550 nm only: 2-4 s). */
+ * --distribution: equal steps of 1/4096 in x, see the file's header), at 11
+ * angles, g and Q_ext per channel. Each row also holds the reference summed at
+ * twice its step; |p - p_2h| / p estimates the reference's own sampling error
+ * u (< 5e-5). Measured: at the default step (1/64) the C solver agrees within
+ * 1e-4 at 0 and 5 degrees and in g and Q_ext (2e-5), but only to 1e-4..3.3e-3
+ * from 30 to 180 degrees (the narrow single-droplet resonances are sampled,
+ * host/mie.c); at step 1/1024 within 8e-5 at every angle. Bounds: 1e-4 (0-5
+ * deg, g, Q_ext) and 5e-3 (30-180) at the default step, 1e-4 + u at 1/1024
+ * (550 nm only: 1.5-4 s). */
 #define DIST_NA 11
 static void test_dist_reference(void **state)
 {

@@ -4,7 +4,7 @@
     python3 -m pip install miepython==3.3.0     # numpy comes with it
     python3 tools/mie_reference.py -o tests/data/mie_reference.csv
     MIEPYTHON_USE_JIT=1 python3 tools/mie_reference.py --distribution \
-        -o tests/data/mie_distribution_reference.csv [--step 1/512] [--jobs 2]
+        -o tests/data/mie_distribution_reference.csv [--step 1/4096] [--jobs 2]
 
 Writes one row per sphere: x, m_re, m_im, Q_ext, Q_sca, g and the normalised
 phase function p(theta) (per steradian; its integral over the sphere is 1) at
@@ -40,7 +40,9 @@ call per radius. The same sum with every other radius (twice the step) is
 written beside it: their difference is the reference's own sampling error
 estimate, per angle. One row per wavelength: 4 pi p(theta) at DIST_ANGLES_DEG,
 g and Q_ext, then the same at twice the step. MIEPYTHON_USE_JIT=1 (numba)
-makes it ~100x faster.
+makes it ~100x faster; at the default step 1/4096 (1.6-2.5 million radii a
+wavelength) it takes about 10 minutes of one core a wavelength. Not run by CI:
+the tests read the committed file.
 """
 import argparse
 import datetime
@@ -288,7 +290,7 @@ def main():
     ap.add_argument("-o", "--output", default=None)
     ap.add_argument("--distribution", action="store_true",
                     help="the default gamma distribution instead of single spheres")
-    ap.add_argument("--step", default="1/512", help="radius step in size parameter x")
+    ap.add_argument("--step", default="1/4096", help="radius step in size parameter x")
     ap.add_argument("--jobs", type=int, default=1, help="processes (one per wavelength)")
     args = ap.parse_args()
     if args.distribution:
