@@ -46,6 +46,7 @@ the tests read the committed file.
 """
 import argparse
 import datetime
+import fractions
 import math
 import sys
 
@@ -235,7 +236,9 @@ def dist_one(args):
 
 
 def write_distribution(args):
-    step = float(eval(args.step, {"__builtins__": {}}))  # "1/512" or 0.002
+    step = float(fractions.Fraction(args.step))  # "1/4096" or "0.002"
+    if not 0 < step <= 1:
+        sys.exit("mie_reference.py: --step %s must lie in (0, 1]" % args.step)
     jobs = [(nm, step) for nm in DIST_WAVELENGTHS_NM]
     if args.jobs > 1:
         import multiprocessing
