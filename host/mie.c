@@ -32,8 +32,9 @@
  * equal steps of 1/4096 in x, 1.6-2.5 million radii a channel, its own
  * sampling error < 5e-5 (tests/data/mie_distribution_reference.csv): within
  * 1e-4 at 0 and 5 degrees and in g and Q_ext (2e-5) at the default step, but
- * only to 1e-4..3.3e-3 at 30-180 degrees; within 1e-4 everywhere at step
- * 1/1024, 16x the radii and the time (see the radius step below and
+ * only to 1e-4..3.3e-3 at 30-180 degrees; at step 1/1024 (16x the radii
+ * and the time) within 1e-4 except at 180 degrees (2.3e-4), at step 1/2048
+ * within 6e-5 at every angle (see the radius step below and
  * test_dist_reference).
  *
  * Size distributions

@@ -357,9 +357,10 @@ static void test_dist_convergence(void **state)
  * u (< 5e-5). Measured: at the default step (1/64) the C solver agrees within
  * 1e-4 at 0 and 5 degrees and in g and Q_ext (2e-5), but only to 1e-4..3.3e-3
  * from 30 to 180 degrees (the narrow single-droplet resonances are sampled,
- * host/mie.c); at step 1/1024 within 8e-5 at every angle. Bounds: 1e-4 (0-5
- * deg, g, Q_ext) and 5e-3 (30-180) at the default step, 1e-4 + u at 1/1024
- * (550 nm only: 1.5-4 s). */
+ * host/mie.c); at step 1/1024 within 1e-4 except at 180 degrees (2.3e-4 at
+ * 680 nm, 2.0e-4 at 440 nm); at step 1/2048 within 6e-5 at every angle and
+ * channel. Bounds: 1e-4 (0-5 deg, g, Q_ext) and 5e-3 (30-180) at the default
+ * step, 1e-4 + u at 1/2048 (440 nm only, the most radii: 3-6 s). */
 #define DIST_NA 11
 static void test_dist_reference(void **state)
 {
@@ -393,8 +394,8 @@ static void test_dist_reference(void **state)
         tu_assert_ok(cls__water_index(wl, &n_re, &k_im));
         tu_assert_near(n_re, v[1], 0, 1e-12, "m_re vs the reference's, row", rows);
         tu_assert_near(k_im, v[2], 0, 1e-12, "m_im vs the reference's, row", rows);
-        const double steps[2] = {CLS_MIE_DEFAULT_STEP_X, 1.0 / 1024};
-        for (int si = 0; si < (wl == 550 ? 2 : 1); ++si) {
+        const double steps[2] = {CLS_MIE_DEFAULT_STEP_X, 1.0 / 2048};
+        for (int si = 0; si < (wl == 440 ? 2 : 1); ++si) {
             cls__mie_dist d;
             memset(&d, 0, sizeof d);
             d.wavelength_nm = wl;
@@ -417,7 +418,7 @@ static void test_dist_reference(void **state)
                     side = fmax(side, e);
                 worst_ratio = fmax(worst_ratio, e / (1e-4 + u));
                 if (si == 1 && e > 1e-4 + u)
-                    fail_msg("%.0f nm, step 1/1024: 4 pi p(%g deg) %.9g vs miepython %.9g: "
+                    fail_msg("%.0f nm, step 1/2048: 4 pi p(%g deg) %.9g vs miepython %.9g: "
                              "%.2e > 1e-4 + the reference's own %.1e",
                              wl, deg[j], ph[j], ref[j], e, u);
             }
