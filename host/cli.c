@@ -46,7 +46,8 @@ static const char *const help_text =
     "usage: clscatter render [SCENE.gltf|SCENE.glb] -o OUT.exr|OUT.png [options]\n"
     "       clscatter render --points POINTS.ply -o OUT.exr|OUT.png [render options]\n"
     "       clscatter solve [SCENE] -o POINTS.ply [options]\n"
-    "       clscatter mie [--reff UM --veff V | --radius UM] [--wavelengths R,G,B] -o TABLE.csv\n"
+    "       clscatter mie [--reff UM --veff V | --radius UM] [--wavelengths R,G,B]\n"
+    "                     [--mie-step X] -o TABLE.csv\n"
     "       clscatter devices\n"
     "\n"
     "Without SCENE the built-in cumulus is used. Lengths may be given relative to the\n"
@@ -70,8 +71,11 @@ static const char *const help_text =
     "  --lsum FORM            arriving (default: Eq 5 with the src->dst direction) or\n"
     "                         printed (Eq 5 as printed, with L_src)\n"
     "  --cells-per-cutoff K   binning cells across the cutoff radius, 1..8 (default 2)\n"
-    "  --phase SPEC           mie | hg:G | draine:D_UM | table:FILE | isotropic (default mie:\n"
-    "                         the built-in Lorenz-Mie table, r_eff 10 um, v_eff 0.1)\n"
+    "  --phase SPEC           mie | hg:G | hg-table:G | draine:D_UM | table:FILE | isotropic\n"
+    "                         (default mie: the built-in Lorenz-Mie table, r_eff 10 um,\n"
+    "                         v_eff 0.1); hg:G evaluates the HG formula in the kernels\n"
+    "                         (cone average: HG of g (1 + cos c) / 2), hg-table:G reads\n"
+    "                         the same HG from the cone-averaged table like the others\n"
     "  --sun-dir X,Y,Z        direction the sunlight travels (default scene light or 0.8,-0.35,0.35)\n"
     "render:\n"
     "  --res WxH              image size (default 640x480)\n"
@@ -97,6 +101,10 @@ static const char *const help_text =
     "  --reff UM --veff V     gamma size distribution (default 10 um, 0.1)\n"
     "  --radius UM            one droplet radius instead\n"
     "  --wavelengths R,G,B    nm, 400..700 (default 680,550,440)\n"
+    "  --mie-step X           radius step in size parameter at the distribution's peak\n"
+    "                         (default 0.015625 = 1/64: 1e-4..3e-3 from the converged\n"
+    "                         phase function at 30-180 deg; 0.00048828125 = 1/2048 for\n"
+    "                         1e-4 at every angle, about 30x the time)\n"
     "general:\n"
     "  -o, --output FILE      output image (.exr, .png) or points (.ply)\n"
     "  --points FILE          render saved points instead of solving\n"
@@ -345,6 +353,10 @@ static int parse_args(int argc, char **argv, args *a)
         } else if (!strcmp(o, "--radius")) {
             if (!(rc = parse_double(o, v, &a->mie.radius_um, NULL)) && !(a->mie.radius_um > 0))
                 return usage_error("--radius: %s must be a positive radius in um", v);
+        } else if (!strcmp(o, "--mie-step")) {
+            if (!(rc = parse_double(o, v, &a->mie.step_x, NULL)) &&
+                !(a->mie.step_x > 0 && a->mie.step_x <= 10))
+                return usage_error("--mie-step: %s must lie in (0, 10] (size parameter)", v);
         } else if (!strcmp(o, "--wavelengths")) {
             if (!(rc = parse_vec3(o, v, a->mie.wavelength_nm)))
                 for (int c = 0; c < 3; ++c)

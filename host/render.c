@@ -193,7 +193,14 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
     if (o->phase.kind == CLS_PHASE_DEFAULT)
         phase = pts->solved ? &pts->phase : o->medium ? &o->medium->phase : &o->phase;
     const float *table = NULL;
-    s = cls__context_phase_table(ctx, phase, &table);
+    int eval = CLS_PHASE_EVAL_TABLE;
+    float hg_g = 0.0f;
+    if (o->method == CLS_METHOD_PATHTRACE) /* it reads the table: NEE and the CDF */
+        s = cls__context_phase_table(ctx, phase, &table);
+    else
+        s = cls__context_phase_setup(ctx, phase, &table, &eval, &hg_g);
+    mp.phase_eval = eval;
+    mp.hg_g = hg_g;
 
     const int n = (int)pts->n;
     cls_render_stats rs;
@@ -237,7 +244,7 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
         s = cls__buf_create(ctx, &lr, (size_t)n * 16, tmp, "render: directions");
     }
     if (s == CLS_OK)
-        s = cls__buf_create(ctx, &tab, CLS_PHASE_TABLE_BYTES, table, "phase table");
+        s = cls__buf_create(ctx, &tab, CLS__PHASE_BUF_BYTES(table), table, "phase table");
     if (s == CLS_OK)
         s = cls__resample(ctx, &pos, &ci, &cd, &lr, n, pts->spacing, lo, hi, &vol);
     rs.seconds_resample = cls__now() - t0;

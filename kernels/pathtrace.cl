@@ -174,7 +174,7 @@ static float3 pt_scatter(__global const float4 *table, __global const float4 *cd
         /* per unit cos(theta); the width from 1 -+ c, which float keeps exact */
         float pdf = (b.y - a.y) / (a.x >= 0.0f ? a.z - b.z : b.w - a.w);
         /* p_c / pdf over solid angle = (f_c / 4 pi) / (pdf / 2 pi). */
-        *w *= phase_lookup(table, c) * (0.5f / pdf);
+        *w *= phase_level(table, 0, c) * (0.5f / pdf);
     }
     return pt_turn(d, c, sqrt(fmax(s2, 0.0f)), v);
 }
@@ -223,7 +223,7 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
             ++nev;
             w *= pp.albedo;
             if (use_sun) {
-                float3 f = phase_lookup(table, dot(sun_dir, -d));
+                float3 f = phase_level(table, 0, dot(sun_dir, -d));
                 float T = pt_transmit(g, bricks, dens, pp, mp.sigma_e, x, -sun_dir,
                                       pt_clip(g, x, -sun_dir).y, &r);
                 float3 l = w * f * (CLS_INV_4PI * T) * sun;
