@@ -55,7 +55,9 @@ static const char *const help_text =
     "\n"
     "scene and points:\n"
     "  --select NAMES         comma-separated mesh or node names that are cloud (default all)\n"
-    "  --spacing H            lattice spacing (default 0.025r: 40 points across)\n"
+    "  --spacing H            lattice spacing (default from the scene: the finest of 0.3 mean\n"
+    "                         free paths and each mesh's thinnest part / 3.5, / quality)\n"
+    "  --quality Q            scales the automatic spacing as 1/Q (default 1; higher = finer)\n"
     "  --density D            base density in (0,1] (default 1)\n"
     "  --noise A              fBm noise amplitude in [0,1] (default 0.35)\n"
     "  --noise-scale S        fBm base wavelength (default 0.33r)\n"
@@ -230,6 +232,14 @@ static int parse_args(int argc, char **argv, args *a)
             if (!(rc = parse_double(o, v, &d, &rel))) {
                 if (!(d > 0)) return usage_error("--sigma-e: %s must be a positive extinction", v);
                 if (rel) a->sopt.sigma_e_rel = d; else a->sopt.sigma_e = d;
+                /* the points' spacing follows the mean free path */
+                a->popt.sigma_e_rel = a->sopt.sigma_e_rel;
+                a->popt.sigma_e = a->sopt.sigma_e;
+            }
+        } else if (!strcmp(o, "--quality")) {
+            if (!(rc = parse_double(o, v, &d, NULL))) {
+                if (!(d > 0 && d <= 1000)) return usage_error("--quality: %s must lie in (0, 1000]", v);
+                a->popt.quality = d;
             }
         } else if (!strcmp(o, "--density")) {
             if (!(rc = parse_double(o, v, &d, NULL))) {
@@ -365,11 +375,78 @@ static void progress(void *user, const char *stage, int done, int total)
         fprintf(stderr, "\rclscatter: %s %d/%d%s", stage, done, total, done == total ? "\n" : "");
 }
 
+/* A JSON string: quotes, backslashes and control characters escaped. */
+static void json_str(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (; s && *s; ++s) {
+        unsigned char c = (unsigned char)*s;
+        if (c == '"' || c == '\\')
+            fprintf(f, "\\%c", c);
+        else if (c < 0x20)
+            fprintf(f, "\\u%04x", c);
+        else
+            fputc(c, f);
+    }
+    fputc('"', f);
+}
+
+/* What was modelled: the spacing and its rule, per mesh the points, and the
+ * meshes the scene left out (issue 6). */
+static void write_model_stats(FILE *f, const cls_points *pts, const cls_scene *scene)
+{
+    cls_points_stats ps;
+    if (pts && cls_points_get_stats(pts, &ps) == CLS_OK) {
+        fputs("  \"spacing_rule\": ", f);
+        json_str(f, ps.rule);
+        fprintf(f, ",\n  \"quality\": %.6g,\n  \"planned_points\": %.0f,\n  \"meshes\": [", ps.quality,
+                ps.planned_points);
+        for (size_t i = 0; i < ps.meshes; ++i) {
+            cls_points_mesh_stats m;
+            if (cls_points_get_mesh_stats(pts, i, &m) != CLS_OK)
+                break;
+            fputs(i ? ",\n    {\"name\": " : "\n    {\"name\": ", f);
+            json_str(f, m.name);
+            fprintf(f,
+                    ", \"triangles\": %zu, \"points\": %zu, \"thickness\": %.6g, "
+                    "\"volume\": %.6g, \"spacing_needed\": %.6g, \"spacing\": %.6g, \"rule\": ",
+                    m.triangles, m.points, m.thickness, m.volume, m.spacing_needed, ps.spacing);
+            json_str(f, m.rule);
+            fputc('}', f);
+        }
+        fputs(ps.meshes ? "\n  ],\n" : "],\n", f);
+    }
+    if (scene) {
+        fputs("  \"meshes_left_out\": [", f);
+        const char *w = cls_scene_left_out(scene);
+        int first = 1;
+        while (*w) { /* lines "NAME\tREASON" */
+            const char *e = strchr(w, '\n');
+            size_t len = e ? (size_t)(e - w) : strlen(w);
+            char line[1024];
+            snprintf(line, sizeof line, "%.*s", (int)(len < sizeof line ? len : sizeof line - 1), w);
+            char *tab = strchr(line, '\t');
+            if (tab)
+                *tab++ = '\0';
+            fputs(first ? "\n    {\"name\": " : ",\n    {\"name\": ", f);
+            json_str(f, line);
+            fputs(", \"reason\": ", f);
+            json_str(f, tab ? tab : "");
+            fputc('}', f);
+            first = 0;
+            w += len + (e != NULL);
+        }
+        fputs(first ? "],\n" : "\n  ],\n", f);
+    }
+}
+
 /* Writes the stats JSON through a temporary file. */
 static int write_stats(const char *path, const cls_solve_stats *ss, const cls_render_stats *rs,
                        const char *device, double seconds_points, double seconds_write,
-                       double spacing, size_t triangles)
+                       const cls_points *pts, const cls_scene *scene)
 {
+    double spacing = pts ? cls_points_spacing(pts) : 0;
+    size_t triangles = scene ? cls_scene_triangle_count(scene) : 0;
     char tmp[4096];
     snprintf(tmp, sizeof tmp, "%s.tmp%ld", path, (long)getpid());
     FILE *f = fopen(tmp, "w");
@@ -380,6 +457,20 @@ static int write_stats(const char *path, const cls_solve_stats *ss, const cls_re
     fprintf(f, "{\n  \"device\": \"%s\",\n  \"triangles\": %zu,\n  \"spacing\": %.9g,\n", device,
             triangles, spacing);
     fprintf(f, "  \"seconds_points\": %.6f,\n", seconds_points);
+    write_model_stats(f, pts, scene);
+    if (ss) {
+        fputs("  \"passes\": {\"run\": ", f);
+        fprintf(f, "%d, \"tolerance\": %.6g, \"stop_reason\": ", ss->passes_run, ss->tolerance);
+        json_str(f, ss->stop_reason);
+        fputs(", \"added_fraction\": [", f);
+        for (int k = 0; k < ss->passes_run && k < CLS_PASS_STATS; ++k)
+            fprintf(f, "%s%.6g", k ? ", " : "", ss->added_fraction[k]);
+        fprintf(f, "]},\n  \"cutoff\": {\"radius\": %.9g, \"cell_size\": %.9g, \"d_min\": %.6g, "
+                   "\"rule\": ",
+                ss->cutoff_radius, ss->cell_size, ss->d_min);
+        json_str(f, ss->cutoff_rule);
+        fputs("},\n", f);
+    }
     if (ss)
         fprintf(f,
                 "  \"solve\": {\"points\": %zu, \"cells\": %zu, \"cells_occupied\": %zu, "
@@ -541,13 +632,16 @@ int main(int argc, char **argv)
             say("device: %s (%s)", cls_context_device_name(ctx), cls_context_platform_name(ctx));
     }
     if (s == CLS_OK && !a.points) {
-        say("%zu points, spacing %g", cls_points_count(pts), cls_points_spacing(pts));
+        cls_points_stats ps;
+        if (cls_points_get_stats(pts, &ps) == CLS_OK)
+            say("%zu points, spacing %g (%s)", cls_points_count(pts), ps.spacing, ps.rule);
         a.sopt.progress = progress;
         s = cls_solve(ctx, pts, &a.sopt, &ss);
         have_solve = s == CLS_OK;
         if (have_solve)
-            say("solved: %.0f interactions a pass, %.3f s a pass, cutoff %g", ss.interactions_per_pass,
-                ss.seconds_per_pass, ss.cutoff_radius);
+            say("solved: %d passes (%s), %.0f interactions a pass, %.3f s a pass, cutoff %g",
+                ss.passes_run, ss.stop_reason, ss.interactions_per_pass, ss.seconds_per_pass,
+                ss.cutoff_radius);
     }
     if (s == CLS_OK && render) {
         if (a.have_sun_color) {
@@ -576,8 +670,7 @@ int main(int argc, char **argv)
         say("wrote %s", a.out);
         if (a.stats &&
             write_stats(a.stats, have_solve ? &ss : NULL, render ? &rs : NULL,
-                        cls_context_device_name(ctx), t_points, t_write,
-                        pts ? cls_points_spacing(pts) : 0, scene ? cls_scene_triangle_count(scene) : 0))
+                        cls_context_device_name(ctx), t_points, t_write, pts, scene))
             rc = 1;
     }
 done:

@@ -41,9 +41,17 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
                                 const cls__buf *src, const cls__bins *bins,
                                 const cls_pass_params *pp, const cls__buf *table, cls__buf *co,
                                 cls__buf *lsum, cls__buf *pairs);
-/* Enqueues the pass update (kernels/update.cl). */
+/* Enqueues the pass update (kernels/update.cl). It also writes per work-group
+ * luminance sums of co (the light the pass adds) and of the new Ci into
+ * `sums`, created here on first use (sums->mem NULL). */
 cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
-                               const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode);
+                               const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode,
+                               cls__buf *sums);
+/* The update's work-group size and count for n points. */
+cls_status cls__update_groups(cls_context *ctx, int n, size_t *local, size_t *groups);
+/* Reads and adds the partial sums: the luminance the pass added and the
+ * total after it, over all points. */
+cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total);
 
 /* Enqueues the ray march into fb (CLS_CHANNELS floats a pixel). */
 cls_status cls__enqueue_march(cls_context *ctx, const cls_grid *nodes, const cls__buf *a,

@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -562,6 +563,11 @@ struct Loader {
 
     std::set<std::string> select;
     bool matched = false;
+    // The default rule without --select (several meshes, some marked cloud):
+    // marked = some node or mesh is named "*cloud*" or says extras
+    // {"clscatter": {"cloud": true}}; then only those become cloud.
+    bool marked = false;
+    std::vector<std::pair<std::string, std::string>> left_out;  // name, why
     std::vector<char> state;  // per node: 0 unvisited, 1 on the current path, 2 done
     std::map<uint64_t, std::vector<double>> local;  // triangles by mesh index
     std::map<uint64_t, Decoded> positions, indices;  // decoded accessors by index
@@ -964,14 +970,102 @@ struct Loader {
         return r;
     }
 
+    // extras.clscatter.cloud of o: 1 true, 0 false, -1 absent (a non-boolean warns).
+    int cloud_mark(const json &o, const std::string &what) const
+    {
+        auto e = o.is_object() ? o.find("extras") : o.end();
+        if (e == o.end() || !e->is_object())
+            return -1;
+        auto c = e->find("clscatter");
+        if (c == e->end() || !c->is_object())
+            return -1;
+        auto v = c->find("cloud");
+        if (v == c->end())
+            return -1;
+        if (!v->is_boolean()) {
+            W.add(what + ": extras.clscatter.cloud is " + type_name(*v) + ", not a boolean; ignored");
+            return -1;
+        }
+        return v->get<bool>() ? 1 : 0;
+    }
+
+    static bool named_cloud(const std::string &name)
+    {
+        std::string l = name;
+        for (char &ch : l)
+            ch = (char)std::tolower((unsigned char)ch);
+        return l.find("cloud") != std::string::npos;
+    }
+
+    // The mark of a mesh instance: node extras, else mesh extras, else its
+    // primitives' materials' extras (any true wins over false); -1 none.
+    int instance_mark(const json *node, const json &mesh, uint64_t mi) const
+    {
+        int m = node ? cloud_mark(*node, "node") : -1;
+        if (m < 0)
+            m = cloud_mark(mesh, mesh_label(mi));
+        if (m >= 0)
+            return m;
+        auto prims = mesh.find("primitives");
+        const json *mats = get_array(j, "materials", "glTF");
+        if (prims == mesh.end() || !prims->is_array() || !mats)
+            return -1;
+        for (const json &p : *prims) {
+            auto mat = p.is_object() ? p.find("material") : p.end();
+            if (mat == p.end() || !mat->is_number_unsigned() || mat->get<uint64_t>() >= mats->size())
+                continue;
+            int v = cloud_mark((*mats)[mat->get<uint64_t>()], "material " + str(mat->get<uint64_t>()));
+            if (v > m)
+                m = v;
+        }
+        return m;
+    }
+
+    // Whether any mesh of the file is marked as cloud (by name or extras).
+    void find_marks()
+    {
+        const json *meshes = get_array(j, "meshes", "glTF"), *nodes = get_array(j, "nodes", "glTF");
+        for (size_t mi = 0; meshes && mi < meshes->size() && !marked; mi++) {
+            const json &m = (*meshes)[mi];
+            if (!m.is_object())
+                continue;
+            auto nm = m.find("name");
+            marked = (nm != m.end() && nm->is_string() && named_cloud(nm->get<std::string>())) ||
+                     instance_mark(nullptr, m, mi) == 1;
+        }
+        for (size_t ni = 0; nodes && ni < nodes->size() && !marked; ni++) {
+            const json &n = (*nodes)[ni];
+            if (!n.is_object() || !n.contains("mesh"))
+                continue;
+            auto nm = n.find("name");
+            marked = (nm != n.end() && nm->is_string() && named_cloud(nm->get<std::string>())) ||
+                     cloud_mark(n, "node " + str(ni)) == 1;
+        }
+    }
+
     // Adds mesh mi placed by world matrix w (from node `what`) when the selection takes it.
-    void instance(uint64_t mi, const Mat &w, const std::string &node_name, bool selected, const std::string &what)
+    void instance(uint64_t mi, const Mat &w, const std::string &node_name, bool selected, const std::string &what,
+                  const json *node = nullptr)
     {
         const json &mesh = elem("meshes", "mesh", mi, what);
         std::string mname;
         get_string(mesh, "name", &mname, mesh_label(mi));
-        if (!select.empty() && !selected && !select.count(mname))
+        const std::string shown = !mname.empty() ? mname : !node_name.empty() ? node_name : "mesh" + str(mi);
+        if (!select.empty() && !selected && !select.count(mname)) {
+            left_out.emplace_back(shown, "not in --select");
             return;
+        }
+        if (select.empty()) {  // the default rule: only what is cloud (nothing decoded otherwise)
+            int mark = instance_mark(node, mesh, mi);
+            if (mark == 0) {
+                left_out.emplace_back(shown, "extras clscatter.cloud is false");
+                return;
+            }
+            if (mark < 0 && marked && !named_cloud(mname) && !named_cloud(node_name)) {
+                left_out.emplace_back(shown, "not named cloud (other meshes of the file are marked cloud)");
+                return;
+            }
+        }
         matched = true;
         instances++;
         const std::vector<double> &t = mesh_triangles(mi, what);
@@ -1082,7 +1176,7 @@ struct Loader {
         light_of(n, w, what);
         uint64_t mi;
         if (get_uint(n, "mesh", &mi, what))
-            instance(mi, w, name, selected, what);
+            instance(mi, w, name, selected, what, &n);
         if (const json *ch = get_array(n, "children", what))
             for (size_t k = 0; k < ch->size(); k++) {
                 if (!(*ch)[k].is_number_unsigned())
@@ -1140,6 +1234,8 @@ struct Loader {
         const json *meshes = j.find("meshes") != j.end() ? &j["meshes"] : nullptr;
         if (!meshes || !meshes->is_array() || meshes->empty())
             return "the file has no meshes";
+        if (instances == 0 && !left_out.empty())
+            return "every mesh is left out (" + clip(left_out[0].first) + ": " + left_out[0].second + ")";
         if (instances == 0)
             return "no node of the scene has a mesh";
         return empty_reason.empty() ? "" : empty_reason;
@@ -1262,6 +1358,8 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select)
             p = *q ? q + 1 : q;
         }
     }
+    if (L.select.empty())
+        L.find_marks();
     L.run();
     if (!L.select.empty() && !L.matched)
         fail(std::string("selection \"") + select + "\" matches no mesh or node with a mesh; available: " +
@@ -1294,6 +1392,8 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select)
         scene->has_sun = 1;
         scene->sun = L.sun;
     }
+    for (const auto &lo : L.left_out)
+        cls__scene_add_left_out(scene, one_line(clip(lo.first, 200)).c_str(), lo.second.c_str());
     for (const std::string &w : W.list)
         cls__scene_add_warning(scene, one_line(path + ": " + w).c_str());
     if (W.dropped)

@@ -38,6 +38,9 @@ struct cls_scene {
 cls_status cls__scene_add_mesh_d(cls_scene *scene, const char *name, const double *tri,
                                  size_t ntri);
 
+/* Records a mesh the loader left out and why, for cls_scene_left_out(). */
+cls_status cls__scene_add_left_out(cls_scene *scene, const char *name, const char *why);
+
 /* Records a warning line for cls_scene_warnings(). */
 cls_status cls__scene_add_warning(cls_scene *scene, const char *line);
 
@@ -45,6 +48,13 @@ cls_status cls__scene_add_warning(cls_scene *scene, const char *line);
 cls_status cls__gltf_load(cls_scene *scene, const char *path, const char *select);
 
 /* ---- points */
+typedef struct cls__points_mesh {   /* what one named mesh got (cls_points_mesh_stats) */
+    char name[128];
+    size_t triangles, points;
+    double thickness, volume, spacing_needed;
+    const char *rule;               /* static string */
+} cls__points_mesh;
+
 struct cls_points {
     size_t n;
     double origin[3];         /* world position of local (0,0,0): the cloud's bbox centre */
@@ -56,6 +66,11 @@ struct cls_points {
     double sun_dir[3];        /* travel direction used for Cd */
     cls_phase phase;          /* of the last solve; path points into phase_path */
     char phase_path[1024];
+    /* how the spacing was chosen (cls_points_get_stats); empty for PLY and arrays */
+    char spacing_rule[320];
+    double quality, plan_sigma_e, planned_points;
+    size_t nmesh;
+    cls__points_mesh *mesh;
 };
 /* Records the solve's phase in pts (copying a table path). */
 void cls__points_set_phase(cls_points *pts, const cls_phase *ph);

@@ -26,14 +26,50 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
     return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(scatter_pass)");
 }
 
-cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
-                               const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode)
+cls_status cls__update_groups(cls_context *ctx, int n, size_t *local, size_t *groups)
 {
-    cls_status s = cls__set_args(ctx, CLS_K_PASS_UPDATE, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
-                                 &co->mem, sizeof(cl_mem), &lsum->mem, sizeof(cl_mem), &lr->mem,
-                                 sizeof(cl_mem), &lacc->mem, sizeof(int), &n, sizeof(int), &mode,
-                                 (size_t)0);
-    return s == CLS_OK ? cls__run1d(ctx, CLS_K_PASS_UPDATE, (size_t)n, 0) : s;
+    size_t lim = 0;
+    clGetKernelWorkGroupInfo(ctx->k[CLS_K_PASS_UPDATE], ctx->device, CL_KERNEL_WORK_GROUP_SIZE,
+                             sizeof lim, &lim, NULL);
+    *local = CLS_WG_1D;
+    if (lim && lim < *local)
+        *local = lim;
+    *groups = ((size_t)n + *local - 1) / *local;
+    return CLS_OK;
+}
+
+cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
+                               const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode,
+                               cls__buf *sums)
+{
+    size_t local, groups;
+    cls__update_groups(ctx, n, &local, &groups);
+    cls_status s = CLS_OK;
+    if (!sums->mem)
+        s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_PASS_UPDATE, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
+                          &co->mem, sizeof(cl_mem), &lsum->mem, sizeof(cl_mem), &lr->mem,
+                          sizeof(cl_mem), &lacc->mem, sizeof(int), &n, sizeof(int), &mode,
+                          sizeof(cl_mem), &sums->mem, local * 8, (const void *)NULL, (size_t)0);
+    return s == CLS_OK ? cls__run1d(ctx, CLS_K_PASS_UPDATE, (size_t)n, local) : s;
+}
+
+cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total)
+{
+    size_t local, groups;
+    cls__update_groups(ctx, n, &local, &groups);
+    *added = *total = 0;
+    float *h = malloc((groups ? groups : 1) * 8);
+    if (!h)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "pass light sums: out of host memory");
+    cls_status s = cls__buf_read(ctx, sums, h, groups * 8);
+    for (size_t g = 0; s == CLS_OK && g < groups; ++g) {
+        *added += h[2 * g];
+        *total += h[2 * g + 1];
+    }
+    free(h);
+    return s;
 }
 
 /* Device copy of a host float4 array permuted into cell order. */
@@ -126,19 +162,19 @@ cls_status cls__scatter_pass_host(cls_context *ctx, int n, const float *pos4, co
 cls_status cls__update_host(cls_context *ctx, int n, float *ci4, const float *co4,
                             const float *lsum4, float *lr4, float *lacc4, int mode)
 {
-    cls__buf ci = {0}, co = {0}, ls = {0}, lr = {0}, la = {0};
+    cls__buf ci = {0}, co = {0}, ls = {0}, lr = {0}, la = {0}, sums = {0};
     size_t b = (size_t)n * 16;
     cls_status s = cls__buf_create(ctx, &ci, b, ci4, "Ci");
     if (s == CLS_OK) s = cls__buf_create(ctx, &co, b, co4, "Co");
     if (s == CLS_OK) s = cls__buf_create(ctx, &ls, b, lsum4, "Lsum");
     if (s == CLS_OK) s = cls__buf_create(ctx, &lr, b, lr4, "L, R");
     if (s == CLS_OK) s = cls__buf_create(ctx, &la, b, lacc4, "Lsum over orders");
-    if (s == CLS_OK) s = cls__enqueue_update(ctx, &ci, &co, &ls, &lr, &la, n, mode);
+    if (s == CLS_OK) s = cls__enqueue_update(ctx, &ci, &co, &ls, &lr, &la, n, mode, &sums);
     if (s == CLS_OK) s = cls__buf_read(ctx, &ci, ci4, b);
     if (s == CLS_OK) s = cls__buf_read(ctx, &lr, lr4, b);
     if (s == CLS_OK) s = cls__buf_read(ctx, &la, lacc4, b);
-    cls__buf *bl[] = {&ci, &co, &ls, &lr, &la};
-    for (size_t i = 0; i < 5; ++i)
+    cls__buf *bl[] = {&ci, &co, &ls, &lr, &la, &sums};
+    for (size_t i = 0; i < 6; ++i)
         cls__buf_release(ctx, bl[i]);
     return s;
 }

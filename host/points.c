@@ -12,6 +12,8 @@
 
 #include <math.h>
 #include <pthread.h>
+#include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -30,6 +32,12 @@ static int edge_in(double w, double dx, double dy)
     return w > 0.0 || (w == 0.0 && (dy > 0.0 || (dy == 0.0 && dx < 0.0)));
 }
 
+/* The triangles of one mesh (a range of the scene's soup). */
+typedef struct tri_set {
+    const double *tri;        /* 9 doubles a triangle */
+    size_t ntri;
+} tri_set;
+
 typedef struct lattice {
     int n[3];
     double x0[3];   /* local position of node (0,0,0) */
@@ -42,7 +50,7 @@ static size_t lat_index(const lattice *L, int i, int j, int k)
 }
 
 /* Adds this axis's two votes to `votes` for every lattice node. */
-static cls_status vote_axis(const cls_scene *sc, const double *ctr, const lattice *L, int a,
+static cls_status vote_axis(const tri_set *sc, const double *ctr, const lattice *L, int a,
                             unsigned char *votes)
 {
     int ua = (a + 1) % 3, va = (a + 2) % 3;
@@ -149,7 +157,7 @@ static cls_status vote_axis(const cls_scene *sc, const double *ctr, const lattic
 
 /* ---- generalised winding number for the nodes whose rays disagree */
 typedef struct gwn_job {
-    const cls_scene *sc;
+    const tri_set *sc;
     const double *ctr;
     const lattice *L;
     const size_t *nodes;
@@ -158,7 +166,7 @@ typedef struct gwn_job {
     int stride, offset;
 } gwn_job;
 
-static double winding(const cls_scene *sc, const double *ctr, const double p[3])
+static double winding(const tri_set *sc, const double *ctr, const double p[3])
 {
     double sum = 0;
     for (size_t t = 0; t < sc->ntri; ++t) {
@@ -200,24 +208,26 @@ static void *gwn_worker(void *arg)
  * Beyond 3e8 solid angles (about a second on two cores; a badly broken mesh,
  * where most nodes are disputed) the majority of the votes decides: a fuzzed
  * teapot with 6,320 triangles took 7 s and more before this limit. */
-static void settle_disputed(const cls_scene *sc, const double *ctr, const lattice *L,
-                            unsigned char *votes, size_t total)
+static void settle_disputed(const tri_set *sc, const double *ctr, const lattice *L,
+                            unsigned char *votes, const int box[6])
 {
+#define BOX_LOOP(body)                                                                        \
+    for (int bk = box[4]; bk <= box[5]; ++bk)                                                 \
+        for (int bj = box[2]; bj <= box[3]; ++bj)                                             \
+            for (size_t i = lat_index(L, box[0], bj, bk), ie = i + (size_t)(box[1] - box[0]); \
+                 i <= ie; ++i) {                                                              \
+                body                                                                          \
+            }
     size_t count = 0;
-    for (size_t i = 0; i < total; ++i)
-        count += votes[i] > 0 && votes[i] < 6;
+    BOX_LOOP(count += votes[i] > 0 && votes[i] < 6;)
     size_t *nodes = count && (double)count * sc->ntri <= 3e8 ? malloc(count * sizeof *nodes) : NULL;
     if (!nodes) {
-        for (size_t i = 0; i < total; ++i)
-            votes[i] = votes[i] >= 4;
+        BOX_LOOP(votes[i] = votes[i] >= 4;)
         return;
     }
     count = 0;
-    for (size_t i = 0; i < total; ++i) {
-        if (votes[i] > 0 && votes[i] < 6)
-            nodes[count++] = i;
-        votes[i] = votes[i] == 6;
-    }
+    BOX_LOOP(if (votes[i] > 0 && votes[i] < 6) nodes[count++] = i; votes[i] = votes[i] == 6;)
+#undef BOX_LOOP
     enum { THREADS = 8 };
     pthread_t th[THREADS];
     gwn_job jobs[THREADS];
@@ -311,6 +321,149 @@ static void chamfer(const lattice *L, const unsigned char *inside, float *dist)
     }
 }
 
+/* ---- the spacing the scene needs (issue 6, item 1) */
+
+/* Points across the thinnest part of a mesh, and the spacing per mean free
+ * path: at the defaults (sigma_e = 12 / size, D = 1) 0.3 mean free paths is
+ * size / 40, the fixed default this rule replaced. */
+#define CLS_POINTS_ACROSS 3.5
+#define CLS_SPACING_PER_MFP 0.3
+#define CLS_THICKNESS_SAMPLES 256
+
+/* Moller-Trumbore: the ray parameter of the hit, or -1. */
+static double ray_tri(const double o[3], const double d[3], const double *v)
+{
+    double e1[3], e2[3], pv[3], tv[3], qv[3];
+    for (int c = 0; c < 3; ++c) {
+        e1[c] = v[3 + c] - v[c];
+        e2[c] = v[6 + c] - v[c];
+    }
+    pv[0] = d[1] * e2[2] - d[2] * e2[1];
+    pv[1] = d[2] * e2[0] - d[0] * e2[2];
+    pv[2] = d[0] * e2[1] - d[1] * e2[0];
+    double det = e1[0] * pv[0] + e1[1] * pv[1] + e1[2] * pv[2];
+    if (det == 0.0)
+        return -1;
+    double inv = 1.0 / det;
+    for (int c = 0; c < 3; ++c)
+        tv[c] = o[c] - v[c];
+    double u = (tv[0] * pv[0] + tv[1] * pv[1] + tv[2] * pv[2]) * inv;
+    if (u < 0.0 || u > 1.0)
+        return -1;
+    qv[0] = tv[1] * e1[2] - tv[2] * e1[1];
+    qv[1] = tv[2] * e1[0] - tv[0] * e1[2];
+    qv[2] = tv[0] * e1[1] - tv[1] * e1[0];
+    double w = (d[0] * qv[0] + d[1] * qv[1] + d[2] * qv[2]) * inv;
+    if (w < 0.0 || u + w > 1.0)
+        return -1;
+    return (e2[0] * qv[0] + e2[1] * qv[1] + e2[2] * qv[2]) * inv;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* The thickness of a mesh's thinnest parts: at CLS_THICKNESS_SAMPLES surface
+ * points, spread evenly by area, a ray goes inwards along the normal to the
+ * next surface it meets (the local chord); the estimate is the 5th percentile
+ * of those chords, so that a thin part covering a twentieth of the surface
+ * (the bunny's ears, a sheet's faces) sets it while one sliver triangle or a
+ * crease does not. The inward side is found from the sign of the enclosed
+ * volume, so inverted meshes work too. Returns 0 when no chord closes (an
+ * open mesh, or a flat one); *volume gets |enclosed volume|. Costs
+ * CLS_THICKNESS_SAMPLES * ntri ray-triangle tests. */
+static double mesh_thickness(const tri_set *m, double *volume)
+{
+    *volume = 0;
+    if (m->ntri == 0)
+        return 0;
+    double c0[3] = {m->tri[0], m->tri[1], m->tri[2]};
+    double vol = 0, area = 0;
+    double *cum = malloc(m->ntri * sizeof *cum);
+    if (!cum)
+        return 0;
+    for (size_t t = 0; t < m->ntri; ++t) {
+        const double *v = m->tri + 9 * t;
+        double a[3], b[3], c[3], n[3];
+        for (int k = 0; k < 3; ++k) {
+            a[k] = v[k] - c0[k];
+            b[k] = v[3 + k] - c0[k];
+            c[k] = v[6 + k] - c0[k];
+        }
+        vol += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
+                a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0;
+        for (int k = 0; k < 3; ++k) {
+            b[k] -= a[k];
+            c[k] -= a[k];
+        }
+        n[0] = b[1] * c[2] - b[2] * c[1];
+        n[1] = b[2] * c[0] - b[0] * c[2];
+        n[2] = b[0] * c[1] - b[1] * c[0];
+        area += 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        cum[t] = area;
+    }
+    *volume = fabs(vol);
+    if (!(area > 0) || vol == 0.0) {
+        free(cum);
+        return 0;
+    }
+    double inward = vol > 0 ? -1.0 : 1.0; /* positive volume: normals point out */
+    double chords[CLS_THICKNESS_SAMPLES];
+    int nch = 0;
+    size_t j = 0;
+    for (int q = 0; q < CLS_THICKNESS_SAMPLES; ++q) {
+        double target = (q + 0.5) / CLS_THICKNESS_SAMPLES * area;
+        while (j + 1 < m->ntri && cum[j] < target)
+            ++j;
+        const double *v = m->tri + 9 * j;
+        double e1[3], e2[3], n[3], o[3];
+        for (int k = 0; k < 3; ++k) {
+            e1[k] = v[3 + k] - v[k];
+            e2[k] = v[6 + k] - v[k];
+            o[k] = (v[k] + v[3 + k] + v[6 + k]) / 3.0;
+        }
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (!(len > 0))
+            continue;
+        for (int k = 0; k < 3; ++k)
+            n[k] *= inward / len;
+        double best = INFINITY;
+        for (size_t t = 0; t < m->ntri; ++t) {
+            if (t == j)
+                continue;
+            double h = ray_tri(o, n, m->tri + 9 * t);
+            /* a hit at the start is a neighbour sharing the sample's edge */
+            if (h > 1e-9 * sqrt(len) && h < best)
+                best = h;
+        }
+        if (isfinite(best))
+            chords[nch++] = best;
+    }
+    free(cum);
+    if (nch == 0)
+        return 0;
+    qsort(chords, (size_t)nch, sizeof chords[0], cmp_double);
+    return chords[(size_t)(0.05 * (nch - 1))];
+}
+
+/* One entry of the point set's mesh table, by name (the default cloud's
+ * puffs share one). */
+static cls__points_mesh *mesh_entry(cls_points *pts, const char *name)
+{
+    for (size_t i = 0; i < pts->nmesh; ++i)
+        if (!strcmp(pts->mesh[i].name, name))
+            return &pts->mesh[i];
+    cls__points_mesh *e = &pts->mesh[pts->nmesh++];
+    memset(e, 0, sizeof *e);
+    snprintf(e->name, sizeof e->name, "%s", name);
+    return e;
+}
+
 cls_status cls_points_create(const cls_scene *scene, const cls_points_options *opt,
                              cls_points **out)
 {
@@ -340,21 +493,6 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
                          "the cloud is %g units across: sizes from 1e-9 to 1e12 scene units are "
                          "supported (scale the scene)",
                          size);
-    double h = size / 40.0;
-    if (opt->spacing_rel != 0.0) {
-        if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel))
-            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--spacing: relative spacing %g must be > 0",
-                             opt->spacing_rel);
-        h = opt->spacing_rel * size;
-    } else if (opt->spacing != 0.0) {
-        if (!(opt->spacing > 0) || !isfinite(opt->spacing))
-            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--spacing: %g must be a positive length",
-                             opt->spacing);
-        h = opt->spacing;
-    }
-    if (h > size)
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                         "--spacing: %g is larger than the cloud (%g across)", h, size);
     double dens = opt->density == 0.0 ? 1.0 : opt->density;
     if (!(dens > 0.0 && dens <= 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--density: %g must lie in (0, 1]", dens);
@@ -365,7 +503,132 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
     double edge = opt->edge_rel > 0 ? opt->edge_rel * size : opt->edge;
     if (!(edge >= 0.0) || !isfinite(edge) || !(opt->edge_rel >= 0.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--edge: %g must be >= 0", opt->edge);
+    double quality = opt->quality == 0.0 ? 1.0 : opt->quality;
+    if (!(quality > 0.0 && quality <= 1000.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--quality: %g must lie in (0, 1000]",
+                         opt->quality);
+    /* The extinction the solve will use (the same default, 12 / size). */
+    double sigma = 12.0 / size;
+    if (opt->sigma_e_rel != 0.0) {
+        if (!(opt->sigma_e_rel > 0) || !isfinite(opt->sigma_e_rel))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--sigma-e: relative value %g must be > 0",
+                             opt->sigma_e_rel);
+        sigma = opt->sigma_e_rel / size;
+    } else if (opt->sigma_e != 0.0) {
+        if (!(opt->sigma_e > 0) || !isfinite(opt->sigma_e))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                             "--sigma-e: %g must be a positive, finite extinction", opt->sigma_e);
+        sigma = opt->sigma_e;
+    }
     size_t max_points = opt->max_points ? opt->max_points : (size_t)16 << 20;
+    size_t budget = opt->point_budget ? opt->point_budget : (size_t)1 << 20;
+    if (budget > max_points)
+        budget = max_points;
+
+    /* The meshes: thickness and volume of each (the default cloud's puffs are
+     * separate meshes under one name; the table groups them by name). */
+    size_t nparts = scene->nmesh ? scene->nmesh : 1;
+    tri_set *parts = malloc(nparts * sizeof *parts);
+    double *thick = malloc(nparts * sizeof *thick), *pvol = malloc(nparts * sizeof *pvol);
+    size_t *ppoints = calloc(nparts, sizeof *ppoints);
+    cls__points_mesh *table = calloc(nparts, sizeof *table);
+    unsigned char *votes = NULL, *inside = NULL;
+    float *dist = NULL;
+    cls_points tmp_names; /* only its mesh table, for mesh_entry() */
+    memset(&tmp_names, 0, sizeof tmp_names);
+    tmp_names.mesh = table;
+    cls_status s = CLS_OK;
+    if (!parts || !thick || !pvol || !ppoints || !table) {
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
+        goto fail;
+    }
+    for (size_t m = 0; m < nparts; ++m) {
+        if (scene->nmesh)
+            parts[m] = (tri_set){scene->tri + 9 * scene->mesh[m].first_tri, scene->mesh[m].tri_count};
+        else
+            parts[m] = (tri_set){scene->tri, scene->ntri};
+        thick[m] = mesh_thickness(&parts[m], &pvol[m]);
+    }
+    double mfp = 1.0 / (sigma * dens);
+    double h;
+    char rule[sizeof tmp_names.spacing_rule];
+    double volume = 0;
+    for (size_t m = 0; m < nparts; ++m)
+        volume += pvol[m];
+    if (!(volume > 0))
+        volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
+    /* Each named mesh: the spacing it needs and the rule that sets it. */
+    for (size_t m = 0; m < nparts; ++m) {
+        cls__points_mesh *e = mesh_entry(&tmp_names, scene->nmesh && scene->mesh[m].name
+                                                         ? scene->mesh[m].name : "mesh");
+        double need = CLS_SPACING_PER_MFP * mfp / quality;
+        const char *why = "mean free path";
+        if (thick[m] > 0 && thick[m] / (CLS_POINTS_ACROSS * quality) < need) {
+            need = thick[m] / (CLS_POINTS_ACROSS * quality);
+            why = "thinnest part";
+        }
+        if (e->triangles == 0 || need < e->spacing_needed) {
+            e->spacing_needed = need;
+            e->rule = why;
+        }
+        if (thick[m] > 0 && (e->thickness == 0 || thick[m] < e->thickness))
+            e->thickness = thick[m];
+        e->triangles += parts[m].ntri;
+        e->volume += pvol[m];
+    }
+    if (opt->spacing_rel != 0.0) {
+        if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel)) {
+            s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--spacing: relative spacing %g must be > 0",
+                          opt->spacing_rel);
+            goto fail;
+        }
+        h = opt->spacing_rel * size;
+        snprintf(rule, sizeof rule, "given: --spacing %gr of the extent %g", opt->spacing_rel, size);
+    } else if (opt->spacing != 0.0) {
+        if (!(opt->spacing > 0) || !isfinite(opt->spacing)) {
+            s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--spacing: %g must be a positive length",
+                          opt->spacing);
+            goto fail;
+        }
+        h = opt->spacing;
+        snprintf(rule, sizeof rule, "given: --spacing %g", opt->spacing);
+    } else {
+        /* One lattice for the scene: the finest spacing any mesh needs. (A
+         * spacing per mesh would need a volume per point in the passes and
+         * one binning grid per spacing.) */
+        const cls__points_mesh *fine = NULL;
+        for (size_t m = 0; m < tmp_names.nmesh; ++m)
+            if (!fine || table[m].spacing_needed < fine->spacing_needed)
+                fine = &table[m];
+        h = fine->spacing_needed;
+        if (!strcmp(fine->rule, "thinnest part"))
+            snprintf(rule, sizeof rule,
+                     "thinnest part of mesh '%s': %.4g thick / %.1f points across / quality %g",
+                     fine->name, fine->thickness, CLS_POINTS_ACROSS, quality);
+        else
+            snprintf(rule, sizeof rule,
+                     "mean free path: %.2f x 1/(sigma_e %.4g x D %.3g) / quality %g", CLS_SPACING_PER_MFP,
+                     sigma, dens, quality);
+        /* An optically thin cloud would get a spacing as large as itself. */
+        double cap = size / (CLS_POINTS_ACROSS * quality);
+        if (h > cap) {
+            h = cap;
+            snprintf(rule, sizeof rule, "extent: %.4g across / %.1f points across / quality %g",
+                     size, CLS_POINTS_ACROSS, quality);
+        }
+        if (volume / (h * h * h) > (double)budget) {
+            double want = h;
+            h = cbrt(volume / (double)budget);
+            snprintf(rule, sizeof rule,
+                     "point budget: %zu points in a volume of %.4g (the finer rules asked for %.4g)",
+                     budget, volume, want);
+        }
+    }
+    if (h > size) {
+        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                      "--spacing: %g is larger than the cloud (%g across)", h, size);
+        goto fail;
+    }
 
     lattice L;
     L.h = h;
@@ -380,55 +643,81 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         L.n[c] = (int)fmin(n, 2e9);
         L.x0[c] = -0.5 * (n - 1) * h + jitter * (c + 1);
     }
-    if (nodes > 16.0 * (double)max_points || nodes > 2e9)
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                         "--spacing: %g gives a lattice of %.3g nodes for a cloud %g across "
-                         "(at most %zu points are allowed)",
-                         h, nodes, size, max_points);
-    size_t total = (size_t)nodes;
-    unsigned char *votes = calloc(total, 1);
-    if (!votes)
-        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory", total);
-    cls_status s = CLS_OK;
-    for (int a = 0; a < 3 && s == CLS_OK; ++a)
-        s = vote_axis(scene, ctr, &L, a, votes);
-    if (s != CLS_OK) {
-        free(votes);
-        return s;
+    if (nodes > 16.0 * (double)max_points || nodes > 2e9) {
+        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                      "--spacing: %g gives a lattice of %.3g nodes for a cloud %g across "
+                      "(at most %zu points are allowed)",
+                      h, nodes, size, max_points);
+        goto fail;
     }
-    settle_disputed(scene, ctr, &L, votes, total);
+    size_t total = (size_t)nodes;
+    votes = malloc(total);
+    inside = calloc(total, 1);
+    if (!votes || !inside) {
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory", total);
+        goto fail;
+    }
+    /* Each mesh is filled on its own (within its bounding box) and the union
+     * taken; a point belongs to the first mesh that holds it. */
     size_t n = 0;
-    for (size_t i = 0; i < total; ++i)
-        n += votes[i];
+    for (size_t m = 0; m < nparts && s == CLS_OK; ++m) {
+        const tri_set *ts = &parts[m];
+        if (ts->ntri == 0)
+            continue;
+        int box[6] = {INT32_MAX, -1, INT32_MAX, -1, INT32_MAX, -1};
+        for (size_t q = 0; q < 3 * ts->ntri; ++q)
+            for (int c = 0; c < 3; ++c) {
+                double u = (ts->tri[3 * q + c] - ctr[c] - L.x0[c]) / h;
+                int i0 = (int)fmax(floor(u) - 1, 0), i1 = (int)fmin(ceil(u) + 1, L.n[c] - 1);
+                if (i0 < box[2 * c]) box[2 * c] = i0;
+                if (i1 > box[2 * c + 1]) box[2 * c + 1] = i1;
+            }
+        memset(votes, 0, total);
+        for (int a = 0; a < 3 && s == CLS_OK; ++a)
+            s = vote_axis(ts, ctr, &L, a, votes);
+        if (s != CLS_OK)
+            break;
+        settle_disputed(ts, ctr, &L, votes, box);
+        for (int k = box[4]; k <= box[5]; ++k)
+            for (int j = box[2]; j <= box[3]; ++j)
+                for (int i = box[0]; i <= box[1]; ++i) {
+                    size_t id = lat_index(&L, i, j, k);
+                    if (votes[id] && !inside[id]) {
+                        inside[id] = 1;
+                        ppoints[m]++;
+                        n++;
+                    }
+                }
+    }
+    free(votes);
+    votes = NULL;
+    if (s != CLS_OK)
+        goto fail;
     if (n == 0) {
-        free(votes);
-        return cls__fail(CLS_ERROR_EMPTY_SCENE,
-                         "no lattice point lies inside the cloud meshes at spacing %g (a "
-                         "flat, open or degenerate mesh, or a spacing too coarse)",
-                         h);
+        s = cls__fail(CLS_ERROR_EMPTY_SCENE,
+                      "no lattice point lies inside the cloud meshes at spacing %g (a "
+                      "flat, open or degenerate mesh, or a spacing too coarse)",
+                      h);
+        goto fail;
     }
     if (n > max_points) {
-        free(votes);
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                         "--spacing: %g gives %zu points, more than the limit of %zu", h, n,
-                         max_points);
+        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                      "--spacing: %g gives %zu points, more than the limit of %zu", h, n,
+                      max_points);
+        goto fail;
     }
-    float *dist = NULL;
     if (edge > 0) {
         dist = malloc(total * sizeof *dist);
         if (!dist) {
-            free(votes);
-            return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "soft edges: out of host memory");
+            s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "soft edges: out of host memory");
+            goto fail;
         }
-        chamfer(&L, votes, dist);
+        chamfer(&L, inside, dist);
     }
     cls_points *pts;
     s = cls__points_alloc(n, &pts);
-    if (s != CLS_OK) {
-        free(votes);
-        free(dist);
-        return s;
-    }
+    if (s != CLS_OK)
+        goto fail;
     memcpy(pts->origin, ctr, sizeof ctr);
     pts->spacing = h;
     size_t m = 0;
@@ -436,7 +725,7 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         for (int j = 0; j < L.n[1]; ++j)
             for (int i = 0; i < L.n[0]; ++i) {
                 size_t id = lat_index(&L, i, j, k);
-                if (!votes[id])
+                if (!inside[id])
                     continue;
                 double x = L.x0[0] + i * h, y = L.x0[1] + j * h, z = L.x0[2] + k * h;
                 double d = dens;
@@ -455,8 +744,26 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
                 pts->r[m] = 1.0f;
                 m++;
             }
-    free(votes);
-    free(dist);
+    /* The mesh table: points per name. */
+    for (size_t q = 0; q < nparts; ++q)
+        mesh_entry(&tmp_names, scene->nmesh && scene->mesh[q].name ? scene->mesh[q].name : "mesh")
+            ->points += ppoints[q];
+    pts->mesh = table;
+    pts->nmesh = tmp_names.nmesh;
+    table = NULL;
+    memcpy(pts->spacing_rule, rule, sizeof rule);
+    pts->quality = quality;
+    pts->plan_sigma_e = sigma;
+    pts->planned_points = volume / (h * h * h);
     *out = pts;
-    return CLS_OK;
+fail:
+    free(parts);
+    free(thick);
+    free(pvol);
+    free(ppoints);
+    free(table);
+    free(votes);
+    free(inside);
+    free(dist);
+    return s;
 }

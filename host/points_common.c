@@ -43,12 +43,37 @@ void cls_points_destroy(cls_points *pts)
     free(pts->cd);
     free(pts->d);
     free(pts->r);
+    free(pts->mesh);
     free(pts);
 }
 
 size_t cls_points_count(const cls_points *pts) { return pts ? pts->n : 0; }
 
 double cls_points_spacing(const cls_points *pts) { return pts ? pts->spacing : 0.0; }
+
+cls_status cls_points_get_stats(const cls_points *pts, cls_points_stats *out)
+{
+    cls__clear_error();
+    if (!pts || !out)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_get_stats: NULL argument");
+    *out = (cls_points_stats){pts->spacing, pts->spacing_rule, pts->quality, pts->plan_sigma_e,
+                              pts->planned_points, pts->nmesh};
+    return CLS_OK;
+}
+
+cls_status cls_points_get_mesh_stats(const cls_points *pts, size_t i, cls_points_mesh_stats *out)
+{
+    cls__clear_error();
+    if (!pts || !out)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_get_mesh_stats: NULL argument");
+    if (i >= pts->nmesh)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "cls_points_get_mesh_stats: mesh %zu of %zu", i, pts->nmesh);
+    const cls__points_mesh *m = &pts->mesh[i];
+    *out = (cls_points_mesh_stats){m->name, m->triangles, m->points, m->thickness,
+                                   m->volume, m->spacing_needed, m->rule};
+    return CLS_OK;
+}
 
 void cls_points_get_view(const cls_points *pts, cls_points_view *out)
 {

@@ -13,6 +13,8 @@ typedef struct scene_box {
     struct cls_scene s;
     char *warnings;           /* newline-separated lines, NULL = none */
     size_t warnings_len;
+    char *left_out;           /* "NAME\tWHY" lines, NULL = none */
+    size_t left_out_len;
 } scene_box;
 
 static scene_box *box_of(const cls_scene *scene) { return (scene_box *)(void *)(uintptr_t)scene; }
@@ -37,6 +39,7 @@ void cls_scene_destroy(cls_scene *scene)
     free(scene->mesh);
     free(scene->tri);
     free(box_of(scene)->warnings);
+    free(box_of(scene)->left_out);
     free(box_of(scene));
 }
 
@@ -56,6 +59,35 @@ cls_status cls__scene_add_warning(cls_scene *scene, const char *line)
     b->warnings = w;
     b->warnings_len += n;
     return CLS_OK;
+}
+
+/* Appends "NAME\tWHY" to the left-out lines (declared in internal.h). */
+cls_status cls__scene_add_left_out(cls_scene *scene, const char *name, const char *why)
+{
+    if (!scene || !name || !why)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls__scene_add_left_out: NULL argument");
+    scene_box *b = box_of(scene);
+    size_t n1 = strlen(name), n2 = strlen(why);
+    size_t need = b->left_out_len + (b->left_out_len ? 1 : 0) + n1 + 1 + n2 + 1;
+    char *w = realloc(b->left_out, need);
+    if (!w)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "scene: out of memory");
+    if (b->left_out_len)
+        w[b->left_out_len++] = '\n';
+    memcpy(w + b->left_out_len, name, n1);
+    for (size_t i = 0; i < n1; ++i) /* a name with a tab or newline stays one field */
+        if (w[b->left_out_len + i] == '\t' || w[b->left_out_len + i] == '\n')
+            w[b->left_out_len + i] = ' ';
+    w[b->left_out_len + n1] = '\t';
+    memcpy(w + b->left_out_len + n1 + 1, why, n2 + 1);
+    b->left_out = w;
+    b->left_out_len += n1 + 1 + n2;
+    return CLS_OK;
+}
+
+const char *cls_scene_left_out(const cls_scene *scene)
+{
+    return scene && box_of(scene)->left_out ? box_of(scene)->left_out : "";
 }
 
 /* The warnings of the files loaded into the scene, one a line ("" if none). */

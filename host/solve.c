@@ -3,11 +3,12 @@
 #include "phase.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 typedef struct solve_bufs {
-    cls__buf pos, posq, lr, lrq, ci, ciq, cd, c[2], lsum, lacc, pairs, table, zero4;
+    cls__buf pos, posq, lr, lrq, ci, ciq, cd, c[2], lsum, lacc, pairs, table, zero4, sums;
     cls__volume vol;
     cls__bins bins;
 } solve_bufs;
@@ -15,7 +16,7 @@ typedef struct solve_bufs {
 static void release_all(cls_context *ctx, solve_bufs *b)
 {
     cls__buf *list[] = {&b->pos, &b->posq, &b->lr, &b->lrq, &b->ci, &b->ciq, &b->cd,
-                        &b->c[0], &b->c[1], &b->lsum, &b->lacc, &b->pairs, &b->table, &b->zero4};
+                        &b->c[0], &b->c[1], &b->lsum, &b->lacc, &b->pairs, &b->table, &b->zero4, &b->sums};
     for (size_t i = 0; i < sizeof list / sizeof list[0]; ++i)
         cls__buf_release(ctx, list[i]);
     cls__volume_release(ctx, &b->vol);
@@ -54,9 +55,21 @@ cls_status cls__sun_direction(const double given[3], double out[3])
     return CLS_OK;
 }
 
-/* Derived solve settings; shared with the benchmark's reference loop. */
+cls_status cls__solve_settings_why(const cls_points *pts, const cls_solve_options *o,
+                                   cls_pass_params *pp, double *cutoff, double *d_min,
+                                   char *why, size_t why_cap);
+
+/* Derived solve settings; shared with the benchmark's reference loop. The _why
+ * form also gives the density that sized the cutoff and the rule in words. */
 cls_status cls__solve_settings(const cls_points *pts, const cls_solve_options *o,
                                cls_pass_params *pp, double *cutoff)
+{
+    return cls__solve_settings_why(pts, o, pp, cutoff, NULL, NULL, 0);
+}
+
+cls_status cls__solve_settings_why(const cls_points *pts, const cls_solve_options *o,
+                                   cls_pass_params *pp, double *cutoff, double *d_min,
+                                   char *why, size_t why_cap)
 {
     double lo[3], hi[3], size = 0;
     cls__points_bounds(pts, lo, hi);
@@ -79,7 +92,9 @@ cls_status cls__solve_settings(const cls_points *pts, const cls_solve_options *o
     if (!(eps > 0.0 && eps < 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--eps: %g must lie in (0, 1)", eps);
     double dmin = o->d_min;
+    const char *dwhy = "given (--d-min)";
     if (dmin == 0.0) {
+        dwhy = "the median density";
         /* The median density: soft edges and noise make the smallest density
          * tiny, and a cutoff sized for it would reach across the cloud while
          * the thin points it serves carry little light (sigma_s = sigma_e D). */
@@ -97,13 +112,20 @@ cls_status cls__solve_settings(const cls_points *pts, const cls_solve_options *o
                 dmin = fmax(dmin, pts->d[i]);
             if (!(dmin > 0))
                 dmin = 1;
+            dwhy = "the largest density (the median is 0)";
         }
     }
     if (!(dmin > 0.0 && dmin <= 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--d-min: %g must lie in (0, 1]", dmin);
     double rc = -log(eps) / (sigma * dmin);
     /* The cutoff never needs to reach beyond the cloud's diagonal. */
-    rc = fmin(rc, size * 1.7321 + pts->spacing);
+    double diag = size * 1.7321 + pts->spacing;
+    if (why)
+        snprintf(why, why_cap, "r_c = -ln(eps %g) / (sigma_e %.4g x D_min %.3g, %s)%s", eps,
+                 sigma, dmin, dwhy, rc > diag ? ", capped at the cloud's diagonal" : "");
+    rc = fmin(rc, diag);
+    if (d_min)
+        *d_min = dmin;
     double h = pts->spacing;
     double a = cbrt(3.0 / (4.0 * M_PI)) * h;
     memset(pp, 0, sizeof *pp);
@@ -151,10 +173,21 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "cls_solve: the point set is empty");
     if (pts->n > (size_t)INT32_MAX / 4)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_solve: %zu points are too many", pts->n);
-    int passes = o->passes == 0 ? 8 : o->passes == CLS_PASSES_NONE ? 0 : o->passes;
+    if (o->max_passes < 0 || o->max_passes > 100000)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "max_passes: %d must lie in 0..100000",
+                         o->max_passes);
+    double tol = o->tolerance == 0.0 ? CLS_DEFAULT_TOLERANCE : o->tolerance;
+    if (!(tol > 0.0 && tol < 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "--tolerance: %g must lie in (0, 1)",
+                         o->tolerance);
+    /* `orders` with no count given stops by itself (at most `passes` then) */
+    int automatic = o->passes == 0 && o->iteration != CLS_ITER_THESIS;
+    int passes = o->passes == 0 ? (automatic ? (o->max_passes ? o->max_passes : 64) : 8)
+                 : o->passes == CLS_PASSES_NONE ? 0 : o->passes;
     cls_pass_params pp;
-    double rc;
-    cls_status s = cls__solve_settings(pts, o, &pp, &rc);
+    double rc, dmin;
+    char cutoff_why[200];
+    cls_status s = cls__solve_settings_why(pts, o, &pp, &rc, &dmin, cutoff_why, sizeof cutoff_why);
     if (s != CLS_OK)
         return s;
     double sun[3] = {0.8, -0.35, 0.35};
@@ -279,20 +312,41 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
      * k scatters c[k & 1] (the previous order) into c[(k + 1) & 1]. `thesis`
      * scatters all of Ci every pass into c[1]. */
     t0 = cls__now();
-    for (int k = 0; k < passes && s == CLS_OK; ++k) {
+    double added = 0;
+    int stopped = 0;
+    for (int k = 0; k < passes && s == CLS_OK && !stopped; ++k) {
         int orders = pp.mode == CLS_MODE_ORDERS;
         cls__buf *src = orders ? &b.c[k & 1] : &b.ciq;
         cls__buf *dst = orders ? &b.c[(k + 1) & 1] : &b.c[1];
         s = cls__enqueue_scatter(ctx, &b.posq, &b.lrq, src, &b.bins, &pp, &b.table, dst, &b.lsum,
                                  &b.pairs);
         if (s == CLS_OK)
-            s = cls__enqueue_update(ctx, &b.ciq, dst, &b.lsum, &b.lrq, &b.lacc, n, pp.mode);
+            s = cls__enqueue_update(ctx, &b.ciq, dst, &b.lsum, &b.lrq, &b.lacc, n, pp.mode,
+                                    &b.sums);
+        double sum_add = 0, sum_all = 0;
         if (s == CLS_OK)
-            s = cls__finish(ctx);
+            s = cls__update_sums(ctx, n, &b.sums, &sum_add, &sum_all); /* also waits */
+        added = sum_all > 0 ? sum_add / sum_all : 0;
+        if (k < CLS_PASS_STATS)
+            st.added_fraction[k] = added;
         st.passes_run = k + 1;
+        if (automatic && s == CLS_OK && added < tol)
+            stopped = 1;
         if (s == CLS_OK && o->progress)
-            o->progress(o->progress_user, "scattering pass", k + 1, passes);
+            o->progress(o->progress_user, "scattering pass", k + 1, stopped ? k + 1 : passes);
     }
+    if (!automatic)
+        snprintf(st.stop_reason, sizeof st.stop_reason,
+                 o->passes == CLS_PASSES_NONE ? "direct light only (no passes)"
+                 : o->passes > 0               ? "forced by --passes"
+                                               : "fixed count of 8 (thesis)");
+    else if (stopped)
+        snprintf(st.stop_reason, sizeof st.stop_reason, "tolerance %g reached: added %.3g", tol,
+                 added);
+    else
+        snprintf(st.stop_reason, sizeof st.stop_reason,
+                 "cap of %d passes (added %.3g > tolerance %g)", passes, added, tol);
+    st.tolerance = automatic ? tol : 0;
     st.seconds_passes = cls__now() - t0;
 
     /* Download in cell order and put back in the caller's order. */
@@ -372,6 +426,9 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
         st.cells = (size_t)g.ncells;
         st.cutoff_radius = rc;
         st.cell_size = cell;
+        st.d_min = dmin;
+        snprintf(st.cutoff_rule, sizeof st.cutoff_rule, "%s; cell = max(r_c / %d, 2.5 h)",
+                 cutoff_why, k_cells);
         st.sigma_e = pp.sigma_e;
         st.seconds_per_pass = st.passes_run ? st.seconds_passes / st.passes_run : 0;
         st.device_bytes = ctx->bytes_peak;

@@ -106,7 +106,12 @@ typedef struct cls_sun {
 } cls_sun;
 
 typedef struct cls_gltf_options {
-    /* Comma-separated mesh or node names whose geometry is cloud; NULL = all. */
+    /* Comma-separated mesh or node names whose geometry is cloud. NULL = the
+     * default rule: a mesh instance is cloud when its node or mesh name contains
+     * "cloud" (any case) or its node, mesh or material says in extras
+     * {"clscatter": {"cloud": true}}; "cloud": false always excludes it; when no
+     * mesh of the file is marked either way, every mesh is cloud. Meshes left
+     * out are not decoded (no triangles kept): cls_scene_left_out() lists them. */
     const char *select;
 } cls_gltf_options;
 
@@ -123,6 +128,9 @@ cls_status cls_scene_load_gltf(cls_scene *scene, const char *path, const cls_glt
  * or ignored", e.g. a POINTS primitive, an unusable camera), separated by '\n';
  * "" if none or scene is NULL. Valid until the next load or the destruction. */
 const char *cls_scene_warnings(const cls_scene *scene);
+/* The meshes the loads left out, one a line "NAME<TAB>WHY" ("" if none). Valid
+ * until the next load or the destruction. */
+const char *cls_scene_left_out(const cls_scene *scene);
 /* Adds the built-in cumulus (a union of overlapping spheres, about 2 units wide). */
 cls_status cls_scene_add_default_cloud(cls_scene *scene);
 /* Adds triangles (xyz triples, world space). Mesh name is used by stats. */
@@ -139,7 +147,13 @@ int cls_scene_sun(const cls_scene *scene, cls_sun *out);
 typedef struct cls_points cls_points;
 
 typedef struct cls_points_options {
-    double spacing;           /* lattice spacing h in scene units; 0 = size / 40     */
+    /* Lattice spacing h in scene units; 0 = chosen from the scene: the finest of
+     * 0.3 mean free paths 1/(sigma_e D) and, per mesh, its thinnest part / 3.5
+     * (so thin parts get >= 3 points across), each divided by `quality`, at most
+     * the extent / 3.5, and coarsened to stay within `point_budget`.
+     * cls_points_get_stats says which rule set it. One lattice serves the scene:
+     * where meshes need different spacings the finest is used. */
+    double spacing;
     double spacing_rel;       /* if > 0: spacing = spacing_rel * largest extent      */
     double density;           /* base density D in (0,1]; 0 = 1                      */
     double noise;             /* fBm amplitude in [0,1]; 0 = none; < 0 = none        */
@@ -148,6 +162,12 @@ typedef struct cls_points_options {
     double edge_rel;          /* if > 0: edge = edge_rel * largest extent            */
     uint32_t seed;            /* noise seed                                          */
     size_t max_points;        /* refuse above this many; 0 = 16 M                    */
+    double quality;           /* automatic spacing: h scales as 1/quality; 0 = 1      */
+    double sigma_e;           /* the solve's extinction (for the mean-free-path rule);
+                                 0 = 12 / size, the solve's default                   */
+    double sigma_e_rel;       /* if > 0: sigma_e = sigma_e_rel / largest extent       */
+    size_t point_budget;      /* automatic spacing plans at most this many points
+                                 (from the meshes' volume); 0 = 1 M (2^20)           */
 } cls_points_options;
 
 cls_status cls_points_create(const cls_scene *scene, const cls_points_options *opt,
@@ -160,6 +180,29 @@ cls_status cls_points_from_arrays(size_t n, const double *xyz, const float *dens
 void cls_points_destroy(cls_points *pts);
 size_t cls_points_count(const cls_points *pts);
 double cls_points_spacing(const cls_points *pts);
+
+/* How cls_points_create chose the spacing, and what each mesh got. */
+typedef struct cls_points_stats {
+    double spacing;
+    const char *rule;         /* the rule that set it, e.g. "thinnest part of mesh 'ear':
+                                 ..."; "" for points read from PLY or arrays         */
+    double quality;           /* 0 when not created from a scene                      */
+    double sigma_e;           /* the extinction the spacing was planned for           */
+    double planned_points;    /* meshes' volume / h^3                                 */
+    size_t meshes;            /* entries for cls_points_mesh_stats (one per name)     */
+} cls_points_stats;
+typedef struct cls_points_mesh_stats {
+    const char *name;
+    size_t triangles, points; /* a point inside several meshes counts for the first   */
+    double thickness;         /* estimated thinnest part; 0 = unknown (open mesh)     */
+    double volume;            /* enclosed volume                                      */
+    double spacing_needed;    /* the spacing this mesh alone would get (before the
+                                 extent cap and the budget)                          */
+    const char *rule;         /* "mean free path" or "thinnest part"                  */
+} cls_points_mesh_stats;
+/* Views valid while pts lives. */
+cls_status cls_points_get_stats(const cls_points *pts, cls_points_stats *out);
+cls_status cls_points_get_mesh_stats(const cls_points *pts, size_t i, cls_points_mesh_stats *out);
 /* Read/write the point set as binary little-endian PLY (P, L, Ci, Co, R, D and
  * the direct light Cd), with spacing, sigma_e and sun in header comments. */
 cls_status cls_points_write_ply(const cls_points *pts, const char *path);
@@ -251,7 +294,10 @@ typedef struct cls_solve_options {
     double sigma_e_rel;       /* if > 0: sigma_e = sigma_e_rel / largest extent       */
     double eps;               /* Ad threshold eps_Ad; 0 = 0.05                        */
     double d_min;             /* density that sizes the cutoff r_c; 0 = median D      */
-    int passes;               /* 0 = 8; CLS_PASSES_NONE = direct light only; < -1 error */
+    /* 0 = automatic: `orders` runs passes until one adds less than `tolerance`
+     * of the light so far (at most max_passes), `thesis` runs 8; N > 0 runs
+     * exactly N; CLS_PASSES_NONE = direct light only; < -1 error */
+    int passes;
     cls_iteration iteration;  /* default: orders                                      */
     cls_lsum_form lsum;       /* default: arriving direction (w_dir)                  */
     cls_phase phase;
@@ -260,7 +306,14 @@ typedef struct cls_solve_options {
     /* Called after each stage and pass (may be NULL): stage name, done, total. */
     void (*progress)(void *user, const char *stage, int done, int total);
     void *progress_user;
+    double tolerance;         /* orders, automatic passes: stop when the luminance a pass
+                                 adds, summed over the points, is below this fraction
+                                 of the summed Ci; 0 = CLS_DEFAULT_TOLERANCE            */
+    int max_passes;           /* cap of the automatic passes; 0 = 64                  */
 } cls_solve_options;
+
+#define CLS_DEFAULT_TOLERANCE 2e-3
+#define CLS_PASS_STATS 64         /* passes whose added fraction the stats keep  */
 
 typedef struct cls_solve_stats {
     size_t points, cells, cells_occupied;
@@ -270,6 +323,14 @@ typedef struct cls_solve_stats {
     double seconds_upload, seconds_direct, seconds_binning, seconds_passes, seconds_download;
     double seconds_per_pass;
     size_t device_bytes;
+    /* Why the passes stopped, e.g. "tolerance 0.002 reached: added 0.0013",
+     * "forced by --passes", "cap of 64 passes (added 0.01 > tolerance 0.002)". */
+    char stop_reason[160];
+    double tolerance;              /* 0 when the count was fixed                  */
+    /* Pass k's added luminance / the summed Ci after it (k < CLS_PASS_STATS). */
+    double added_fraction[CLS_PASS_STATS];
+    double d_min;                  /* the density that sized the cutoff            */
+    char cutoff_rule[256];         /* how r_c and the cell size followed           */
 } cls_solve_stats;
 
 cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options *opt,

@@ -1,0 +1,290 @@
+/* Settings that follow from the scene (issue 6): the spacing from the mean
+ * free path and the thinnest part of each mesh, the passes that stop by
+ * themselves, and the stats that say why. */
+#include "testutil.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* An axis-aligned box [-a, a] x [-b, b] x [-c, c], outward winding. */
+static cls_scene *box_scene(double a, double b, double c)
+{
+    const float v[24] = {(float)-a, (float)-b, (float)-c, (float)a,  (float)-b, (float)-c,
+                         (float)a,  (float)b,  (float)-c, (float)-a, (float)b,  (float)-c,
+                         (float)-a, (float)-b, (float)c,  (float)a,  (float)-b, (float)c,
+                         (float)a,  (float)b,  (float)c,  (float)-a, (float)b,  (float)c};
+    const uint32_t ix[36] = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4,
+                             1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_triangles(sc, "sheet", v, 8, ix, 36));
+    return sc;
+}
+
+/* Lattice layers along z: the points' z values are node multiples of h. */
+static int layers_z(const cls_points *pts)
+{
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    double lo = 1e30, hi = -1e30;
+    for (size_t i = 0; i < v.n; ++i) {
+        lo = fmin(lo, v.p[3 * i + 2]);
+        hi = fmax(hi, v.p[3 * i + 2]);
+    }
+    return v.n ? (int)lround((hi - lo) / v.spacing) + 1 : 0;
+}
+
+/* A 1 x 1 x 0.02 sheet: the old default spacing (size / 40 = 0.025) is thicker
+ * than the sheet, which then got one layer of points or none. The thinnest-part
+ * rule must give >= 3 layers, and a view from above must see no hole: every
+ * pixel over the sheet's inner part has alpha above 0.1. The expected alpha is
+ * 1 - exp(-sigma_e D t) = 1 - exp(-12 x 0.02) = 0.21 (sigma_e = 12 / size at
+ * D = 1); 0.1 leaves room for the render grid's smoothing, while a hole (no
+ * point under a pixel) gives about 0. */
+static void test_thin_sheet_gets_points_across_and_no_holes(void **state)
+{
+    (void)state;
+    cls_scene *sc = box_scene(0.5, 0.5, 0.01);
+    cls_points_options po = {0};
+    po.spacing_rel = 1.0 / 40; /* the old default */
+    cls_points *old = NULL;
+    cls_status s = cls_points_create(sc, &po, &old);
+    if (s == CLS_OK)
+        assert_true(layers_z(old) < 3); /* the test would not show anything otherwise */
+    cls_points_destroy(old);
+
+    cls_points_options autop = {0};
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &autop, &pts));
+    int layers = layers_z(pts);
+    if (layers < 3)
+        fail_msg("%d layers of points across a sheet 0.02 thick (spacing %g)", layers,
+                 cls_points_spacing(pts));
+    cls_points_stats st;
+    tu_assert_ok(cls_points_get_stats(pts, &st));
+    if (!strstr(st.rule, "thinnest part of mesh 'sheet'"))
+        fail_msg("spacing rule: %s", st.rule);
+    cls_points_mesh_stats ms;
+    tu_assert_ok(cls_points_get_mesh_stats(pts, 0, &ms));
+    tu_assert_near(ms.thickness, 0.02, 0, 0.01, "estimated thickness", 0);
+    assert_int_equal(ms.points, cls_points_count(pts));
+    assert_int_equal(ms.triangles, 12);
+
+    cls_solve_options so = {0};
+    so.passes = CLS_PASSES_NONE; /* alpha needs only the density */
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    cls_render_options ro = {0};
+    ro.width = ro.height = 48;
+    ro.camera_set = 1;
+    ro.camera = (cls_camera){{0, 0, 3}, {0, 0, 0}, {0, 1, 0}, 30};
+    ro.no_sky = 1;
+    cls_image *img;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &img, NULL));
+    const float *px = cls_image_pixels_const(img);
+    double half = 3 * tan(15 * M_PI / 180); /* half the view's width at z = 0 */
+    int covered = 0;
+    for (int y = 0; y < 48; ++y)
+        for (int x = 0; x < 48; ++x) {
+            double wx = (2 * (x + 0.5) / 48 - 1) * half, wy = (1 - 2 * (y + 0.5) / 48) * half;
+            if (fabs(wx) > 0.45 || fabs(wy) > 0.45)
+                continue; /* the edges blur over a spacing or two */
+            covered++;
+            float a = px[((size_t)y * 48 + x) * CLS_CHANNELS + CLS_CH_A];
+            if (!(a > 0.1f))
+                fail_msg("pixel (%d, %d) over the sheet has alpha %g: a hole", x, y, a);
+        }
+    assert_true(covered > 500);
+    cls_image_destroy(img);
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
+/* Quality moves the automatic spacing as 1 / Q. */
+static void test_quality_scales_spacing(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    cls_points *a, *b;
+    tu_assert_ok(cls_points_create(sc, &po, &a));
+    po.quality = 0.5;
+    tu_assert_ok(cls_points_create(sc, &po, &b));
+    tu_assert_near(cls_points_spacing(b), 2 * cls_points_spacing(a), 0, 1e-9, "spacing at Q/2", 0);
+    cls_points_stats st;
+    tu_assert_ok(cls_points_get_stats(a, &st));
+    /* the default cloud is thick: the mean free path sets it, at size / 40 */
+    if (!strstr(st.rule, "mean free path"))
+        fail_msg("default cloud's rule: %s", st.rule);
+    double lo[3], hi[3], size = 0;
+    cls_scene_bounds(sc, lo, hi);
+    for (int c = 0; c < 3; ++c)
+        size = fmax(size, hi[c] - lo[c]);
+    tu_assert_near(cls_points_spacing(a), size / 40, 0, 1e-9, "default cloud spacing", 0);
+    /* a point budget coarsens it and says so */
+    po.quality = 1;
+    po.point_budget = 1000;
+    cls_points_destroy(b);
+    tu_assert_ok(cls_points_create(sc, &po, &b));
+    tu_assert_ok(cls_points_get_stats(b, &st));
+    if (!strstr(st.rule, "point budget"))
+        fail_msg("budget rule: %s", st.rule);
+    assert_true(cls_points_spacing(b) > cls_points_spacing(a));
+    /* it plans from the meshes' volume; overlapping puffs make the plan high */
+    assert_true(cls_points_count(b) <= 1000);
+    po.point_budget = 0;
+    po.quality = -1;
+    assert_int_equal(cls_points_create(sc, &po, &b), CLS_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(cls_last_error(), "--quality"));
+    cls_points_destroy(a);
+    cls_points_destroy(b);
+    cls_scene_destroy(sc);
+}
+
+static cls_points *coarse_cloud(void)
+{
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    po.spacing_rel = 1.0 / 14;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_scene_destroy(sc);
+    return pts;
+}
+
+static cls_solve_stats solve_with(cls_points *pts, double sigma_rel, int passes, cls_iteration it)
+{
+    cls_solve_options so = {0};
+    so.sigma_e_rel = sigma_rel;
+    so.passes = passes;
+    so.iteration = it;
+    cls_solve_stats st;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
+    return st;
+}
+
+/* Orders mode stops when a pass adds less than the tolerance: a thin cloud
+ * (optical thickness 2 across) sooner than a thick one (24), both before the
+ * cap; each pass's added fraction is recorded and the last is below it. */
+static void test_passes_stop_by_themselves(void **state)
+{
+    (void)state;
+    cls_points *pts = coarse_cloud();
+    cls_solve_stats thin = solve_with(pts, 2, 0, CLS_ITER_ORDERS);
+    cls_solve_stats thick = solve_with(pts, 24, 0, CLS_ITER_ORDERS);
+    if (!(thin.passes_run < thick.passes_run))
+        fail_msg("thin cloud ran %d passes, thick %d: thin should stop sooner", thin.passes_run,
+                 thick.passes_run);
+    const cls_solve_stats *both[2] = {&thin, &thick};
+    for (int k = 0; k < 2; ++k) {
+        const cls_solve_stats *s = both[k];
+        assert_true(s->passes_run >= 1 && s->passes_run < 64);
+        if (!strstr(s->stop_reason, "tolerance"))
+            fail_msg("stop reason: %s", s->stop_reason);
+        assert_true(s->tolerance == CLS_DEFAULT_TOLERANCE);
+        double last = s->added_fraction[s->passes_run - 1];
+        assert_true(last < s->tolerance && last > 0);
+        if (s->passes_run > 1)
+            assert_true(s->added_fraction[s->passes_run - 2] >= s->tolerance);
+    }
+    /* a cap below what the thick cloud needs stops it there, and says so */
+    cls_solve_options so = {0};
+    so.sigma_e_rel = 24;
+    so.max_passes = 2;
+    cls_solve_stats st;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
+    assert_int_equal(st.passes_run, 2);
+    assert_non_null(strstr(st.stop_reason, "cap of 2"));
+    cls_points_destroy(pts);
+}
+
+/* --passes N forces N in orders mode; thesis keeps 8 without a count. */
+static void test_forced_and_thesis_pass_counts(void **state)
+{
+    (void)state;
+    cls_points *pts = coarse_cloud();
+    cls_solve_stats f = solve_with(pts, 2, 5, CLS_ITER_ORDERS);
+    assert_int_equal(f.passes_run, 5);
+    assert_string_equal(f.stop_reason, "forced by --passes");
+    /* the forced count runs past the point the tolerance would stop at */
+    cls_solve_stats t = solve_with(pts, 2, 0, CLS_ITER_THESIS);
+    assert_int_equal(t.passes_run, 8);
+    assert_non_null(strstr(t.stop_reason, "thesis"));
+    cls_solve_stats n = solve_with(pts, 2, CLS_PASSES_NONE, CLS_ITER_ORDERS);
+    assert_int_equal(n.passes_run, 0);
+    /* the added fraction the device sums matches the host's sums of the points */
+    cls_solve_stats one = solve_with(pts, 12, 1, CLS_ITER_ORDERS);
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    double add = 0, all = 0;
+    const double w[3] = {0.2126, 0.7152, 0.0722};
+    for (size_t i = 0; i < v.n; ++i)
+        for (int c = 0; c < 3; ++c) {
+            add += w[c] * v.co[3 * i + c];
+            all += w[c] * v.ci[3 * i + c];
+        }
+    /* float partial sums against double: 1e-4 relative */
+    tu_assert_near(one.added_fraction[0], add / all, 0, 1e-4, "added fraction", 0);
+    /* the cutoff says its rule */
+    assert_non_null(strstr(one.cutoff_rule, "median density"));
+    assert_true(one.d_min > 0 && one.d_min <= 1);
+    cls_points_destroy(pts);
+}
+
+/* The CLI's --stats names the rule, the meshes' points and why the passes stopped. */
+static void test_cli_stats_list_model(void **state)
+{
+    (void)state;
+    char json[256], out[256], cmd[1024];
+    snprintf(json, sizeof json, "%s", tu_tmp("stats.json"));
+    snprintf(out, sizeof out, "%s", tu_tmp("stats.png"));
+    snprintf(cmd, sizeof cmd,
+             "'%s' render -o '%s' --res 32x24 --quality 0.35 --sigma-e 3r --quiet --stats '%s'",
+             CLS_CLI_PATH, out, json);
+    assert_int_equal(tu_run(cmd, NULL), 0);
+    FILE *f = fopen(json, "r");
+    assert_non_null(f);
+    static char text[65536];
+    size_t n = fread(text, 1, sizeof text - 1, f);
+    fclose(f);
+    text[n] = 0;
+    const char *need[] = {"\"spacing_rule\": \"", "\"meshes\": [", "\"name\": \"default_cloud\"",
+                          "\"meshes_left_out\": []", "\"stop_reason\": \"tolerance",
+                          "\"added_fraction\": [", "\"cutoff\": {\"radius\""};
+    for (size_t i = 0; i < sizeof need / sizeof need[0]; ++i)
+        if (!strstr(text, need[i]))
+            fail_msg("stats lack %s:\n%s", need[i], text);
+    /* the mesh's points are the solve's points (one mesh) */
+    const char *m = strstr(text, "\"name\": \"default_cloud\"");
+    const char *p = strstr(m, "\"points\": "), *sp = strstr(text, "\"solve\": {\"points\": ");
+    assert_non_null(p);
+    assert_non_null(sp);
+    long mp = strtol(p + 10, NULL, 10), so = strtol(sp + 20, NULL, 10);
+    assert_true(mp > 0);
+    assert_int_equal(mp, so);
+    /* passes run = the number of added fractions listed */
+    const char *run = strstr(text, "\"run\": ");
+    long r = strtol(run + 7, NULL, 10);
+    const char *af = strstr(text, "\"added_fraction\": [");
+    long commas = 0;
+    for (const char *c = af; *c && *c != ']'; ++c)
+        commas += *c == ',';
+    assert_int_equal(commas + 1, r);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_thin_sheet_gets_points_across_and_no_holes),
+        cmocka_unit_test(test_quality_scales_spacing),
+        cmocka_unit_test(test_passes_stop_by_themselves),
+        cmocka_unit_test(test_forced_and_thesis_pass_counts),
+        cmocka_unit_test(test_cli_stats_list_model),
+    };
+    return cmocka_run_group_tests(tests, NULL, tu_teardown);
+}
