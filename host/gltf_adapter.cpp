@@ -1021,25 +1021,30 @@ struct Loader {
         return m;
     }
 
-    // Whether any mesh of the file is marked as cloud (by name or extras).
+    // Whether any mesh of the file is marked as cloud (by name or extras; a
+    // name does not count where extras say false).
     void find_marks()
     {
         const json *meshes = get_array(j, "meshes", "glTF"), *nodes = get_array(j, "nodes", "glTF");
+        auto name_of = [](const json &o) {
+            auto nm = o.find("name");
+            return nm != o.end() && nm->is_string() ? nm->get<std::string>() : std::string();
+        };
         for (size_t mi = 0; meshes && mi < meshes->size() && !marked; mi++) {
             const json &m = (*meshes)[mi];
             if (!m.is_object())
                 continue;
-            auto nm = m.find("name");
-            marked = (nm != m.end() && nm->is_string() && named_cloud(nm->get<std::string>())) ||
-                     instance_mark(nullptr, m, mi) == 1;
+            int mark = instance_mark(nullptr, m, mi);
+            marked = mark == 1 || (mark < 0 && named_cloud(name_of(m)));
         }
         for (size_t ni = 0; nodes && ni < nodes->size() && !marked; ni++) {
             const json &n = (*nodes)[ni];
-            if (!n.is_object() || !n.contains("mesh"))
+            auto mi = n.is_object() ? n.find("mesh") : n.end();
+            if (mi == n.end() || !mi->is_number_unsigned() || !meshes || mi->get<uint64_t>() >= meshes->size() ||
+                !(*meshes)[mi->get<uint64_t>()].is_object())
                 continue;
-            auto nm = n.find("name");
-            marked = (nm != n.end() && nm->is_string() && named_cloud(nm->get<std::string>())) ||
-                     cloud_mark(n, "node " + str(ni)) == 1;
+            int mark = instance_mark(&n, (*meshes)[mi->get<uint64_t>()], mi->get<uint64_t>());
+            marked = mark == 1 || (mark < 0 && named_cloud(name_of(n)));
         }
     }
 

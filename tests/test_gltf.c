@@ -374,7 +374,8 @@ static void test_select(void **state)
         const char *select;
         size_t n;
         const char *first;
-    } cases[] = {{NULL, 3, "cloudA"}, {"cloudA", 1, "cloudA"}, {"rock", 1, "rock"},
+    } cases[] = {{NULL, 1, "cloudA"} /* the default rule: only the mesh named cloud */,
+                 {"cloudA", 1, "cloudA"}, {"rock", 1, "rock"},
                  {"nodeB", 2, "rock"}, {" nodeC , cloudA", 2, "cloudA"}};
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
         cls_scene *s = new_scene();
@@ -395,6 +396,142 @@ static void test_select(void **state)
     }
     expect_error(path, "nothing,nowhere", CLS_ERROR_EMPTY_SCENE, "nothing,nowhere");
     expect_error(path, "nothing", CLS_ERROR_EMPTY_SCENE, "nodeB");  /* lists the names */
+}
+
+/* Two tetrahedra, mesh 0 at the origin and mesh 1 moved by x + 5, with the
+ * mesh names, node names and mesh/material extras given; loads it without a
+ * selection and returns the scene. */
+static cls_scene *load_two(const char *name, const char *m0, const char *m1, const char *n0,
+                           const char *n1, const char *x0, const char *x1, const char *materials)
+{
+    bin_t bin = {{0}, 0};
+    size_t po, io;
+    one_tetra(&bin, &po, &io);
+    char body[8192];
+    snprintf(body, sizeof body,
+             HEAD "\"scenes\":[{\"nodes\":[0,1]}],"
+             "\"nodes\":[{\"name\":\"%s\",\"mesh\":0},{\"name\":\"%s\",\"mesh\":1,\"translation\":[5,0,0]}],"
+             "\"meshes\":[{\"name\":\"%s\"%s,\"primitives\":[{\"attributes\":{\"POSITION\":0},\"indices\":1%s}]},"
+             "{\"name\":\"%s\"%s,\"primitives\":[{\"attributes\":{\"POSITION\":0},\"indices\":1%s}]}],"
+             "%s" TRI_VIEWS_ACCESSORS,
+             n0, n1, m0, x0, materials ? ",\"material\":0" : "", m1, x1,
+             materials ? ",\"material\":1" : "", materials ? materials : "", po, io);
+    const char *path = write_gltf(name, body, &bin, EMBEDDED);
+    cls_scene *s = new_scene();
+    tu_assert_ok(cls_scene_load_gltf(s, path, NULL));
+    return s;
+}
+
+#define CLOUD_FALSE ",\"extras\":{\"clscatter\":{\"cloud\":false}}"
+#define CLOUD_TRUE ",\"extras\":{\"clscatter\":{\"cloud\":true}}"
+
+/* The default rule for files with several meshes: only what is marked cloud
+ * (by name or extras) becomes cloud, and the rest is not even kept. */
+static void test_default_cloud_rule(void **state)
+{
+    (void)state;
+    /* "cloud" and "ground": only the cloud, 4 triangles at the origin */
+    cls_scene *s = load_two("rule1", "cloud", "ground", "", "", "", "", NULL);
+    assert_int_equal(s->nmesh, 1);
+    assert_string_equal(s->mesh[0].name, "cloud");
+    assert_int_equal(cls_scene_triangle_count(s), 4);
+    double lo[3], hi[3];
+    cls_scene_bounds(s, lo, hi);
+    tu_assert_near(hi[0], 1, 0, 0, "x extent without the ground", 0);
+    assert_string_equal(cls_scene_left_out(s),
+                        "ground\tnot named cloud (other meshes of the file are marked cloud)");
+    cls_points *pts;
+    cls_points_options po = {0};
+    po.spacing_rel = 0.1;
+    tu_assert_ok(cls_points_create(s, &po, &pts));
+    cls_points_stats ps;
+    tu_assert_ok(cls_points_get_stats(pts, &ps));
+    assert_int_equal(ps.meshes, 1);
+    cls_points_mesh_stats ms;
+    tu_assert_ok(cls_points_get_mesh_stats(pts, 0, &ms));
+    assert_string_equal(ms.name, "cloud");
+    assert_int_equal(ms.points, cls_points_count(pts));
+    cls_points_destroy(pts);
+    cls_scene_destroy(s);
+
+    /* neither named cloud: both, each with its points */
+    s = load_two("rule2", "a", "b", "", "", "", "", NULL);
+    assert_int_equal(s->nmesh, 2);
+    assert_int_equal(cls_scene_triangle_count(s), 8);
+    assert_string_equal(cls_scene_left_out(s), "");
+    po.spacing_rel = 0; /* automatic: the tetrahedra's thickness sets it */
+    tu_assert_ok(cls_points_create(s, &po, &pts));
+    tu_assert_ok(cls_points_get_stats(pts, &ps));
+    assert_int_equal(ps.meshes, 2);
+    size_t sum = 0;
+    for (size_t i = 0; i < 2; i++) {
+        tu_assert_ok(cls_points_get_mesh_stats(pts, i, &ms));
+        assert_true(ms.points > 0);
+        sum += ms.points;
+    }
+    assert_int_equal(sum, cls_points_count(pts));
+    cls_points_destroy(pts);
+    cls_scene_destroy(s);
+
+    /* extras false excludes, even a mesh named cloud */
+    s = load_two("rule3", "a", "cloudy", "", "", "", CLOUD_FALSE, NULL);
+    assert_int_equal(s->nmesh, 1);
+    assert_string_equal(s->mesh[0].name, "a");
+    assert_string_equal(cls_scene_left_out(s), "cloudy\textras clscatter.cloud is false");
+    cls_scene_destroy(s);
+
+    /* the node's name counts too (any case) */
+    s = load_two("rule4", "m0", "m1", "floor", "My_CLOUD_01", "", "", NULL);
+    assert_int_equal(s->nmesh, 1);
+    assert_string_equal(s->mesh[0].name, "m1");
+    cls_scene_destroy(s);
+
+    /* a material's extras mark its mesh */
+    s = load_two("rule5", "a", "b", "", "", "", "",
+                 "\"materials\":[{\"name\":\"grass\"},{\"name\":\"vapour\"" CLOUD_TRUE "}],");
+    assert_int_equal(s->nmesh, 1);
+    assert_string_equal(s->mesh[0].name, "b");
+    cls_scene_destroy(s);
+
+    /* a mesh's extras true marks it as a name would */
+    s = load_two("rule6", "a", "b", "", "", CLOUD_TRUE, "", NULL);
+    assert_int_equal(s->nmesh, 1);
+    assert_string_equal(s->mesh[0].name, "a");
+    cls_scene_destroy(s);
+
+    /* --select still decides alone */
+    {
+        char body[4096];
+        size_t po2, io2;
+        bin_t b2 = {{0}, 0};
+        one_tetra(&b2, &po2, &io2);
+        snprintf(body, sizeof body,
+                 HEAD "\"scenes\":[{\"nodes\":[0,1]}],\"nodes\":[{\"mesh\":0},{\"mesh\":1}],"
+                 "\"meshes\":[" TRI_MESH("cloud") "," TRI_MESH("ground") "]," TRI_VIEWS_ACCESSORS,
+                 po2, io2);
+        const char *path = write_gltf("rule7", body, &b2, EMBEDDED);
+        s = new_scene();
+        cls_gltf_options o = {"ground"};
+        tu_assert_ok(cls_scene_load_gltf(s, path, &o));
+        assert_int_equal(s->nmesh, 1);
+        assert_string_equal(s->mesh[0].name, "ground");
+        assert_string_equal(cls_scene_left_out(s), "cloud\tnot in --select");
+        cls_scene_destroy(s);
+    }
+
+    /* every mesh excluded: a clear error */
+    {
+        bin_t b3 = {{0}, 0};
+        size_t po3, io3;
+        one_tetra(&b3, &po3, &io3);
+        char body[4096];
+        snprintf(body, sizeof body,
+                 HEAD ONE_NODE "\"meshes\":[{\"name\":\"m\"" CLOUD_FALSE
+                 ",\"primitives\":[{\"attributes\":{\"POSITION\":0},\"indices\":1}]}],"
+                 TRI_VIEWS_ACCESSORS, po3, io3);
+        expect_error(write_gltf("rule8", body, &b3, EMBEDDED), NULL, CLS_ERROR_EMPTY_SCENE,
+                     "every mesh is left out");
+    }
 }
 
 static void test_errors(void **state)
@@ -817,6 +954,7 @@ int main(void)
         cmocka_unit_test(test_hierarchy),      cmocka_unit_test(test_containers),
         cmocka_unit_test(test_modes_sparse_quantized), cmocka_unit_test(test_camera_and_sun),
         cmocka_unit_test(test_select),         cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_default_cloud_rule),
         cmocka_unit_test(test_add_triangles),  cmocka_unit_test(test_non_finite),
         cmocka_unit_test(test_bad_indices),    cmocka_unit_test(test_no_volume),
         cmocka_unit_test(test_empty_meshes),   cmocka_unit_test(test_strict_values),
