@@ -66,7 +66,11 @@ static const char *const help_text =
     "scattering:\n"
     "  --sigma-e S            extinction at density 1, per scene unit (default 12r)\n"
     "  --eps E                Ad threshold eps_Ad; sets the cutoff radius (default 0.05)\n"
-    "  --passes N             scattering passes (default 8)\n"
+    "  --passes N             exactly N scattering passes (default: orders runs passes until\n"
+    "                         one adds less than --tolerance of the light, at most 64;\n"
+    "                         thesis runs 8)\n"
+    "  --tolerance T          orders: stop when a pass adds less than this fraction of the\n"
+    "                         summed luminance (default 0.002)\n"
     "  --iteration MODEL      orders (default: each pass scatters the previous order) or\n"
     "                         thesis (each pass re-scatters all light, as printed)\n"
     "  --lsum FORM            arriving (default: Eq 5 with the src->dst direction) or\n"
@@ -275,6 +279,11 @@ static int parse_args(int argc, char **argv, args *a)
             if (!(rc = parse_int(o, v, &a->sopt.passes)) && a->sopt.passes < 0)
                 return usage_error("--passes: %s must be >= 0", v);
             if (a->sopt.passes == 0) a->sopt.passes = CLS_PASSES_NONE; /* direct light only */
+        } else if (!strcmp(o, "--tolerance")) {
+            if (!(rc = parse_double(o, v, &d, NULL))) {
+                if (!(d > 0 && d < 1)) return usage_error("--tolerance: %s must lie in (0, 1)", v);
+                a->sopt.tolerance = d;
+            }
         } else if (!strcmp(o, "--cells-per-cutoff")) {
             if (!(rc = parse_int(o, v, &a->sopt.cells_per_cutoff)) &&
                 (a->sopt.cells_per_cutoff < 1 || a->sopt.cells_per_cutoff > 8))
