@@ -372,9 +372,11 @@ static int cmp_double(const void *a, const void *b)
  * (the bunny's ears, a sheet's faces) sets it while one sliver triangle or a
  * crease does not. The inward side is found from the sign of the enclosed
  * volume, so inverted meshes work too. Returns 0 when no chord closes (an
- * open mesh, or a flat one); *volume gets |enclosed volume|. Costs
- * CLS_THICKNESS_SAMPLES * ntri ray-triangle tests. */
-static double mesh_thickness(const tri_set *m, double *volume)
+ * open mesh, or a flat one, or sample is 0: only the volume is wanted);
+ * *volume gets |enclosed volume|. Costs samples x
+ * ntri ray-triangle tests: 256 samples, fewer (down to 32) above 120,000
+ * triangles so that the work stays near 3e7 tests (0.1-0.2 s). */
+static double mesh_thickness(const tri_set *m, double *volume, int sample)
 {
     *volume = 0;
     if (m->ntri == 0)
@@ -405,16 +407,18 @@ static double mesh_thickness(const tri_set *m, double *volume)
         cum[t] = area;
     }
     *volume = fabs(vol);
-    if (!(area > 0) || vol == 0.0) {
+    if (!sample || !(area > 0) || vol == 0.0) {
         free(cum);
         return 0;
     }
     double inward = vol > 0 ? -1.0 : 1.0; /* positive volume: normals point out */
     double chords[CLS_THICKNESS_SAMPLES];
-    int nch = 0;
+    int nch = 0, samples = CLS_THICKNESS_SAMPLES;
+    if ((double)m->ntri * samples > 3e7)
+        samples = (int)fmax(32.0, 3e7 / (double)m->ntri);
     size_t j = 0;
-    for (int q = 0; q < CLS_THICKNESS_SAMPLES; ++q) {
-        double target = (q + 0.5) / CLS_THICKNESS_SAMPLES * area;
+    for (int q = 0; q < samples; ++q) {
+        double target = (q + 0.5) / samples * area;
         while (j + 1 < m->ntri && cum[j] < target)
             ++j;
         const double *v = m->tri + 9 * j;
@@ -547,7 +551,8 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
             parts[m] = (tri_set){scene->tri + 9 * scene->mesh[m].first_tri, scene->mesh[m].tri_count};
         else
             parts[m] = (tri_set){scene->tri, scene->ntri};
-        thick[m] = mesh_thickness(&parts[m], &pvol[m]);
+        /* a given spacing needs no thickness (the fuzzer's and the asset runs' time) */
+        thick[m] = mesh_thickness(&parts[m], &pvol[m], opt->spacing == 0.0 && opt->spacing_rel == 0.0);
     }
     double mfp = 1.0 / (sigma * dens);
     double h;
@@ -557,7 +562,8 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         volume += pvol[m];
     if (!(volume > 0))
         volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
-    /* Each named mesh: the spacing it needs and the rule that sets it. */
+    /* Each named mesh: the spacing it needs and the rule that sets it (with a
+     * given spacing, the mean free path's only). */
     for (size_t m = 0; m < nparts; ++m) {
         cls__points_mesh *e = mesh_entry(&tmp_names, scene->nmesh && scene->mesh[m].name
                                                          ? scene->mesh[m].name : "mesh");

@@ -194,7 +194,8 @@ typedef struct cls_points_stats {
 typedef struct cls_points_mesh_stats {
     const char *name;
     size_t triangles, points; /* a point inside several meshes counts for the first   */
-    double thickness;         /* estimated thinnest part; 0 = unknown (open mesh)     */
+    double thickness;         /* estimated thinnest part; 0 = unknown (an open mesh,
+                                 or the spacing was given: not estimated)           */
     double volume;            /* enclosed volume                                      */
     double spacing_needed;    /* the spacing this mesh alone would get (before the
                                  extent cap and the budget)                          */
@@ -312,6 +313,9 @@ typedef struct cls_solve_options {
     int max_passes;           /* cap of the automatic passes; 0 = 64                  */
 } cls_solve_options;
 
+/* Measured on the default cloud (200x150, PoCL): the pass that stops at 2e-3
+ * (pass 15, added 1.5e-3) leaves the image 0.29 % (mean relative RGB) from 40
+ * passes; pass 12 (added 4.6e-3) leaves 0.85 %, the old fixed 8 passes 3.7 %. */
 #define CLS_DEFAULT_TOLERANCE 2e-3
 #define CLS_PASS_STATS 64         /* passes whose added fraction the stats keep  */
 

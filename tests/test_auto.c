@@ -8,18 +8,26 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* An axis-aligned box [-a, a] x [-b, b] x [-c, c], outward winding. */
-static cls_scene *box_scene(double a, double b, double c)
+/* Adds an axis-aligned box [-a, a] x [-b, b] x [-c, c] moved by x0 along x,
+ * outward winding. */
+static void add_box(cls_scene *sc, const char *name, double a, double b, double c, double x0)
 {
-    const float v[24] = {(float)-a, (float)-b, (float)-c, (float)a,  (float)-b, (float)-c,
-                         (float)a,  (float)b,  (float)-c, (float)-a, (float)b,  (float)-c,
-                         (float)-a, (float)-b, (float)c,  (float)a,  (float)-b, (float)c,
-                         (float)a,  (float)b,  (float)c,  (float)-a, (float)b,  (float)c};
+    float v[24];
+    for (int i = 0; i < 8; ++i) {
+        v[3 * i] = (float)(x0 + ((i == 1 || i == 2 || i == 5 || i == 6) ? a : -a));
+        v[3 * i + 1] = (float)((i & 2) ? b : -b);
+        v[3 * i + 2] = (float)(i >= 4 ? c : -c);
+    }
     const uint32_t ix[36] = {0, 2, 1, 0, 3, 2, 4, 5, 6, 4, 6, 7, 0, 1, 5, 0, 5, 4,
                              1, 2, 6, 1, 6, 5, 2, 3, 7, 2, 7, 6, 3, 0, 4, 3, 4, 7};
+    tu_assert_ok(cls_scene_add_triangles(sc, name, v, 8, ix, 36));
+}
+
+static cls_scene *box_scene(double a, double b, double c)
+{
     cls_scene *sc;
     tu_assert_ok(cls_scene_create(&sc));
-    tu_assert_ok(cls_scene_add_triangles(sc, "sheet", v, 8, ix, 36));
+    add_box(sc, "sheet", a, b, c, 0);
     return sc;
 }
 
@@ -97,6 +105,42 @@ static void test_thin_sheet_gets_points_across_and_no_holes(void **state)
         }
     assert_true(covered > 500);
     cls_image_destroy(img);
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
+/* Two meshes needing different spacings: the scene takes the finer (one
+ * lattice), the stats give each mesh's own need, rule and points. */
+static void test_meshes_needing_different_spacings(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    add_box(sc, "block", 0.15, 0.15, 0.15, -0.25);
+    add_box(sc, "thin", 0.15, 0.15, 0.01, 0.25);
+    cls_points_options po = {0};
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_points_stats st;
+    tu_assert_ok(cls_points_get_stats(pts, &st));
+    assert_int_equal(st.meshes, 2);
+    if (!strstr(st.rule, "thinnest part of mesh 'thin'"))
+        fail_msg("rule: %s", st.rule);
+    cls_points_mesh_stats m[2];
+    size_t sum = 0;
+    for (size_t i = 0; i < 2; ++i) {
+        tu_assert_ok(cls_points_get_mesh_stats(pts, i, &m[i]));
+        assert_true(m[i].points > 0);
+        sum += m[i].points;
+    }
+    assert_int_equal(sum, cls_points_count(pts));
+    assert_string_equal(m[0].name, "block");
+    assert_string_equal(m[0].rule, "mean free path"); /* 0.3 thick: the mean free path binds */
+    assert_string_equal(m[1].rule, "thinnest part");
+    tu_assert_near(m[1].thickness, 0.02, 0, 0.01, "thin thickness", 1);
+    tu_assert_near(m[0].thickness, 0.3, 0, 0.01, "block thickness", 0);
+    assert_true(m[1].spacing_needed < m[0].spacing_needed);
+    tu_assert_near(cls_points_spacing(pts), m[1].spacing_needed, 0, 1e-12, "scene spacing", 0);
     cls_points_destroy(pts);
     cls_scene_destroy(sc);
 }
@@ -281,6 +325,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_thin_sheet_gets_points_across_and_no_holes),
+        cmocka_unit_test(test_meshes_needing_different_spacings),
         cmocka_unit_test(test_quality_scales_spacing),
         cmocka_unit_test(test_passes_stop_by_themselves),
         cmocka_unit_test(test_forced_and_thesis_pass_counts),
