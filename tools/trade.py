@@ -37,7 +37,7 @@ import OpenImageIO as oiio
 import flip_evaluator as flip
 
 CLS = os.environ.get("CLSCATTER", "./build/clscatter")
-THESIS_PASSES = [8, 1, 2, 3]  # 8 is the default
+THESIS_PASSES = [8, 1, 2]  # 8 is the default
 BACKGROUND = np.array([0.08, 0.18, 0.45], dtype=np.float32)  # the PNG writer's default
 
 
