@@ -15,7 +15,8 @@ cls_status cls__grid_make(const double lo[3], const double hi[3], double cell, c
         if (!(cell > 0) || !(n[c] < CLS_KEY_AXIS))
             return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                              "a grid of cell size %g over the cloud would need %.3g cells along "
-                             "one axis (limit %d)",
+                             "one axis (limit %d): use a coarser --spacing or a smaller "
+                             "--cells-per-cutoff, or render far-apart clouds one at a time",
                              cell, n[c], CLS_KEY_AXIS - 1);
     memset(g, 0, sizeof *g);
     g->ox = (float)lo[0];

@@ -146,6 +146,25 @@ cls_status cls_image_write(const cls_image *img, const char *path,
     return cls__commit_temp(tmp, path);
 }
 
+/* Closes f (fopen'ed on the temporary name tmp, ok = every write succeeded)
+ * and commits it over path, or removes it and fails naming `what`. */
+cls_status cls__finish_temp(FILE *f, int ok, char *tmp, const char *path, const char *what)
+{
+    int e = errno;
+    if (ferror(f))
+        ok = 0;
+    if (fclose(f) != 0) {
+        e = errno;
+        ok = 0;
+    }
+    if (ok)
+        return cls__commit_temp(tmp, path);
+    remove(tmp);
+    cls_status s = cls__fail(CLS_ERROR_IO, "%s: writing %s failed: %s", what, tmp, strerror(e));
+    free(tmp);
+    return s;
+}
+
 cls_status cls__commit_temp(char *tmp, const char *path)
 {
     cls_status s = CLS_OK;

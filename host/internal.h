@@ -4,6 +4,7 @@
 
 #include "clscatter.h"
 #include <stdarg.h>
+#include <stdio.h>
 
 #ifdef __cplusplus
 extern "C" {
@@ -94,6 +95,7 @@ char *cls__temp_path(const char *path);
 /* Renames the finished temporary file tmp (from cls__temp_path) over path, or
  * removes it when that fails; frees tmp either way. */
 cls_status cls__commit_temp(char *tmp, const char *path);
+cls_status cls__finish_temp(FILE *f, int ok, char *tmp, const char *path, const char *what);
 
 /* ---- small helpers */
 double cls__now(void);                 /* monotonic seconds */

@@ -237,20 +237,9 @@ cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__b
 /* Writes f (fopen'ed on the temporary name tmp) and commits it over path. */
 static cls_status finish_file(FILE *f, int ok, char *tmp, const char *path)
 {
-    int e = errno;
-    if (ferror(f))
-        ok = 0;
-    if (fclose(f) != 0) {
-        e = errno;
-        ok = 0;
-    }
-    if (ok)
-        return cls__commit_temp(tmp, path);
-    remove(tmp);
-    cls_status s = cls__fail(CLS_ERROR_IO, "--export-density %s: writing %s failed: %s", path, tmp,
-                             strerror(e));
-    free(tmp);
-    return s;
+    char what[4200];
+    snprintf(what, sizeof what, "--export-density %.4096s", path);
+    return cls__finish_temp(f, ok, tmp, path, what);
 }
 
 static FILE *open_temp(const char *path, char **tmp, cls_status *s)

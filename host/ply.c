@@ -95,19 +95,7 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
         ok = fwrite(buf, VBYTES, m, f) == m;
     }
     free(buf);
-    int e = errno;
-    if (ferror(f))
-        ok = 0;
-    if (fclose(f) != 0) {
-        e = errno;
-        ok = 0;
-    }
-    if (ok)
-        return cls__commit_temp(tmp, path);
-    remove(tmp);
-    cls_status s = cls__fail(CLS_ERROR_IO, "%s: writing %s failed: %s", path, tmp, strerror(e));
-    free(tmp);
-    return s;
+    return cls__finish_temp(f, ok, tmp, path, path);
 }
 
 /* ------------------------------------------------------------------ reader */

@@ -329,6 +329,9 @@ static void chamfer(const lattice *L, const unsigned char *inside, float *dist)
 #define CLS_POINTS_ACROSS 3.5
 #define CLS_SPACING_PER_MFP 0.3
 #define CLS_THICKNESS_SAMPLES 256
+/* An optically thin cloud still needs a shape: at least this many points
+ * across its largest extent (a blob of 4 points renders as a blurred box). */
+#define CLS_EXTENT_POINTS 32.0
 /* The pair budget: pairs a scattering pass may visit, about 5 s a pass on two
  * CPU cores (PoCL, ~2e7 pairs/s) and a fraction of a second on a GPU. Where it
  * binds, the thinnest part still keeps CLS_POINTS_MIN_ACROSS points across. */
@@ -472,12 +475,16 @@ static double mesh_thickness(const tri_set *m, double *volume, int sample)
  * puffs share one). */
 static cls__points_mesh *mesh_entry(cls_points *pts, const char *name)
 {
+    /* Entries hold the name cut to their field: compare the cut name, or a
+     * long name would never find its own entry. */
+    char key[sizeof pts->mesh[0].name];
+    snprintf(key, sizeof key, "%s", name);
     for (size_t i = 0; i < pts->nmesh; ++i)
-        if (!strcmp(pts->mesh[i].name, name))
+        if (!strcmp(pts->mesh[i].name, key))
             return &pts->mesh[i];
     cls__points_mesh *e = &pts->mesh[pts->nmesh++];
     memset(e, 0, sizeof *e);
-    snprintf(e->name, sizeof e->name, "%s", name);
+    memcpy(e->name, key, sizeof key);
     return e;
 }
 
@@ -629,11 +636,11 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
                      "mean free path: %.2f x 1/(sigma_e %.4g x D %.3g) / quality %g", CLS_SPACING_PER_MFP,
                      sigma, dens, quality);
         /* An optically thin cloud would get a spacing as large as itself. */
-        double cap = size / (CLS_POINTS_ACROSS * quality);
+        double cap = size / (CLS_EXTENT_POINTS * quality);
         if (h > cap) {
             h = cap;
             snprintf(rule, sizeof rule, "extent: %.4g across / %.1f points across / quality %g",
-                     size, CLS_POINTS_ACROSS, quality);
+                     size, CLS_EXTENT_POINTS, quality);
         }
         /* The pair budget, at the solve's default eps (0.05) and base density. */
         double pair_budget = opt->pair_budget > 0 ? opt->pair_budget : CLS_PAIR_BUDGET;

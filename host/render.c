@@ -195,10 +195,13 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
     const float *table = NULL;
     int eval = CLS_PHASE_EVAL_TABLE;
     float hg_g = 0.0f;
-    if (o->method == CLS_METHOD_PATHTRACE) /* it reads the table: NEE and the CDF */
-        s = cls__context_phase_table(ctx, phase, &table);
-    else
+    if (o->method == CLS_METHOD_PATHTRACE) { /* it reads the table: NEE and the CDF */
+        s = cls__context_phase_setup(ctx, phase, &table, &eval, &hg_g); /* checks g */
+        if (s == CLS_OK && !table)
+            s = cls__context_phase_table(ctx, phase, &table);
+    } else {
         s = cls__context_phase_setup(ctx, phase, &table, &eval, &hg_g);
+    }
     mp.phase_eval = eval;
     mp.hg_g = hg_g;
 

@@ -150,7 +150,7 @@ typedef struct cls_points_options {
     /* Lattice spacing h in scene units; 0 = chosen from the scene: the finest of
      * 0.3 mean free paths 1/(sigma_e D) and, per mesh, its thinnest part / 3.5
      * (so thin parts get >= 3 points across), each divided by `quality`, at most
-     * the extent / 3.5, and coarsened to stay within `pair_budget` and
+     * the extent / 32 (a shape even when optically thin), and coarsened to stay within `pair_budget` and
      * `point_budget`.
      * cls_points_get_stats says which rule set it. One lattice serves the scene:
      * where meshes need different spacings the finest is used. */

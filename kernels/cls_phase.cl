@@ -33,6 +33,16 @@ static float3 phase_cone(__global const float4 *table, float c, float cone)
     return mix(a, phase_level(table, l + 1, c), t);
 }
 
+/* The camera ray through the centre of pixel (px, py): the one both the
+ * march and the path tracer trace, so that they render the same view. */
+static float3 camera_ray(const cls_march_params mp, int px, int py)
+{
+    float sx = (2.0f * ((float)px + 0.5f) / (float)mp.width - 1.0f);
+    float sy = (1.0f - 2.0f * ((float)py + 0.5f) / (float)mp.height);
+    return normalize((float3)(mp.fx, mp.fy, mp.fz) + sx * (float3)(mp.rx, mp.ry, mp.rz) +
+                     sy * (float3)(mp.ux, mp.uy, mp.uz));
+}
+
 /* Henyey-Greenstein relative to isotropic: 4 pi p_HG(cos theta = c). */
 static float hg_rel(float g, float c)
 {

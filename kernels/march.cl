@@ -65,11 +65,8 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
     int px = get_global_id(0), py = get_global_id(1);
     if (px >= mp.width || py >= mp.height)
         return;
-    float sx = (2.0f * ((float)px + 0.5f) / (float)mp.width - 1.0f);
-    float sy = (1.0f - 2.0f * ((float)py + 0.5f) / (float)mp.height);
     float3 eye = (float3)(mp.ex, mp.ey, mp.ez);
-    float3 rd = normalize((float3)(mp.fx, mp.fy, mp.fz) + sx * (float3)(mp.rx, mp.ry, mp.rz) +
-                          sy * (float3)(mp.ux, mp.uy, mp.uz));
+    float3 rd = camera_ray(mp, px, py);
     float3 to_eye = -rd;
     float3 am_sun = phase_eval_cone(table, mp.phase_eval, mp.hg_g,
                                     dot((float3)(mp.sx, mp.sy, mp.sz), to_eye), CLS_PHASE_CONE0);

@@ -87,6 +87,28 @@ static float2 pt_clip(const cls_grid g, float3 o, float3 d)
     return (float2)(fmax(fmax(fmax(tn.x, tn.y), tn.z), 0.0f), fmin(fmin(tf.x, tf.y), tf.z));
 }
 
+/* Empty-space skipping for the flights. A region with no stored brick near it
+ * (region_empty, cls_phase.cl) has density exactly 0, so a flight standing in
+ * one may start again at the region's exit: the exponential flight is
+ * memoryless, and this is unbiased. It makes the gap between far-apart clouds
+ * cost one hash lookup per 8^3-cell region instead of sigma_max x length null
+ * collisions. Called only where the sampled density is 0; where rounding
+ * leaves t in the same region it stops, and tracking goes on from t. */
+static float pt_skip(const cls_grid g, __global const uint4 *bricks, float3 o, float3 d,
+                     float3 inv_d, float t, float tmax)
+{
+    for (int i = 0; i < 4096 && t < tmax; ++i) {
+        int3 rg = region_of(g, o + t * d);
+        if (!region_empty(g, bricks, rg))
+            return t;
+        float te = region_exit(g, rg, o, inv_d);
+        if (!(te > t))
+            return t;
+        t = te;
+    }
+    return t;
+}
+
 /* Delta tracking from o along d up to tmax: 1 and the collision distance *tc
  * when a real collision happens before tmax. */
 static int pt_track(const cls_grid g, __global const uint4 *bricks, __global const float *dens,
@@ -94,11 +116,16 @@ static int pt_track(const cls_grid g, __global const uint4 *bricks, __global con
                     float sigma_e, float3 o, float3 d, float tmax, pt_rng *r, float *tc)
 {
     float t = 0.0f;
+    float3 inv_d = 1.0f / d;
     for (;;) {
         t -= log(1.0f - pt_rand(r)) * pp.inv_majorant;
         if (!(t < tmax))
             return 0;
         float s = sigma_e * pt_density(g, bricks, dens, o + t * d);
+        if (s == 0.0f) { /* no collision here; jump over empty space */
+            t = pt_skip(g, bricks, o, d, inv_d, t, tmax);
+            continue;
+        }
         if (pt_rand(r) * pp.majorant < s) {
             *tc = t;
             return 1;
@@ -113,11 +140,16 @@ static float pt_transmit(const cls_grid g, __global const uint4 *bricks,
                          float sigma_e, float3 o, float3 d, float tmax, pt_rng *r)
 {
     float T = 1.0f, t = 0.0f;
+    float3 inv_d = 1.0f / d;
     for (;;) {
         t -= log(1.0f - pt_rand(r)) * pp.inv_majorant;
         if (!(t < tmax))
             return T;
         float s = sigma_e * pt_density(g, bricks, dens, o + t * d);
+        if (s == 0.0f) { /* nothing to attenuate; jump over empty space */
+            t = pt_skip(g, bricks, o, d, inv_d, t, tmax);
+            continue;
+        }
         T *= fmax(1.0f - s * pp.inv_majorant, 0.0f);
         if (T < 0.1f) { /* roulette: keeps the estimate unbiased, ends dark paths */
             if (pt_rand(r) < 0.5f)
@@ -188,12 +220,8 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
     int px = get_global_id(0), py = get_global_id(1);
     if (px >= mp.width || py >= mp.height)
         return;
-    /* The march's camera ray through the pixel centre. */
-    float sx = (2.0f * ((float)px + 0.5f) / (float)mp.width - 1.0f);
-    float sy = (1.0f - 2.0f * ((float)py + 0.5f) / (float)mp.height);
     float3 eye = (float3)(mp.ex, mp.ey, mp.ez);
-    float3 rd = normalize((float3)(mp.fx, mp.fy, mp.fz) + sx * (float3)(mp.rx, mp.ry, mp.rz) +
-                          sy * (float3)(mp.ux, mp.uy, mp.uz));
+    float3 rd = camera_ray(mp, px, py);
     float3 sun_dir = (float3)(mp.sx, mp.sy, mp.sz);
     float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
     float3 sky = (float3)(mp.sky_r, mp.sky_g, mp.sky_b);

@@ -338,10 +338,77 @@ static void test_cli_stats_list_model(void **state)
     assert_int_equal(commas + 1, r);
 }
 
+/* At the default quality the automatic settings (spacing, passes that stop
+ * by themselves) give an image close to a much finer fixed setting, for a
+ * fraction of its work. The cloud has optical thickness 6 (sigma_e 6r), where
+ * the automatic spacing is the extent rule (size / 32; the mean free path
+ * alone would allow size / 20) and the fine setting (0.8 of that spacing: 2x
+ * the points, and 40 passes) stays affordable in a test. The metric is the trade tool's relative MSE of the
+ * RGB; the work is pairs x passes (timings are never asserted). */
+static void render_cloud(const cls_points_options *po, const cls_solve_options *so,
+                         cls_image **img, double *work, double *spacing)
+{
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, po, &pts));
+    cls_solve_stats ss;
+    tu_assert_ok(cls_solve(tu_context(), pts, so, &ss));
+    *work = ss.interactions_per_pass * ss.passes_run;
+    *spacing = cls_points_spacing(pts);
+    cls_render_options ro = {0};
+    ro.width = 64;
+    ro.height = 48;
+    ro.no_sky = 1;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, img, NULL));
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
+static void test_auto_settings_near_a_much_finer_fixed_setting(void **state)
+{
+    (void)state;
+    cls_points_options pa = {0};
+    pa.sigma_e_rel = 6.0;
+    pa.edge_rel = 0.03; /* the CLI's soft edge: hard edges alias with the lattice */
+    cls_solve_options sa = {0};
+    sa.sigma_e_rel = 6.0;
+    cls_image *ia, *ifine;
+    double wa, wf, ha, hf;
+    render_cloud(&pa, &sa, &ia, &wa, &ha);
+    cls_points_options pf = pa;
+    pf.spacing = 0.8 * ha;
+    cls_solve_options sf = sa;
+    sf.passes = 40;
+    render_cloud(&pf, &sf, &ifine, &wf, &hf);
+    const float *a = cls_image_pixels_const(ia), *f = cls_image_pixels_const(ifine);
+    double num = 0, den = 0;
+    for (int i = 0; i < 64 * 48; ++i)
+        for (int c = 0; c < 3; ++c) {
+            double d = a[i * CLS_CHANNELS + c] - f[i * CLS_CHANNELS + c];
+            num += d * d;
+            den += (double)f[i * CLS_CHANNELS + c] * f[i * CLS_CHANNELS + c];
+        }
+    double rel_mse = num / den;
+    print_message("auto: spacing %.4g, work %.3g pairs; fine: spacing %.4g, work %.3g pairs; "
+                  "relative MSE %.5f, work ratio %.1f\n", ha, wa, hf, wf, rel_mse, wf / wa);
+    /* Measured on PoCL: relative MSE 0.016 (12.8 % RMS) for 13x less work;
+     * most of it is structure that moves with the lattice (the silhouette and
+     * the cone-averaged forward peak), not brightness: the image sums agree to
+     * 1 %. The bound leaves room for other devices' rounding, not for a
+     * change of method. */
+    assert_true(rel_mse < 0.025);
+    assert_true(wf > 8 * wa);
+    cls_image_destroy(ia);
+    cls_image_destroy(ifine);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_thin_sheet_gets_points_across_and_no_holes),
+        cmocka_unit_test(test_auto_settings_near_a_much_finer_fixed_setting),
         cmocka_unit_test(test_meshes_needing_different_spacings),
         cmocka_unit_test(test_quality_scales_spacing),
         cmocka_unit_test(test_passes_stop_by_themselves),

@@ -122,12 +122,24 @@ def sweep(quick):
 
 
 def calibrate(layers_thesis, ref_minus_ambient):
-    """Least squares for (mie_scale, iso_scale): mie_scale multiplies the direct
-    and Mie layers, iso_scale the isotropic layer (render.c, march.cl)."""
+    """Least squares for (mie_scale, iso_scale) >= 0: mie_scale multiplies the
+    direct and Mie layers, iso_scale the isotropic layer (render.c, march.cl).
+    Two unknowns: the unconstrained solution, else the better of the two
+    one-scale fits (the non-negative least-squares answer)."""
     a = np.stack([(layers_thesis["direct"] + layers_thesis["mie"]).ravel(),
                   layers_thesis["iso"].ravel()], axis=1)
-    sol, *_ = np.linalg.lstsq(a, ref_minus_ambient.ravel(), rcond=None)
-    return float(sol[0]), float(sol[1])
+    y = ref_minus_ambient.ravel()
+    sol, *_ = np.linalg.lstsq(a, y, rcond=None)
+    if sol[0] >= 0 and sol[1] >= 0:
+        return float(sol[0]), float(sol[1])
+    best = None
+    for k in (0, 1):
+        col = a[:, k]
+        x = max(float(col @ y) / max(float(col @ col), 1e-300), 0.0)
+        r = float(np.sum((y - x * col) ** 2))
+        if best is None or r < best[0]:
+            best = (r, (x, 0.0) if k == 0 else (0.0, x))
+    return best[1]
 
 
 def thesis_layers(px, names):
@@ -222,6 +234,8 @@ def main():
                     target = vref - BACKGROUND * (1.0 - a) - lay["ambient"]
                     calib_fit[passes] = calibrate(lay, target)
                 m, sc = calib_fit[passes]
+                # A scale of 0 means "default" (1) to the CLI: pass a tiny one.
+                m, sc = max(m, 1e-30), max(sc, 1e-30)
                 p2 = os.path.join(tmp, "%s-%s-thesis%d-cal.exr" % (sname, vname, passes))
                 px, names, stats, wall = render(scene, p2, o.res, base + vargs + targs + [
                     "--mie-scale", "%.6g" % m, "--iso-scale", "%.6g" % sc], tmp)
