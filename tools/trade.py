@@ -82,6 +82,13 @@ def stage_seconds(stats):
     return t
 
 
+def render_only_seconds(stats):
+    """The cost of one more view once the light is solved: the render stage
+    (for the path tracer, all of it: it has no solve)."""
+    r = stats.get("render", {})
+    return sum(v for k, v in r.items() if k.startswith("seconds_"))
+
+
 def render(scene, out, res, args, tmp):
     """Runs the CLI once; returns (pixels, channel names, stats, wall seconds)."""
     stats_path = out + ".json"
@@ -201,6 +208,7 @@ def main():
             solve = stats.get("solve", {})
             row = dict(scene=sname, method=method, knob=knob, value=value,
                        seconds=stage_seconds(stats), wall=wall,
+                       render_seconds=render_only_seconds(stats),
                        points=solve.get("points", stats.get("render", {}).get("points", 0)),
                        interactions=solve.get("interactions_per_pass", 0),
                        passes=solve.get("passes", 0), rel_mse=rel_mse, mare=mare, flip=f)
@@ -247,6 +255,7 @@ def main():
                     rows.append(dict(scene=sname, method="points-thesis", knob="passes",
                                      value="%d (mie %.4g iso %.4g)" % (passes, m, sc),
                                      seconds=stage_seconds(stats), wall=wall,
+                                     render_seconds=render_only_seconds(stats),
                                      points=solve.get("points", 0),
                                      interactions=solve.get("interactions_per_pass", 0),
                                      passes=solve.get("passes", 0), rel_mse=cal[0],
@@ -256,7 +265,8 @@ def main():
                                                          m, sc), flush=True)
 
     csv_path = os.path.join(o.out, "trade.csv")
-    keys = ["scene", "method", "knob", "value", "seconds", "wall", "points", "interactions",
+    keys = ["scene", "method", "knob", "value", "seconds", "wall", "render_seconds", "points",
+            "interactions",
             "passes", "rel_mse", "mare", "flip"]
     with open(csv_path + ".tmp", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
@@ -266,30 +276,33 @@ def main():
     os.replace(csv_path + ".tmp", csv_path)
 
     names = [s[0] for s in scenes]
-    fig, axes = plt.subplots(1, len(names), figsize=(6.5 * len(names), 4.8), squeeze=False)
+    fig, axes = plt.subplots(2, len(names), figsize=(6.5 * len(names), 9.2), squeeze=False)
     colours = {"points-orders": "tab:blue", "points-thesis": "tab:orange", "pathtrace": "tab:red"}
-    for ax, sname in zip(axes[0], names):
-        srows = [r for r in rows if r["scene"] == sname]
-        for method, col in colours.items():
-            mr = [r for r in srows if r["method"] == method]
-            if not mr:
-                continue
-            ax.scatter([r["seconds"] for r in mr], [r["flip"] for r in mr], color=col, s=14,
-                       alpha=0.6)
-            fr = [mr[i] for i in pareto(mr)]
-            ax.plot([r["seconds"] for r in fr], [r["flip"] for r in fr], color=col, lw=1.5,
-                    marker="o", ms=4, label=method)
-            for r in mr:
-                if r["knob"] == "default" or (method == "points-thesis" and
-                                              r["value"].startswith("8 ")):
-                    ax.annotate("default", (r["seconds"], r["flip"]), fontsize=7, color=col)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("seconds (points + solve + render, PoCL on the CPU)")
-        ax.set_ylabel("mean FLIP against the path-traced reference")
-        ax.set_title("%s, %s" % (sname, o.res))
-        ax.grid(True, which="both", lw=0.3)
-        ax.legend()
+    for row, (tkey, tlabel) in enumerate((
+            ("seconds", "seconds for the image (points + solve + render)"),
+            ("render_seconds", "seconds for one more view (render stage; solve reused)"))):
+        for ax, sname in zip(axes[row], names):
+            srows = [r for r in rows if r["scene"] == sname]
+            for method, col in colours.items():
+                mr = [dict(r, seconds=r[tkey]) for r in srows if r["method"] == method]
+                if not mr:
+                    continue
+                ax.scatter([r["seconds"] for r in mr], [r["flip"] for r in mr], color=col, s=14,
+                           alpha=0.6)
+                fr = [mr[i] for i in pareto(mr)]
+                ax.plot([r["seconds"] for r in fr], [r["flip"] for r in fr], color=col, lw=1.5,
+                        marker="o", ms=4, label=method)
+                for r in mr:
+                    if r["knob"] == "default" or (method == "points-thesis" and
+                                                  r["value"].startswith("8 ")):
+                        ax.annotate("default", (r["seconds"], r["flip"]), fontsize=7, color=col)
+            ax.set_xscale("log")
+            ax.set_yscale("log")
+            ax.set_xlabel(tlabel + ", PoCL, 2 CPU cores")
+            ax.set_ylabel("mean FLIP against the path-traced reference")
+            ax.set_title("%s, %s" % (sname, o.res))
+            ax.grid(True, which="both", lw=0.3)
+            ax.legend()
     fig.tight_layout()
     png = os.path.join(o.out, "trade.png")
     fig.savefig(png + ".tmp.png", dpi=110)
