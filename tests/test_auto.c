@@ -198,7 +198,9 @@ static void test_quality_scales_spacing(void **state)
     assert_true(cls_points_count(b) <= 1000);
     po.point_budget = 0;
     po.quality = -1;
-    assert_int_equal(cls_points_create(sc, &po, &b), CLS_ERROR_INVALID_ARGUMENT);
+    cls_points *bad = NULL;
+    assert_int_equal(cls_points_create(sc, &po, &bad), CLS_ERROR_INVALID_ARGUMENT);
+    assert_null(bad);
     assert_non_null(strstr(cls_last_error(), "--quality"));
     cls_points_destroy(a);
     cls_points_destroy(b);
