@@ -43,6 +43,20 @@ static float3 camera_ray(const cls_march_params mp, int px, int py)
                      sy * (float3)(mp.ux, mp.uy, mp.uz));
 }
 
+/* The ray's span [t0, t1] (t0 >= 0) inside a node grid's box: the slab test
+ * the march and the path tracer share. Empty when t1 <= t0. */
+static float2 grid_clip(const cls_grid g, float3 o, float3 d)
+{
+    float3 lo = (float3)(g.ox, g.oy, g.oz);
+    float3 hi = lo + (float3)(g.nx - 1, g.ny - 1, g.nz - 1) * g.cell;
+    float3 inv = 1.0f / d;
+    float3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
+    float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
+    tn = select(tn, (float3)(-INFINITY), isnan(tn));
+    tf = select(tf, (float3)(INFINITY), isnan(tf));
+    return (float2)(fmax(fmax(fmax(tn.x, tn.y), tn.z), 0.0f), fmin(fmin(tf.x, tf.y), tf.z));
+}
+
 /* Henyey-Greenstein relative to isotropic: 4 pi p_HG(cos theta = c). */
 static float hg_rel(float g, float c)
 {

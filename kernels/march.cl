@@ -71,16 +71,9 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
     float3 am_sun = phase_eval_cone(table, mp.phase_eval, mp.hg_g,
                                     dot((float3)(mp.sx, mp.sy, mp.sz), to_eye), CLS_PHASE_CONE0);
 
-    /* Clip the ray to the grid's box (slab test). */
-    float3 lo = (float3)(g.ox, g.oy, g.oz);
-    float3 hi = lo + (float3)(g.nx - 1, g.ny - 1, g.nz - 1) * g.cell;
+    float2 span = grid_clip(g, eye, rd); /* the grid's box */
+    float tmin = span.x, tmax = span.y;
     float3 inv = 1.0f / rd;
-    float3 t0 = (lo - eye) * inv, t1 = (hi - eye) * inv;
-    float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
-    tn = select(tn, (float3)(-INFINITY), isnan(tn));
-    tf = select(tf, (float3)(INFINITY), isnan(tf));
-    float tmin = fmax(fmax(fmax(tn.x, tn.y), tn.z), 0.0f);
-    float tmax = fmin(fmin(tf.x, tf.y), tf.z);
 
     float3 direct = (float3)(0.0f), mie = (float3)(0.0f), iso = (float3)(0.0f);
     float trans = 1.0f;

@@ -74,19 +74,6 @@ static float pt_density(const cls_grid g, __global const uint4 *bricks,
     return d;
 }
 
-/* The ray's span [t0, t1] inside the node box (the march's slab test). */
-static float2 pt_clip(const cls_grid g, float3 o, float3 d)
-{
-    float3 lo = (float3)(g.ox, g.oy, g.oz);
-    float3 hi = lo + (float3)(g.nx - 1, g.ny - 1, g.nz - 1) * g.cell;
-    float3 inv = 1.0f / d;
-    float3 t0 = (lo - o) * inv, t1 = (hi - o) * inv;
-    float3 tn = fmin(t0, t1), tf = fmax(t0, t1);
-    tn = select(tn, (float3)(-INFINITY), isnan(tn));
-    tf = select(tf, (float3)(INFINITY), isnan(tf));
-    return (float2)(fmax(fmax(fmax(tn.x, tn.y), tn.z), 0.0f), fmin(fmin(tf.x, tf.y), tf.z));
-}
-
 /* Empty-space skipping for the flights. A region with no stored brick near it
  * (region_empty, cls_phase.cl) has density exactly 0, so a flight standing in
  * one may start again at the region's exit: the exponential flight is
@@ -226,7 +213,7 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
     float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
     float3 sky = (float3)(mp.sky_r, mp.sky_g, mp.sky_b);
     int use_sun = sun.x > 0.0f || sun.y > 0.0f || sun.z > 0.0f;
-    float2 span = pt_clip(g, eye, rd);
+    float2 span = grid_clip(g, eye, rd);
     uint pixel = (uint)(py * mp.width + px);
 
     float3 direct = (float3)(0.0f), multi = (float3)(0.0f), ambient = (float3)(0.0f);
@@ -253,7 +240,7 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
             if (use_sun) {
                 float3 f = phase_level(table, 0, dot(sun_dir, -d));
                 float T = pt_transmit(g, bricks, dens, pp, mp.sigma_e, x, -sun_dir,
-                                      pt_clip(g, x, -sun_dir).y, &r);
+                                      grid_clip(g, x, -sun_dir).y, &r);
                 float3 l = w * f * (CLS_INV_4PI * T) * sun;
                 if (depth == 1)
                     direct += l;
@@ -269,7 +256,7 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
             }
             if (depth >= pp.max_events)
                 break;
-            if (!pt_track(g, bricks, dens, pp, mp.sigma_e, x, d, pt_clip(g, x, d).y, &r, &tc)) {
+            if (!pt_track(g, bricks, dens, pp, mp.sigma_e, x, d, grid_clip(g, x, d).y, &r, &tc)) {
                 ambient += w * sky;
                 break;
             }
