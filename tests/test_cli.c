@@ -12,21 +12,6 @@ cls_status cls__image_read_oiio_for_test(const char *path, int *w, int *h, int *
 /* Small and quick: the defaults' look at a fraction of the cost. */
 #define FAST "--res 64x48 --spacing 0.06r --passes 2 --quiet"
 
-static char *slurp(const char *path)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return calloc(1, 1);
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *buf = calloc((size_t)n + 1, 1);
-    if (fread(buf, 1, (size_t)n, f) != (size_t)n)
-        buf[0] = '\0';
-    fclose(f);
-    return buf;
-}
-
 static int channel(char names[][32], int nch, const char *name)
 {
     for (int c = 0; c < nch; ++c)
@@ -83,7 +68,8 @@ static void test_cli_renders_default_cloud_png_and_exr(void **state)
         opaque += px[(size_t)i * nch + alpha] > 0.9f;
     assert_true(opaque > 100);
     free(px);
-    char *stats = slurp(tu_tmp("stats.json"));
+    char *stats = tu_slurp(tu_tmp("stats.json"), NULL);
+    assert_non_null(stats);
     assert_non_null(strstr(stats, "\"interactions_per_pass\""));
     assert_non_null(strstr(stats, "\"seconds_march\""));
     /* the sparse render grid and the march's counts (issue 6) */
@@ -206,10 +192,10 @@ static void expect_failure(const char *args, int code, const char *needle, const
     if (out)
         remove(out);
     int rc = run(args, log);
-    char *text = slurp(log);
-    if (rc != code || !strstr(text, needle))
+    char *text = tu_slurp(log, NULL);
+    if (rc != code || !text || !strstr(text, needle))
         fail_msg("clscatter %s: exit %d (expected %d), stderr \"%s\" (expected to mention \"%s\")",
-                 args, rc, code, text, needle);
+                 args, rc, code, text ? text : "(unreadable)", needle);
     if (out && tu_file_exists(out))
         fail_msg("clscatter %s failed but left %s behind", args, out);
     free(text);

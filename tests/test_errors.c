@@ -22,15 +22,6 @@ static cls_points *small_cloud(void)
     return pts;
 }
 
-#define expect_status(call, status, needle)                                                  \
-    do {                                                                                     \
-        cls_status _s = (call);                                                              \
-        if (_s != (status) || !strstr(cls_last_error(), (needle)))                           \
-            fail_msg("%s: got %s \"%s\", expected %s mentioning \"%s\"", #call,              \
-                     cls_status_string(_s), cls_last_error(), cls_status_string(status),     \
-                     (needle));                                                              \
-    } while (0)
-
 static void test_bad_solve_parameters_name_the_option(void **state)
 {
     (void)state;
@@ -38,35 +29,35 @@ static void test_bad_solve_parameters_name_the_option(void **state)
     cls_context *ctx = tu_context();
     cls_solve_options o = {0};
     o.sigma_e = -1;
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
     o.sigma_e = NAN;
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
     o.sigma_e = INFINITY;
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
     memset(&o, 0, sizeof o);
     o.eps = 1.5;
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--eps");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--eps");
     o.eps = -0.1;
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--eps");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--eps");
     memset(&o, 0, sizeof o);
     o.passes = -5;
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--passes");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--passes");
     memset(&o, 0, sizeof o);
     o.sun_dir[0] = NAN;
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-dir");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-dir");
     memset(&o, 0, sizeof o);
     o.sun_dir[0] = 1e-300; /* not zero (so not the default) but no direction */
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-dir");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-dir");
     memset(&o, 0, sizeof o);
     o.phase.kind = CLS_PHASE_TABLE;
     o.phase.path = "no-such-table.csv";
-    expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_IO, "no-such-table.csv");
+    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_IO, "no-such-table.csv");
     /* nothing was solved by the failures */
     cls_points_view v;
     cls_points_get_view(pts, &v);
     assert_int_equal(v.solved, 0);
     cls_image *img = NULL;
-    expect_status(cls_render(ctx, pts, NULL, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "not been solved");
+    tu_expect_status(cls_render(ctx, pts, NULL, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "not been solved");
     assert_null(img);
     cls_points_destroy(pts);
 }
@@ -82,24 +73,24 @@ static void test_bad_render_parameters_name_the_option(void **state)
     cls_image *img = NULL;
     cls_render_options o = {0};
     o.width = -1;
-    expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--res");
+    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--res");
     o.width = 100000;
     o.height = 100000;
-    expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--res");
+    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--res");
     memset(&o, 0, sizeof o);
     o.camera_set = 1; /* eye == target */
     o.camera.yfov_deg = 40;
-    expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--camera");
+    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--camera");
     o.camera.eye[2] = 5;
     o.camera.yfov_deg = 200;
-    expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--camera");
+    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--camera");
     memset(&o, 0, sizeof o);
     o.sun_set = 1;
     o.sun.color[0] = -1;
-    expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-color");
+    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-color");
     memset(&o, 0, sizeof o);
     o.step = -1;
-    expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--step");
+    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--step");
     assert_null(img);
     cls_points_destroy(pts);
 }
@@ -113,34 +104,34 @@ static void test_bad_point_parameters_name_the_option(void **state)
     cls_points *pts = NULL;
     cls_points_options o = {0};
     o.spacing = -0.1;
-    expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
+    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
     o.spacing = NAN;
-    expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
+    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
     o.spacing = 50; /* larger than the cloud */
-    expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "larger than the cloud");
+    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "larger than the cloud");
     o.spacing = 1e-5; /* ~10^15 lattice nodes */
-    expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
+    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
     memset(&o, 0, sizeof o);
     o.density = 2;
-    expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--density");
+    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--density");
     memset(&o, 0, sizeof o);
     o.noise = 3;
-    expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--noise");
+    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--noise");
     assert_null(pts);
     cls_phase ph;
-    expect_status(cls_phase_parse("mie:10", &ph), CLS_ERROR_INVALID_ARGUMENT, "unknown phase");
-    expect_status(cls_phase_parse("hg:1.5", &ph), CLS_ERROR_INVALID_ARGUMENT, "hg");
-    expect_status(cls_phase_parse("draine:100", &ph), CLS_ERROR_INVALID_ARGUMENT, "5 to 50 um");
+    tu_expect_status(cls_phase_parse("mie:10", &ph), CLS_ERROR_INVALID_ARGUMENT, "unknown phase");
+    tu_expect_status(cls_phase_parse("hg:1.5", &ph), CLS_ERROR_INVALID_ARGUMENT, "hg");
+    tu_expect_status(cls_phase_parse("draine:100", &ph), CLS_ERROR_INVALID_ARGUMENT, "5 to 50 um");
     /* sizes the float kernels cannot hold are refused, not rendered as NaN */
     cls_scene *tiny;
     tu_assert_ok(cls_scene_create(&tiny));
     const float tet[] = {0, 0, 0, 1e-20f, 0, 0, 0, 1e-20f, 0, 0, 0, 1e-20f};
     const uint32_t tix[] = {0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3};
     tu_assert_ok(cls_scene_add_triangles(tiny, "tiny", tet, 4, tix, 12));
-    expect_status(cls_points_create(tiny, NULL, &pts), CLS_ERROR_UNSUPPORTED, "units across");
+    tu_expect_status(cls_points_create(tiny, NULL, &pts), CLS_ERROR_UNSUPPORTED, "units across");
     cls_scene_destroy(tiny);
     double bad[3] = {0, NAN, 0};
-    expect_status(cls_points_from_arrays(1, bad, NULL, 0.1, &pts), CLS_ERROR_INVALID_ARGUMENT, "not finite");
+    tu_expect_status(cls_points_from_arrays(1, bad, NULL, 0.1, &pts), CLS_ERROR_INVALID_ARGUMENT, "not finite");
     cls_scene_destroy(sc);
 }
 
@@ -149,9 +140,9 @@ static void test_image_write_to_unwritable_path_names_it(void **state)
     (void)state;
     cls_image *img;
     tu_assert_ok(cls_image_create(4, 4, &img));
-    expect_status(cls_image_write(img, "/nonexistent-dir/out.exr", NULL), CLS_ERROR_IO,
+    tu_expect_status(cls_image_write(img, "/nonexistent-dir/out.exr", NULL), CLS_ERROR_IO,
                   "/nonexistent-dir/out.exr");
-    expect_status(cls_image_write(img, "out.tiff", NULL), CLS_ERROR_INVALID_ARGUMENT, "out.tiff");
+    tu_expect_status(cls_image_write(img, "out.tiff", NULL), CLS_ERROR_INVALID_ARGUMENT, "out.tiff");
     cls_image_destroy(img);
 }
 
@@ -165,7 +156,7 @@ static void test_device_out_of_memory_is_a_status_with_the_size(void **state)
     size_t huge = (size_t)ctx->global_mem + ((size_t)1 << 30);
     char want[64];
     snprintf(want, sizeof want, "%zu bytes", huge);
-    expect_status(cls__buf_create(ctx, &b, huge, NULL, "test buffer"), CLS_ERROR_DEVICE_OUT_OF_MEMORY,
+    tu_expect_status(cls__buf_create(ctx, &b, huge, NULL, "test buffer"), CLS_ERROR_DEVICE_OUT_OF_MEMORY,
                   want);
     assert_null(b.mem);
     /* and the context still works afterwards */
@@ -182,15 +173,15 @@ static void test_no_matching_device_or_platform(void **state)
     cls_context *ctx = NULL;
     cls_context_options o = {0};
     o.device = "no-such-device-anywhere";
-    expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_DEVICE, "no-such-device-anywhere");
+    tu_expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_DEVICE, "no-such-device-anywhere");
     assert_null(ctx);
     o.device = "accelerator"; /* PoCL offers a CPU device only */
-    expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_DEVICE, "accelerator");
+    tu_expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_DEVICE, "accelerator");
     o.device = "99";
-    expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_DEVICE, "devices: [0]");
+    tu_expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_DEVICE, "devices: [0]");
     o.device = NULL;
     o.platform = "no-such-platform";
-    expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_PLATFORM, "no-such-platform");
+    tu_expect_status(cls_context_create(&o, &ctx), CLS_ERROR_NO_PLATFORM, "no-such-platform");
     assert_null(ctx);
 }
 
@@ -201,14 +192,14 @@ static void test_kernel_build_failure_keeps_log_and_code(void **state)
     cls_context *ctx = NULL;
     cls_context_options o = {0};
     o.build_options = "-Dfloat4=int"; /* breaks every kernel */
-    expect_status(cls_context_create(&o, &ctx), CLS_ERROR_BUILD_PROGRAM, "CL_BUILD_PROGRAM_FAILURE");
+    tu_expect_status(cls_context_create(&o, &ctx), CLS_ERROR_BUILD_PROGRAM, "CL_BUILD_PROGRAM_FAILURE");
     assert_non_null(ctx);
     assert_int_equal(cls_context_cl_error(ctx), -11);
     assert_string_equal(cls_cl_error_name(cls_context_cl_error(ctx)), "CL_BUILD_PROGRAM_FAILURE");
     assert_non_null(strstr(cls_context_build_log(ctx), "error"));
     /* a context whose kernels did not build refuses work instead of crashing */
     cls_points *pts = small_cloud();
-    expect_status(cls_solve(ctx, pts, NULL, NULL), CLS_ERROR_BUILD_PROGRAM, "did not build");
+    tu_expect_status(cls_solve(ctx, pts, NULL, NULL), CLS_ERROR_BUILD_PROGRAM, "did not build");
     cls_points_destroy(pts);
     cls_context_destroy(ctx);
 }

@@ -33,28 +33,6 @@ static int count_temp_files(void)
     return n;
 }
 
-/* The whole file, NUL-terminated; *len its size. NULL if unreadable. */
-static char *slurp(const char *path, size_t *len)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *b = malloc((size_t)n + 1);
-    if (b && fread(b, 1, (size_t)n, f) != (size_t)n) {
-        free(b);
-        b = NULL;
-    }
-    fclose(f);
-    if (b) {
-        b[n] = '\0';
-        *len = (size_t)n;
-    }
-    return b;
-}
-
 static uint32_t g_rng = 12345;
 static float rnd(void) /* in [-2, 2) */
 {
@@ -310,7 +288,7 @@ static void test_image_nonfinite(void **state)
         if (!strstr(cls_last_error(), "non-finite pixel at (1,2) channel 5"))
             fail_msg("unexpected message: %s", cls_last_error());
         size_t len;
-        char *now = slurp(path, &len);
+        char *now = tu_slurp(path, &len);
         assert_non_null(now);
         assert_int_equal(len, sizeof keep - 1);
         assert_memory_equal(now, keep, len);
@@ -396,7 +374,7 @@ static void test_ply_roundtrip(void **state)
     /* A written file reads back and writes again byte for byte. */
     tu_assert_ok(cls_points_write_ply(b, path2));
     size_t l1, l2;
-    char *f1 = slurp(path, &l1), *f2 = slurp(path2, &l2);
+    char *f1 = tu_slurp(path, &l1), *f2 = tu_slurp(path2, &l2);
     assert_int_equal(l1, l2);
     assert_memory_equal(f1, f2, l1);
     assert_int_equal(l1, strstr(f1, "end_header\n") - f1 + 11 + 4099 * 17 * 4);
@@ -437,7 +415,7 @@ static void test_ply_truncated(void **state)
     tu_assert_ok(cls_points_write_ply(a, path));
     cls_points_destroy(a);
     size_t len;
-    char *b = slurp(path, &len);
+    char *b = tu_slurp(path, &len);
     assert_non_null(b);
     size_t hdr = (size_t)(strstr(b, "end_header\n") - b) + 11;
     const size_t cuts[] = {0, 1, 3, 4, hdr / 2, hdr - 1, hdr, hdr + 1, hdr + 68, len - 68,

@@ -475,22 +475,6 @@ static void test_deterministic_and_progressive(void **state)
     cls_points_destroy(pts);
 }
 
-static char *slurp(const char *path, size_t *len)
-{
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return NULL;
-    fseek(f, 0, SEEK_END);
-    long n = ftell(f);
-    fseek(f, 0, SEEK_SET);
-    char *buf = calloc((size_t)n + 1, 1);
-    size_t got = fread(buf, 1, (size_t)n, f);
-    fclose(f);
-    if (len)
-        *len = got;
-    return buf;
-}
-
 static int json_vec(const char *js, const char *key, double *v, int n)
 {
     char pat[64];
@@ -547,7 +531,7 @@ static void test_export_round_trip(void **state)
     remove(raw);
     remove(json);
     tu_assert_ok(cls_export_density(tu_context(), pts, &ro, raw));
-    char *js = slurp(json, NULL);
+    char *js = tu_slurp(json, NULL);
     assert_non_null(js);
     double dims[3], origin[3], spacing, sigma, sun[3], res[2];
     assert_true(json_vec(js, "dims", dims, 3));
@@ -567,7 +551,7 @@ static void test_export_round_trip(void **state)
     assert_int_equal(gy, ny + 2);
     assert_int_equal(gz, nz + 2);
     size_t len;
-    unsigned char *bytes = (unsigned char *)slurp(raw, &len);
+    unsigned char *bytes = (unsigned char *)tu_slurp(raw, &len);
     assert_non_null(bytes);
     assert_int_equal(len, (size_t)gx * gy * gz * 4);
     int seen = 0;
@@ -602,15 +586,6 @@ static void test_export_round_trip(void **state)
     cls_points_destroy(pts);
 }
 
-#define expect_status(call, status, needle)                                                  \
-    do {                                                                                     \
-        cls_status _s = (call);                                                              \
-        if (_s != (status) || !strstr(cls_last_error(), (needle)))                           \
-            fail_msg("%s: got %s \"%s\", expected %s mentioning \"%s\"", #call,              \
-                     cls_status_string(_s), cls_last_error(), cls_status_string(status),     \
-                     (needle));                                                              \
-    } while (0)
-
 static void test_bad_pathtrace_options_name_the_option(void **state)
 {
     (void)state;
@@ -621,30 +596,30 @@ static void test_bad_pathtrace_options_name_the_option(void **state)
     ro.method = CLS_METHOD_PATHTRACE;
     cls_image *img = NULL;
     ro.spp = -1;
-    expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--spp");
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--spp");
     ro.spp = 4;
     ro.albedo = 2;
-    expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
                   "--albedo");
     ro.albedo = -0.5;
-    expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
                   "--albedo");
     ro.albedo = NAN;
-    expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
                   "--albedo");
     ro.albedo = 0;
     ro.method = 7;
-    expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
                   "--method");
     /* the point method still needs a solve */
     ro.method = CLS_METHOD_POINTS;
-    expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
                   "solved");
     assert_null(img);
     ro.method = CLS_METHOD_PATHTRACE;
-    expect_status(cls_export_density(tu_context(), pts, &ro, ""), CLS_ERROR_INVALID_ARGUMENT,
+    tu_expect_status(cls_export_density(tu_context(), pts, &ro, ""), CLS_ERROR_INVALID_ARGUMENT,
                   "--export-density");
-    expect_status(cls_export_density(tu_context(), pts, &ro, tu_tmp("no/such/dir/d.raw")),
+    tu_expect_status(cls_export_density(tu_context(), pts, &ro, tu_tmp("no/such/dir/d.raw")),
                   CLS_ERROR_IO, "--export-density");
     cls_points_destroy(pts);
 }
@@ -665,7 +640,7 @@ static void expect_cli_error(const char *opts, const char *needle)
     remove(out);
     snprintf(args, sizeof args, "render -o '%s' --res 16x12 --spacing 0.1r %s", out, opts);
     int rc = run_cli(args, log);
-    char *text = slurp(log, NULL);
+    char *text = tu_slurp(log, NULL);
     if (rc == 0 || !text || !strstr(text, needle))
         fail_msg("clscatter %s: exit %d, \"%s\" (expected an error naming %s)", opts, rc,
                  text ? text : "", needle);
@@ -704,7 +679,7 @@ static void test_cli_pathtrace(void **state)
     assert_true(tu_file_exists(out));
     assert_true(tu_file_exists(raw));
     assert_true(tu_file_exists(json));
-    char *st = slurp(stats, NULL);
+    char *st = tu_slurp(stats, NULL);
     assert_non_null(st);
     /* no solve ran, and paths were traced */
     assert_null(strstr(st, "\"solve\""));

@@ -37,6 +37,21 @@ int tu_near(double a, double b, double abs_tol, double rel_tol);
             fail_msg("%s -> %s: %s", #call, cls_status_string(_s), cls_last_error());      \
     } while (0)
 
+/* Fails the test unless `call` returns `status` with an error message that
+ * mentions `needle` (the option or file it must name). */
+#define tu_expect_status(call, status, needle)                                               \
+    do {                                                                                     \
+        cls_status _s = (call);                                                              \
+        if (_s != (status) || !strstr(cls_last_error(), (needle)))                           \
+            fail_msg("%s: got %s \"%s\", expected %s mentioning \"%s\"", #call,              \
+                     cls_status_string(_s), cls_last_error(), cls_status_string(status),     \
+                     (needle));                                                              \
+    } while (0)
+
+/* The whole file, NUL-terminated (free it); *len its size when len is not
+ * NULL. NULL if it cannot be read. */
+char *tu_slurp(const char *path, size_t *len);
+
 /* Writes a file; returns 0 on success. */
 int tu_write_file(const char *path, const void *data, size_t len);
 /* Runs a shell command, returns its exit status (or -1). Output goes to `log` if non-NULL. */
