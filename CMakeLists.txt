@@ -14,6 +14,11 @@ option(CLS_BUILD_TOOLS "Build the tools (benchmark)" ON)
 option(CLS_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer (tools/sanitize.sh)" OFF)
 option(CLS_FUZZ "Build the libFuzzer target fuzz_gltf (clang only; tools/fuzz.sh)" OFF)
 
+# What the build links, each from a Debian 12 package that tools/install-deps.sh
+# installs: OpenCL headers and ICD loader (opencl-headers, ocl-icd-opencl-dev;
+# PoCL, pocl-opencl-icd, is the device the tests run on), OpenImageIO
+# (libopenimageio-dev), nlohmann/json under the strict glTF reader
+# (nlohmann-json3-dev) and CMocka for the tests (libcmocka-dev).
 find_package(OpenCL REQUIRED)
 # Debian 12's OpenImageIOConfig.cmake references the command-line tools of a
 # package we do not need (openimageio-tools), so OIIO comes through pkg-config.
@@ -26,17 +31,21 @@ find_package(nlohmann_json CONFIG REQUIRED)
 find_package(Threads REQUIRED)
 
 # Kernels: plain .cl files, embedded into the library as C arrays at build time.
-# The shared header comes first: it is included by host C and by OpenCL C.
+# The shared header comes first: it is included by host C and by OpenCL C; then
+# the helpers (grid, phase, ray), then one file a stage's kernels.
 set(CLS_KERNEL_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/cls_shared.h
-  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/cls_phase.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/grid.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/phase.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/ray.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/direct.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/binning.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/scatter.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/update.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/resample.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/march.cl
-  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/pathtrace.cl)
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/pathtrace.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/probe.cl)
 set(CLS_EMBEDDED_C ${CMAKE_CURRENT_BINARY_DIR}/cls_kernels_embedded.c)
 string(REPLACE ";" "|" CLS_KERNEL_LIST "${CLS_KERNEL_SOURCES}")
 add_custom_command(
@@ -57,9 +66,10 @@ add_custom_command(
   DEPENDS ${CLS_ASSET_SOURCES} ${CMAKE_CURRENT_SOURCE_DIR}/cmake/EmbedKernels.cmake
   COMMENT "Embedding the default phase table" VERBATIM)
 
-file(GLOB CLS_HOST_C CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/*.c)
-file(GLOB CLS_HOST_CXX CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/*.cpp)
-list(REMOVE_ITEM CLS_HOST_C ${CMAKE_CURRENT_SOURCE_DIR}/host/cli.c)
+# The library: host/ holds one folder a layer (README, "Layout"); calls go down
+# only: stages -> {physics, device, io} -> model -> core (tools/check_layers.sh).
+file(GLOB_RECURSE CLS_HOST_C CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/*.c)
+file(GLOB_RECURSE CLS_HOST_CXX CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/host/*.cpp)
 
 add_library(clscatter STATIC ${CLS_HOST_C} ${CLS_HOST_CXX} ${CLS_EMBEDDED_C} ${CLS_ASSETS_C})
 add_library(clscatter::clscatter ALIAS clscatter)
@@ -99,14 +109,34 @@ if(CLS_SANITIZE OR CLS_FUZZ)
   endif()
 endif()
 
-add_executable(clscatter_cli host/cli.c)
+# The command-line tool: a client of the public header only, like any other.
+file(GLOB CLS_CLI_C CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.c)
+add_executable(clscatter_cli ${CLS_CLI_C})
 set_target_properties(clscatter_cli PROPERTIES OUTPUT_NAME clscatter)
 target_link_libraries(clscatter_cli PRIVATE clscatter)
-target_include_directories(clscatter_cli PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host)
+if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(clscatter_cli PRIVATE -Wall -Wextra -Wno-unused-parameter)
+endif()
 
+# The structure check (tools/check_layers.c): includes go down the layers of
+# host/, and no .c file hides a declaration. CTest runs it as the test "layers".
+add_executable(cls_check_layers tools/check_layers.c)
+
+# The kernels' plain-C references (tests/reference/): the kernel tests check
+# the kernels against them and cls_bench times the scattering pass's. No
+# CMocka and no library, so the benchmark builds without the tests.
+if(CLS_BUILD_TESTS OR CLS_BUILD_TOOLS)
+  add_library(cls_reference STATIC tests/reference/reference.c)
+  target_include_directories(cls_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tests/reference
+                             ${CMAKE_CURRENT_SOURCE_DIR}/kernels)
+  target_link_libraries(cls_reference PUBLIC m)
+  if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
+    target_compile_options(cls_reference PRIVATE -Wall -Wextra)
+  endif()
+endif()
 if(CLS_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench.c)
   add_executable(cls_bench tools/bench.c)
-  target_link_libraries(cls_bench PRIVATE clscatter)
+  target_link_libraries(cls_bench PRIVATE clscatter cls_reference)
   target_include_directories(cls_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host
                              ${CMAKE_CURRENT_SOURCE_DIR}/kernels)
 endif()

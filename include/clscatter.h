@@ -16,7 +16,7 @@
  *   cls_solve(ctx, pts, &sopt, NULL);                          // stage 2: scattering passes
  *
  *   cls_render_options ropt = {0};  cls_image *img;
- *   cls_render(ctx, pts, &ropt, &img);                         // stage 3: ray march
+ *   cls_render(ctx, pts, &ropt, &img, NULL);                   // stage 3: ray march
  *   cls_image_write(img, "cloud.exr", NULL);
  *
  *   cls_image_destroy(img); cls_points_destroy(pts);
@@ -24,7 +24,8 @@
  *
  * Conventions
  *  - Every call returns a cls_status; cls_status_string() names it and
- *    cls_last_error() (per thread) says what went wrong, naming the file or option.
+ *    cls_last_error() (per thread) says what went wrong, naming the file, or the
+ *    option by its struct field ("spp: 0 must lie in 1..16777216").
  *  - Option structs are zero-initialised for defaults; a zero field means "default".
  *  - Every destroy accepts NULL. The library never prints and never exits.
  *  - Solved point data is stored per unit white sun: a render may change the sun
@@ -376,8 +377,12 @@ enum {
  * needs no solve. */
 enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
 
+/* The image size a render gets when cls_render_options leaves it 0. */
+#define CLS_DEFAULT_WIDTH 640
+#define CLS_DEFAULT_HEIGHT 480
+
 typedef struct cls_render_options {
-    int width, height;        /* 0 = 640 x 480                                        */
+    int width, height;        /* 0 = CLS_DEFAULT_WIDTH x CLS_DEFAULT_HEIGHT            */
     int camera_set;           /* 1: use camera; 0: scene camera, else a default view */
     cls_camera camera;
     int sun_set;              /* 1: use sun colour/intensity; 0: scene sun, else white */
@@ -421,6 +426,10 @@ typedef struct cls_render_stats {
 
 cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
                       cls_image **out, cls_render_stats *stats);
+/* The checks cls_render makes of opt that need no points (size, method, step,
+ * scales, sun colour, sky, a given camera, the path tracer's settings), so that
+ * a caller can refuse a bad request before a long solve. */
+cls_status cls_render_check_options(const cls_render_options *opt);
 
 /* Writes the node grid that cls_render samples (the same options) as raw
  * little-endian float32, one value a node, x fastest then y then z: the
@@ -452,6 +461,9 @@ typedef struct cls_image_write_options {
  * or .png (tone-mapped sRGB). Writes to a temporary name and renames. */
 cls_status cls_image_write(const cls_image *img, const char *path,
                            const cls_image_write_options *opt);
+/* The checks cls_image_write makes of path and opt before it has an image
+ * (extension, exposure, background); writes nothing. */
+cls_status cls_image_write_check(const char *path, const cls_image_write_options *opt);
 
 #ifdef __cplusplus
 }

@@ -1,10 +1,10 @@
-/* Grid binning (§4): every point's cell key (cls_phase.cl, grid_key). The
+/* Grid binning (§4): every point's cell key (grid.cl, grid_key). The
  * host sorts the points by (key, index), which is deterministic, and lists the
  * occupied cells with their start and count and a hash of their keys
- * (host/binning.c): memory follows the points, not the bounding box. */
+ * (host/device/bins.c): memory follows the points, not the bounding box. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
-#include "cls_phase.cl"
+#include "grid.cl"
 #endif
 
 __kernel void bin_cell_keys(__global const float4 *pos, const int n, const cls_grid g,

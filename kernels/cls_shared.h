@@ -34,12 +34,17 @@ typedef float cls_float;
  * (0.53 degrees across) and is used for the sun and the camera. */
 #define CLS_PHASE_LEVELS 8
 #define CLS_PHASE_CONE0 0.004651f
+#ifndef __OPENCL_C_VERSION__
+#define CLS_PHASE_TABLE_BYTES ((size_t)CLS_PHASE_LEVELS * CLS_PHASE_N * 16)
+#endif
 
 /* How the kernels evaluate the phase function: from the table above, or, for
  * Henyey-Greenstein (--phase hg:G), from the HG formula with parameter hg_g.
  * The analytic path replaces the cone average by HG with g (1 + cos c) / 2,
- * the exact cone-averaged first moment (cls_phase.cl). */
-enum { CLS_PHASE_EVAL_TABLE = 0, CLS_PHASE_EVAL_HG = 1 };
+ * the exact cone-averaged first moment (phase.cl). The path tracer also
+ * samples directions by this mode, and draws isotropic ones for ISO; the
+ * scattering pass and the march read the (flat) table for ISO. */
+enum { CLS_PHASE_EVAL_TABLE = 0, CLS_PHASE_EVAL_HG = 1, CLS_PHASE_EVAL_ISO = 2 };
 
 /* Work-group sizes. The scattering pass and the scan use local memory sized by
  * these, so they are compile-time constants of the program. */
@@ -63,7 +68,7 @@ enum { CLS_PHASE_EVAL_TABLE = 0, CLS_PHASE_EVAL_HG = 1 };
 /* A uniform grid over the local (cloud-centred) frame, stored sparsely: only
  * occupied cells (binning) or occupied bricks of CLS_BRICK^3 nodes (the render
  * grid) exist, listed in ascending key order and found through an
- * open-addressing hash table of hash_mask + 1 slots (cls_phase.cl,
+ * open-addressing hash table of hash_mask + 1 slots (grid.cl,
  * hash_find). nx, ny, nz bound the cell coordinates (the bounding box); they
  * cost nothing, and each is below CLS_KEY_AXIS so that a cell's coordinates
  * pack into one 64-bit key x + y 2^20 + z 2^40. */
@@ -135,20 +140,94 @@ typedef struct cls_direct_params {
 } cls_direct_params;
 
 /* Reference path tracer (pathtrace.cl). */
-enum { CLS_PT_PHASE_TABLE = 0, CLS_PT_PHASE_HG = 1, CLS_PT_PHASE_ISO = 2 };
 
 typedef struct cls_pt_params {
     cls_float majorant;       /* sigma_e times the largest node density: >= sigma anywhere */
     cls_float inv_majorant;
     cls_float albedo;         /* single-scattering albedo (grey)                     */
-    cls_float hg_g;           /* CLS_PT_PHASE_HG                                     */
-    cls_int phase_mode;       /* CLS_PT_PHASE_*: how new directions are sampled     */
-    cls_int cdf_n;            /* entries of the phase CDF (CLS_PT_PHASE_TABLE)       */
+    cls_float hg_g;           /* CLS_PHASE_EVAL_HG                                   */
+    cls_int phase_mode;       /* CLS_PHASE_EVAL_*: how new directions are sampled   */
+    cls_int cdf_n;            /* entries of the phase CDF (CLS_PHASE_EVAL_TABLE)     */
     cls_uint seed;
     cls_uint sample0;         /* index of this launch's first sample per pixel       */
     cls_uint samples;         /* samples per pixel in this launch                    */
     cls_int max_events;       /* safety bound on scattering events a path            */
 } cls_pt_params;
+
+/* Every struct above that a kernel takes by value, and its fields: X(struct)
+ * and X(struct, field). kernels/probe.cl reports the device's sizeof and
+ * offsets of each, which tests/test_layout.c compares with the host's. */
+#define CLS_SHARED_STRUCTS(X) X(cls_grid) X(cls_pass_params) X(cls_march_params) X(cls_direct_params) X(cls_pt_params)
+#define CLS_SHARED_FIELDS(X) \
+    X(cls_grid, ox) \
+    X(cls_grid, oy) \
+    X(cls_grid, oz) \
+    X(cls_grid, cell) \
+    X(cls_grid, inv_cell) \
+    X(cls_grid, nx) \
+    X(cls_grid, ny) \
+    X(cls_grid, nz) \
+    X(cls_grid, ncells) \
+    X(cls_grid, hash_mask) \
+    X(cls_pass_params, sigma_e) \
+    X(cls_pass_params, eps) \
+    X(cls_pass_params, cutoff2) \
+    X(cls_pass_params, volume) \
+    X(cls_pass_params, a2) \
+    X(cls_pass_params, a) \
+    X(cls_pass_params, mode) \
+    X(cls_pass_params, lsum_form) \
+    X(cls_pass_params, reach) \
+    X(cls_pass_params, n) \
+    X(cls_pass_params, hg_g) \
+    X(cls_pass_params, phase_eval) \
+    X(cls_march_params, ex) \
+    X(cls_march_params, ey) \
+    X(cls_march_params, ez) \
+    X(cls_march_params, rx) \
+    X(cls_march_params, ry) \
+    X(cls_march_params, rz) \
+    X(cls_march_params, ux) \
+    X(cls_march_params, uy) \
+    X(cls_march_params, uz) \
+    X(cls_march_params, fx) \
+    X(cls_march_params, fy) \
+    X(cls_march_params, fz) \
+    X(cls_march_params, sx) \
+    X(cls_march_params, sy) \
+    X(cls_march_params, sz) \
+    X(cls_march_params, sun_r) \
+    X(cls_march_params, sun_g) \
+    X(cls_march_params, sun_b) \
+    X(cls_march_params, sky_r) \
+    X(cls_march_params, sky_g) \
+    X(cls_march_params, sky_b) \
+    X(cls_march_params, sigma_e) \
+    X(cls_march_params, step) \
+    X(cls_march_params, mie_scale) \
+    X(cls_march_params, iso_scale) \
+    X(cls_march_params, scatter_cone) \
+    X(cls_march_params, resultant_cone) \
+    X(cls_march_params, width) \
+    X(cls_march_params, height) \
+    X(cls_march_params, hg_g) \
+    X(cls_march_params, phase_eval) \
+    X(cls_direct_params, sx) \
+    X(cls_direct_params, sy) \
+    X(cls_direct_params, sz) \
+    X(cls_direct_params, sigma_e) \
+    X(cls_direct_params, step) \
+    X(cls_direct_params, n) \
+    X(cls_pt_params, majorant) \
+    X(cls_pt_params, inv_majorant) \
+    X(cls_pt_params, albedo) \
+    X(cls_pt_params, hg_g) \
+    X(cls_pt_params, phase_mode) \
+    X(cls_pt_params, cdf_n) \
+    X(cls_pt_params, seed) \
+    X(cls_pt_params, sample0) \
+    X(cls_pt_params, samples) \
+    X(cls_pt_params, max_events)
 
 #ifndef __OPENCL_C_VERSION__
 _Static_assert(sizeof(cls_pt_params) == 40, "cls_pt_params layout");

@@ -2,7 +2,8 @@
  * Cd = exp(-sigma_e * integral of D ds), per unit white sun. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
-#include "cls_phase.cl"
+#include "grid.cl"
+#include "ray.cl"
 #endif
 
 /* Ray/box exit distance along dir from p inside or on the box [lo, hi]. */
@@ -34,7 +35,7 @@ __kernel void direct_light(__global const float4 *pos, const cls_direct_params d
     float3 inv = 1.0f / to_sun;
     float prev = grid_density(g, bricks, gridA, p), tau = 0.0f;
     for (int k = 1; k <= full; ++k) {
-        /* Empty space: skip the samples that are exactly 0 (cls_phase.cl). */
+        /* Empty space: skip the samples that are exactly 0 (ray.cl). */
         if (prev == 0.0f) {
             int kk = march_skip(g, bricks, p, to_sun, inv, 0.0f, dp.step, k, full);
             if (kk > k) {

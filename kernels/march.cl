@@ -7,7 +7,9 @@
  * The sky adds sky * (1 - T): a white cloud in a uniform sky radiates the sky. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
-#include "cls_phase.cl"
+#include "grid.cl"
+#include "phase.cl"
+#include "ray.cl"
 #endif
 
 typedef struct sample_t {

@@ -37,7 +37,9 @@
  * adds `samples` samples a pixel into the running sums `sum`. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
-#include "cls_phase.cl"
+#include "grid.cl"
+#include "phase.cl"
+#include "ray.cl"
 #endif
 
 /* 32-bit integer finaliser (lowbias32, Chris Wellons): full avalanche. */
@@ -75,7 +77,7 @@ static float pt_density(const cls_grid g, __global const uint4 *bricks,
 }
 
 /* Empty-space skipping for the flights. A region with no stored brick near it
- * (region_empty, cls_phase.cl) has density exactly 0, so a flight standing in
+ * (region_empty, ray.cl) has density exactly 0, so a flight standing in
  * one may start again at the region's exit: the exponential flight is
  * memoryless, and this is unbiased. It makes the gap between far-apart clouds
  * cost one hash lookup per 8^3-cell region instead of sigma_max x length null
@@ -165,12 +167,12 @@ static float3 pt_scatter(__global const float4 *table, __global const float4 *cd
 {
     float u = pt_rand(r), v = pt_rand(r);
     float c, s2;
-    if (pp.phase_mode == CLS_PT_PHASE_HG && fabs(pp.hg_g) > 1e-3f) {
+    if (pp.phase_mode == CLS_PHASE_EVAL_HG && fabs(pp.hg_g) > 1e-3f) {
         float g = pp.hg_g;
         float q = (1.0f - g * g) / (1.0f - g + 2.0f * g * u);
         c = clamp((1.0f + g * g - q * q) / (2.0f * g), -1.0f, 1.0f);
         s2 = (1.0f - c) * (1.0f + c);
-    } else if (pp.phase_mode != CLS_PT_PHASE_TABLE) {
+    } else if (pp.phase_mode != CLS_PHASE_EVAL_TABLE) {
         c = 1.0f - 2.0f * u;
         s2 = (1.0f - c) * (1.0f + c);
     } else {

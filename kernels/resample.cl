@@ -18,7 +18,7 @@
  * bricks' coordinates. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
-#include "cls_phase.cl"
+#include "grid.cl"
 #endif
 
 __kernel void resample_grid(__global const float4 *pos, __global const float4 *ci,

@@ -4,7 +4,7 @@
  * points into local memory a tile at a time, so each source is read from
  * global memory once per group instead of once per destination. Only occupied
  * cells exist (binning.cl): group c takes the c-th of them, and neighbour
- * cells are found through the grid's hash table (cls_phase.cl, grid_find).
+ * cells are found through the grid's hash table (grid.cl, grid_find).
  *
  * Point data is in cell order (binning.cl): pos = (x, y, z, D), lr = (L, R),
  * csrc = the light being scattered this pass (Ci for `thesis`, the previous
@@ -18,7 +18,8 @@
  * sides, which does not depend on the spacing as Eq 1 does. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
-#include "cls_phase.cl"
+#include "grid.cl"
+#include "phase.cl"
 #endif
 
 __kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))

@@ -1,11 +1,13 @@
 find_library(CMOCKA_LIBRARY cmocka REQUIRED)
 find_path(CMOCKA_INCLUDE_DIR cmocka.h REQUIRED)
 
-# Shared test helpers (fixture contexts, tolerant comparisons, generated files).
-add_library(cls_testutil STATIC testutil.c)
+# Shared test helpers (fixture contexts, tolerant comparisons, generated files;
+# testutil_kernels.c: those of the kernel tests, test_k_*.c, which check the
+# kernels against the references of cls_reference, defined above this folder).
+add_library(cls_testutil STATIC testutil.c testutil_kernels.c)
 target_include_directories(cls_testutil PUBLIC ${CMOCKA_INCLUDE_DIR}
-  ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels)
-target_link_libraries(cls_testutil PUBLIC clscatter ${CMOCKA_LIBRARY})
+  ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels)
+target_link_libraries(cls_testutil PUBLIC clscatter cls_reference ${CMOCKA_LIBRARY})
 target_compile_definitions(cls_testutil PUBLIC
   CLS_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
   CLS_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
@@ -25,3 +27,5 @@ endforeach()
 # it exits 77 (skipped).
 set_tests_properties(test_assets PROPERTIES SKIP_RETURN_CODE 77)
 file(MAKE_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}/tmp)
+# Calls go down the layers and no .c file declares what a header should.
+add_test(NAME layers COMMAND cls_check_layers ${CMAKE_SOURCE_DIR})

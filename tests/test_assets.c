@@ -32,7 +32,6 @@
 #include <unistd.h>
 
 /* Declared in clscatter.h once public; repeated so that this file builds either way. */
-const char *cls_scene_warnings(const cls_scene *scene);
 
 typedef enum { REFUSE, RENDER, WARN } outcome;
 

@@ -201,7 +201,7 @@ static void test_quality_scales_spacing(void **state)
     cls_points *bad = NULL;
     assert_int_equal(cls_points_create(sc, &po, &bad), CLS_ERROR_INVALID_ARGUMENT);
     assert_null(bad);
-    assert_non_null(strstr(cls_last_error(), "--quality"));
+    assert_non_null(strstr(cls_last_error(), "quality:"));
     cls_points_destroy(a);
     cls_points_destroy(b);
     cls_scene_destroy(sc);
@@ -273,7 +273,7 @@ static void test_forced_and_thesis_pass_counts(void **state)
     cls_points *pts = coarse_cloud();
     cls_solve_stats f = solve_with(pts, 2, 5, CLS_ITER_ORDERS);
     assert_int_equal(f.passes_run, 5);
-    assert_string_equal(f.stop_reason, "forced by --passes");
+    assert_string_equal(f.stop_reason, "forced (a pass count was given)");
     /* the forced count runs past the point the tolerance would stop at */
     cls_solve_stats t = solve_with(pts, 2, 0, CLS_ITER_THESIS);
     assert_int_equal(t.passes_run, 8);

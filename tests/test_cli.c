@@ -1,13 +1,12 @@
 /* The command-line tool as an artist runs it: default render, a glTF render,
  * a render from saved points, and clear failures that leave no output. */
 #include "testutil.h"
+#include "io/io.h"
 
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-cls_status cls__image_read_oiio_for_test(const char *path, int *w, int *h, int *nch,
-                                         char names[][32], int max_names, float **pixels);
 
 /* Small and quick: the defaults' look at a fraction of the cost. */
 #define FAST "--res 64x48 --spacing 0.06r --passes 2 --quiet"
@@ -208,8 +207,8 @@ static void test_cli_bad_input_fails_clearly_without_output(void **state)
     snprintf(out, sizeof out, "%s", tu_tmp("never.png"));
     snprintf(args, sizeof args, "render does-not-exist.glb -o '%s' --quiet", out);
     expect_failure(args, 1, "does-not-exist.glb", out);
-    snprintf(args, sizeof args, "render -o '%s' --sigma-e -3", out);
-    expect_failure(args, 2, "--sigma-e", out);
+    snprintf(args, sizeof args, "render -o '%s' --sigma-e -3", out); /* the library's range */
+    expect_failure(args, 1, "--sigma-e", out);
     snprintf(args, sizeof args, "render -o '%s' --res 0x10", out);
     expect_failure(args, 2, "--res", out);
     snprintf(args, sizeof args, "render -o '%s' --sun-dir 0,0,0", out);
@@ -226,6 +225,115 @@ static void test_cli_bad_input_fails_clearly_without_output(void **state)
     snprintf(args, sizeof args, "render -o '%s.tiff' " FAST, out);
     expect_failure(args, 2, ".exr or .png", NULL);
     assert_int_equal(run("--help", tu_tmp("help.log")), 0);
+    /* an option of another command */
+    snprintf(args, sizeof args, "solve -o '%s.ply' --res 64x48", out);
+    expect_failure(args, 2, "--res goes with render", NULL);
+}
+
+/* Every option of the table is in --help, on a line of its own; an option
+ * dropped from the table (or added without a line here) fails. */
+static void test_cli_help_lists_every_option(void **state)
+{
+    (void)state;
+    static const char *const want[] = {
+        /* scene and points */
+        "--select", "--spacing", "--quality", "--pair-budget", "--density", "--noise",
+        "--noise-scale", "--edge", "--seed",
+        /* scattering */
+        "--sigma-e", "--eps", "--passes", "--tolerance", "--iteration", "--lsum",
+        "--cells-per-cutoff", "--phase", "--sun-dir",
+        /* render */
+        "--res", "--camera", "--sun-color", "--sun-intensity", "--sky", "--no-sky", "--step",
+        "--mie-scale", "--iso-scale", "--exposure", "--half", "--transparent", "--method", "--spp",
+        "--pt-seed", "--albedo", "--export-density",
+        /* mie */
+        "--reff", "--veff", "--radius", "--wavelengths", "--mie-step",
+        /* general */
+        "-o", "--output", "--points", "--device", "--platform", "--build-options", "--stats",
+        "--quiet", "-h", "--help"};
+    enum { N = sizeof want / sizeof want[0] };
+    const char *log = tu_tmp("help-all.log");
+    assert_int_equal(run("--help", log), 0);
+    char *text = tu_slurp(log, NULL);
+    assert_non_null(text);
+    int seen[N] = {0};
+    /* option lines: two spaces, then "-x, --flag ARG" or "--flag ARG" */
+    for (char *line = text; line && *line;) {
+        char *end = strchr(line, '\n');
+        if (end)
+            *end = '\0';
+        if (line[0] == ' ' && line[1] == ' ' && line[2] == '-') {
+            char *p = line + 2;
+            for (int more = 1; more;) {
+                size_t len = strcspn(p, " ,");
+                int k = 0;
+                while (k < N && !(strlen(want[k]) == len && !strncmp(p, want[k], len)))
+                    ++k;
+                if (k == N)
+                    fail_msg("--help lists %.*s, which this test does not know", (int)len, p);
+                seen[k] = 1;
+                more = p[len] == ',' && p[len + 1] == ' ' && p[len + 2] == '-';
+                p += len + 2;
+            }
+        }
+        line = end ? end + 1 : NULL;
+    }
+    for (int k = 0; k < N; ++k)
+        if (!seen[k])
+            fail_msg("--help does not list %s", want[k]);
+    free(text);
+    /* and each is an option the parser knows (not "unknown option") */
+    for (int k = 0; k < N; ++k) {
+        char args[256];
+        snprintf(args, sizeof args, "render %s", want[k]);
+        const char *flog = tu_tmp("help-opt.log");
+        run(args, flog);
+        char *t = tu_slurp(flog, NULL);
+        if (!t || strstr(t, "unknown option"))
+            fail_msg("%s is in --help but the parser does not know it: %s", want[k], t ? t : "");
+        free(t);
+    }
+}
+
+/* A value out of the library's range reaches the user under the flag typed,
+ * not under the option-struct field the library names ("spp: ..."); a 0
+ * where the field's 0 means "the default" is refused before any work. */
+static void test_cli_library_range_errors_name_the_flag(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *args, *flag;
+        int code;
+    } cases[] = {
+        {"render -o '%s' " FAST " --tolerance 2", "--tolerance: 2", 1},
+        {"render -o '%s' " FAST " --eps 1.5", "--eps: 1.5", 1},
+        {"render -o '%s' " FAST " --cells-per-cutoff 9", "--cells-per-cutoff: 9", 1},
+        {"render -o '%s' " FAST " --density 2", "--density: 2", 1},
+        {"render -o '%s' " FAST " --quality 5000", "--quality: 5000", 1},
+        {"render -o '%s' " FAST " --pair-budget 10", "--pair-budget: 10", 1},
+        {"render -o '%s' " FAST " --method pathtrace --spp 20000000", "--spp: 20000000", 1},
+        {"render -o '%s' " FAST " --method pathtrace --spp -4", "--spp: -4", 1},
+        {"render -o '%s' " FAST " --method pathtrace --res -5x10", "--res: -5x10", 1},
+        {"render -o '%s' " FAST " --method pathtrace --camera 0,0,5:0,0,0:200", "--camera:", 1},
+        {"render -o '%s' " FAST " --method pathtrace --sun-intensity -1", "--sun-intensity:", 1},
+        {"render -o '%s' " FAST " --spp 0", "--spp 0:", 2},
+        {"mie -o '%s.csv' --quiet --mie-step 20", "--mie-step: 20", 1},
+        {"mie -o '%s.csv' --quiet --wavelengths 380,550,440", "--wavelengths: 380", 1},
+        {"mie -o '%s.csv' --quiet --veff 0.7", "--veff: 0.7", 1},
+    };
+    char out[4096], args[8192];
+    snprintf(out, sizeof out, "%s", tu_tmp("range.png"));
+    for (size_t k = 0; k < sizeof cases / sizeof cases[0]; ++k) {
+        snprintf(args, sizeof args, cases[k].args, out);
+        expect_failure(args, cases[k].code, cases[k].flag, out);
+        /* the field name does not show instead of the flag */
+        char *text = tu_slurp(tu_tmp("fail.log"), NULL);
+        const char *field = strstr(cases[k].flag, "--");
+        if (text && strstr(text, "error: ") && !strncmp(strstr(text, "error: ") + 7, field + 2,
+                                                       strcspn(field + 2, ": ")))
+            fail_msg("clscatter %s: the message names the field: %s", args, text);
+        free(text);
+    }
 }
 
 int main(void)
@@ -235,6 +343,8 @@ int main(void)
         cmocka_unit_test(test_cli_renders_gltf_scene),
         cmocka_unit_test(test_cli_renders_from_saved_points),
         cmocka_unit_test(test_cli_bad_input_fails_clearly_without_output),
+        cmocka_unit_test(test_cli_help_lists_every_option),
+        cmocka_unit_test(test_cli_library_range_errors_name_the_flag),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,13 +1,23 @@
 /* Bad parameters and OpenCL failures: each is a named status with a message
  * naming the option, the size or the OpenCL code; nothing crashes. */
 #include "testutil.h"
-#include "cl_util.h"
+#include "core/cl.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+
+/* A library message names the option-struct field it is about, first, and
+ * never a CLI flag (the CLI puts the flag the user typed in its place). */
+#define expect_field(call, status, field)                                                   \
+    do {                                                                                    \
+        tu_expect_status(call, status, field);                                              \
+        if (strncmp(cls_last_error(), field, strlen(field)))                                \
+            fail_msg("%s: \"%s\" does not start with the field %s", #call, cls_last_error(), \
+                     field);                                                                \
+    } while (0)
 
 static cls_points *small_cloud(void)
 {
@@ -29,25 +39,25 @@ static void test_bad_solve_parameters_name_the_option(void **state)
     cls_context *ctx = tu_context();
     cls_solve_options o = {0};
     o.sigma_e = -1;
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "sigma_e");
     o.sigma_e = NAN;
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "sigma_e");
     o.sigma_e = INFINITY;
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sigma-e");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "sigma_e");
     memset(&o, 0, sizeof o);
     o.eps = 1.5;
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--eps");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "eps");
     o.eps = -0.1;
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--eps");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "eps");
     memset(&o, 0, sizeof o);
     o.passes = -5;
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--passes");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "passes");
     memset(&o, 0, sizeof o);
     o.sun_dir[0] = NAN;
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-dir");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "sun_dir");
     memset(&o, 0, sizeof o);
     o.sun_dir[0] = 1e-300; /* not zero (so not the default) but no direction */
-    tu_expect_status(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-dir");
+    expect_field(cls_solve(ctx, pts, &o, NULL), CLS_ERROR_INVALID_ARGUMENT, "sun_dir");
     memset(&o, 0, sizeof o);
     o.phase.kind = CLS_PHASE_TABLE;
     o.phase.path = "no-such-table.csv";
@@ -73,24 +83,26 @@ static void test_bad_render_parameters_name_the_option(void **state)
     cls_image *img = NULL;
     cls_render_options o = {0};
     o.width = -1;
-    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--res");
+    expect_field(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+                 "width x height");
     o.width = 100000;
     o.height = 100000;
-    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--res");
+    expect_field(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+                 "width x height");
     memset(&o, 0, sizeof o);
     o.camera_set = 1; /* eye == target */
     o.camera.yfov_deg = 40;
-    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--camera");
+    expect_field(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "camera");
     o.camera.eye[2] = 5;
     o.camera.yfov_deg = 200;
-    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--camera");
+    expect_field(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "camera");
     memset(&o, 0, sizeof o);
     o.sun_set = 1;
     o.sun.color[0] = -1;
-    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--sun-color");
+    expect_field(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "sun.color");
     memset(&o, 0, sizeof o);
     o.step = -1;
-    tu_expect_status(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--step");
+    expect_field(cls_render(ctx, pts, &o, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "step");
     assert_null(img);
     cls_points_destroy(pts);
 }
@@ -104,22 +116,38 @@ static void test_bad_point_parameters_name_the_option(void **state)
     cls_points *pts = NULL;
     cls_points_options o = {0};
     o.spacing = -0.1;
-    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "spacing");
     o.spacing = NAN;
-    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "spacing");
     o.spacing = 50; /* larger than the cloud */
     tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "larger than the cloud");
     o.spacing = 1e-5; /* ~10^15 lattice nodes */
-    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--spacing");
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "spacing");
     memset(&o, 0, sizeof o);
     o.density = 2;
-    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--density");
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "density");
     memset(&o, 0, sizeof o);
     o.noise = 3;
-    tu_expect_status(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "--noise");
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "noise");
+    memset(&o, 0, sizeof o);
+    o.noise_scale = -1;
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "noise_scale");
+    memset(&o, 0, sizeof o);
+    o.edge_rel = -0.1;
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "edge_rel");
+    memset(&o, 0, sizeof o);
+    o.quality = 5000;
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "quality");
+    memset(&o, 0, sizeof o);
+    o.pair_budget = 10;
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "pair_budget");
+    memset(&o, 0, sizeof o);
+    o.sigma_e_rel = -2;
+    expect_field(cls_points_create(sc, &o, &pts), CLS_ERROR_INVALID_ARGUMENT, "sigma_e_rel");
     assert_null(pts);
     cls_phase ph;
     tu_expect_status(cls_phase_parse("mie:10", &ph), CLS_ERROR_INVALID_ARGUMENT, "unknown phase");
+    expect_field(cls_phase_parse("mie:10", &ph), CLS_ERROR_INVALID_ARGUMENT, "phase");
     tu_expect_status(cls_phase_parse("hg:1.5", &ph), CLS_ERROR_INVALID_ARGUMENT, "hg");
     tu_expect_status(cls_phase_parse("draine:100", &ph), CLS_ERROR_INVALID_ARGUMENT, "5 to 50 um");
     /* sizes the float kernels cannot hold are refused, not rendered as NaN */
@@ -143,6 +171,9 @@ static void test_image_write_to_unwritable_path_names_it(void **state)
     tu_expect_status(cls_image_write(img, "/nonexistent-dir/out.exr", NULL), CLS_ERROR_IO,
                   "/nonexistent-dir/out.exr");
     tu_expect_status(cls_image_write(img, "out.tiff", NULL), CLS_ERROR_INVALID_ARGUMENT, "out.tiff");
+    cls_image_write_options wo = {0};
+    wo.exposure = -1;
+    expect_field(cls_image_write(img, "out.png", &wo), CLS_ERROR_INVALID_ARGUMENT, "exposure");
     cls_image_destroy(img);
 }
 

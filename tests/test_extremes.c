@@ -2,8 +2,8 @@
  * finite, non-negative and within physical bounds, and results change
  * smoothly near the edges. Each case names its tolerance and why. */
 #include "testutil.h"
-#include "device.h"
-#include "phase.h"
+#include "stages/stages.h"
+#include "physics/phase.h"
 
 #include <float.h>
 #include <stdio.h>

@@ -1,7 +1,7 @@
 /* glTF loading: every file is generated here (JSON + base64 / .bin / .glb), so the
  * expected world-space vertices are known exactly. No OpenCL needed. */
 #include "testutil.h"
-#include "internal.h"
+#include "model/model.h"
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -10,7 +10,6 @@
 #define PI 3.14159265358979323846
 
 /* Declared in clscatter.h once public; repeated so that this file builds either way. */
-const char *cls_scene_warnings(const cls_scene *scene);
 
 /* ---------------------------------------------------------------- file builders */
 

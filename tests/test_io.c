@@ -2,7 +2,7 @@
  * failed write never crashes, never leaves a file behind, never clobbers a target.
  * No OpenCL needed. */
 #include "testutil.h"
-#include "internal.h"
+#include "io/io.h"
 #include <dirent.h>
 #include <float.h>
 #include <limits.h>
@@ -11,9 +11,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Test-only reader in host/image_io.cpp (deliberately not in any header). */
-cls_status cls__image_read_oiio_for_test(const char *path, int *w, int *h, int *nch,
-                                         char names[][32], int max_names, float **pixels);
+/* The test-only reader is declared in io/io.h (host/io/image_oiio.cpp). */
 
 static const char *const k_names[CLS_CHANNELS] = {
     "R",        "G",        "B",     "A",     "direct.R", "direct.G",  "direct.B",  "mie.R",

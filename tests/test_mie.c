@@ -1,8 +1,8 @@
-/* Lorenz-Mie solver and droplet phase tables (host/mie.c). No OpenCL. */
+/* Lorenz-Mie solver and droplet phase tables (host/physics/mie.c). No OpenCL. */
 #include "testutil.h"
-#include "internal.h"
-#include "mie.h"
-#include "phase.h"
+#include "io/io.h"
+#include "physics/mie.h"
+#include "physics/phase.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -302,7 +302,7 @@ static void dist_at(double wl, double step, double radius, int threads, size_t n
 /* The default distribution at the default radius step and at half of it: the
  * cross-section averages agree to 1e-4; the phase function, where narrow
  * resonances of single droplets are sampled rather than resolved, to the
- * bounds measured (see host/mie.c). */
+ * bounds measured (see host/physics/mie.c). */
 static void test_dist_convergence(void **state)
 {
     (void)state;
@@ -357,7 +357,7 @@ static void test_dist_convergence(void **state)
  * u (< 5e-5). Measured: at the default step (1/64) the C solver agrees within
  * 1e-4 at 0 and 5 degrees and in g and Q_ext (2e-5), but only to 1e-4..3.3e-3
  * from 30 to 180 degrees (the narrow single-droplet resonances are sampled,
- * host/mie.c); at step 1/1024 within 1e-4 except at 180 degrees (2.3e-4 at
+ * host/physics/mie.c); at step 1/1024 within 1e-4 except at 180 degrees (2.3e-4 at
  * 680 nm, 2.0e-4 at 440 nm); at step 1/2048 within 6e-5 at every angle and
  * channel. Bounds: 1e-4 (0-5 deg, g, Q_ext) and 5e-3 (30-180) at the default
  * step, 1e-4 + u at 1/2048 (440 nm only, the most radii: 3-6 s). */
@@ -512,7 +512,7 @@ static void read_table(const char *path, table *t)
     t->v = malloc(3 * cap * sizeof *t->v);
     while (fgets(line, sizeof line, f)) {
         ++lineno;
-        assert_non_null(strchr(line, '\n')); /* lines fit host/phase.c's buffer */
+        assert_non_null(strchr(line, '\n')); /* lines fit host/io/phase_csv.c's buffer */
         assert_true(strlen(line) < 512);
         if (lineno == 1) {
             t->header_first = !strcmp(line, "theta_deg,r,g,b\n");
@@ -684,12 +684,23 @@ static void test_table_mono_and_errors(void **state)
     opt.wavelength_nm[2] = 380;
     assert_int_equal(cls_mie_table_write(&opt, bad, NULL), CLS_ERROR_INVALID_ARGUMENT);
     assert_non_null(strstr(cls_last_error(), "380"));
+    assert_non_null(strstr(cls_last_error(), "wavelength_nm:")); /* the field, for the CLI */
     memset(&opt, 0, sizeof opt);
     opt.v_eff = 0.6;
     assert_int_equal(cls_mie_table_write(&opt, bad, NULL), CLS_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(cls_last_error(), "v_eff:"));
     memset(&opt, 0, sizeof opt);
     opt.r_eff_um = -3;
     assert_int_equal(cls_mie_table_write(&opt, bad, NULL), CLS_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(cls_last_error(), "r_eff_um:"));
+    memset(&opt, 0, sizeof opt);
+    opt.step_x = 20;
+    assert_int_equal(cls_mie_table_write(&opt, bad, NULL), CLS_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(cls_last_error(), "step_x:"));
+    memset(&opt, 0, sizeof opt);
+    opt.radius_um = -1;
+    assert_int_equal(cls_mie_table_write(&opt, bad, NULL), CLS_ERROR_INVALID_ARGUMENT);
+    assert_non_null(strstr(cls_last_error(), "radius_um:"));
     memset(&opt, 0, sizeof opt);
     opt.radius_um = 2000; /* x = 28,000 at 440 nm */
     assert_int_equal(cls_mie_table_write(&opt, bad, NULL), CLS_ERROR_INVALID_ARGUMENT);

@@ -596,21 +596,21 @@ static void test_bad_pathtrace_options_name_the_option(void **state)
     ro.method = CLS_METHOD_PATHTRACE;
     cls_image *img = NULL;
     ro.spp = -1;
-    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "--spp");
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT, "spp:");
     ro.spp = 4;
     ro.albedo = 2;
     tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
-                  "--albedo");
+                  "albedo:");
     ro.albedo = -0.5;
     tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
-                  "--albedo");
+                  "albedo:");
     ro.albedo = NAN;
     tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
-                  "--albedo");
+                  "albedo:");
     ro.albedo = 0;
     ro.method = 7;
     tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
-                  "--method");
+                  "method:");
     /* the point method still needs a solve */
     ro.method = CLS_METHOD_POINTS;
     tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
@@ -618,9 +618,9 @@ static void test_bad_pathtrace_options_name_the_option(void **state)
     assert_null(img);
     ro.method = CLS_METHOD_PATHTRACE;
     tu_expect_status(cls_export_density(tu_context(), pts, &ro, ""), CLS_ERROR_INVALID_ARGUMENT,
-                  "--export-density");
+                  "export_density:");
     tu_expect_status(cls_export_density(tu_context(), pts, &ro, tu_tmp("no/such/dir/d.raw")),
-                  CLS_ERROR_IO, "--export-density");
+                  CLS_ERROR_IO, "no/such/dir/d.raw");
     cls_points_destroy(pts);
 }
 

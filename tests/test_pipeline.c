@@ -576,7 +576,7 @@ static void test_two_far_apart_clouds_cost_twice_one(void **state)
  * against the same HG read from the cone-averaged table (hg-table:G): solve
  * and render the default cloud both ways. The two differ by the table's
  * interpolation (0.2 %) and by the analytic cone average, which keeps the
- * first moment exactly but not the peak (tests/test_kernels.c measures it per
+ * first moment exactly but not the peak (tests/test_k_phase.c measures it per
  * cone); the scattered light Co sums many neighbours, so the pass compares the
  * total and the points' mean relative difference, and the image its pixels. */
 static void hg_paths(double g, int passes, double *co_tot_rel, double *co_mean_rel,
@@ -639,7 +639,7 @@ static void test_hg_formula_matches_hg_table(void **state)
 {
     (void)state;
     /* g 0.5: the formula's cone average is within 2 % of the cap average up
-     * to 17 degrees (test_kernels.c), and measured differences are Co 0.53 %
+     * to 17 degrees (test_k_phase.c), and measured differences are Co 0.53 %
      * in total and 0.61 % on average, the image 3.6 % of its peak at the worst
      * pixel and 0.9 % in sum: bounds 1 %, 1 %, 5 %, 1.5 %. */
     double tot, mean, pxmax, pxsum;

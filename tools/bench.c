@@ -1,5 +1,6 @@
 /* cls_bench: figures for the solve, the render and the scattering pass against a
- * straightforward multi-threaded O(n^2) C loop over all pairs. It prints numbers
+ * straightforward multi-threaded O(n^2) C loop over all pairs (the kernel tests'
+ * reference of the pass, tests/reference/, in double). It prints numbers
  * and never asserts timings; it only checks that the C loop and the kernel did
  * the same work (their Co must agree), because a comparison of different work is
  * worthless.
@@ -15,8 +16,12 @@
 #define CL_TARGET_OPENCL_VERSION 120
 #endif
 #include "clscatter.h"
-#include "device.h"
-#include "phase.h"
+#include "core/core.h"
+#include "device/device.h"
+#include "io/io.h"
+#include "physics/medium.h"
+#include "physics/phase.h"
+#include "reference.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -29,10 +34,6 @@
 #include <sys/resource.h>
 #include <time.h>
 #include <unistd.h>
-
-/* host/solve.c: the derived pass parameters, shared with this reference loop. */
-cls_status cls__solve_settings(const cls_points *pts, const cls_solve_options *o,
-                               cls_pass_params *pp, double *cutoff);
 
 /* The O(n^2) loop is timed on every k-th destination when the whole loop would
  * take longer than this (seconds; --cloop-budget), and scaled to all destinations. */
@@ -101,49 +102,11 @@ static double peak_rss_mib(void)
 
 /* ------------------------------------------------- the reference O(n^2) loop */
 
-/* C versions of kernels/cls_phase.cl, in float like the kernel. */
-static void phase_level(const float *table, int level, float c, float out[3])
-{
-    /* the two-sided mapping of cls_shared.h: sqrt(1 -+ cos theta) */
-    const int H = CLS_PHASE_N / 2;
-    float cc = fminf(fmaxf(c, -1.0f), 1.0f);
-    int back = cc < 0.0f;
-    float u = sqrtf(back ? 1.0f + cc : 1.0f - cc) * (float)(H - 1);
-    int i = (int)u;
-    if (i > H - 2)
-        i = H - 2;
-    float t = u - (float)i;
-    const float *row = table + (size_t)level * CLS_PHASE_N * 4 + (size_t)back * H * 4;
-    for (int k = 0; k < 3; ++k) {
-        float a = row[4 * i + k], b = row[4 * (i + 1) + k];
-        out[k] = a + (b - a) * t; /* mix() */
-    }
-}
-
-static void phase_cone(const float *table, float c, float cone, float out[3])
-{
-    float lf = log2f(cone * (1.0f / CLS_PHASE_CONE0));
-    lf = fminf(fmaxf(lf, 0.0f), (float)(CLS_PHASE_LEVELS - 1) - 1e-4f);
-    int l = (int)lf;
-    float t = lf - (float)l;
-    phase_level(table, l, c, out);
-    if (l + 1 >= CLS_PHASE_LEVELS || t == 0.0f)
-        return;
-    float b[3];
-    phase_level(table, l + 1, c, b);
-    for (int k = 0; k < 3; ++k)
-        out[k] = out[k] + (b[k] - out[k]) * t;
-}
-
-static float lum3(const float v[3])
-{
-    return CLS_LUM_R * v[0] + CLS_LUM_G * v[1] + CLS_LUM_B * v[2];
-}
-
+/* The loop is the kernel test's reference of the pass (tests/reference/,
+ * ref_scatter_point): the maths of kernels/scatter.cl in double, every source
+ * tested against the cutoff. */
 typedef struct cloop_job {
-    int n;
-    const float *pos4, *lr4, *c4, *table;
-    const cls_pass_params *pp;
+    ref_pass pass;            /* the points, the table and the pass parameters */
     const int *dst;           /* the destinations to compute */
     int ndst;
     atomic_int next;          /* next chunk of dst */
@@ -151,76 +114,14 @@ typedef struct cloop_job {
     uint32_t *pairs;
 } cloop_job;
 
-/* One destination: the thesis's form, every source tested against the cutoff,
- * then the per-pair math of kernels/scatter.cl. */
+/* One destination, stored in float like the kernel's output. */
 static void cloop_dst(const cloop_job *j, int di)
 {
-    const cls_pass_params *pp = j->pp;
-    const float *pd = j->pos4 + 4 * (size_t)di;
-    float co[3] = {0, 0, 0}, lsum[3] = {0, 0, 0}, lw = 0.0f;
-    uint32_t pairs = 0;
-    const int orders = pp->mode == CLS_MODE_ORDERS;
-    for (int si = 0; si < j->n; ++si) {
-        if (si == di)
-            continue;
-        const float *ps = j->pos4 + 4 * (size_t)si;
-        float w[3] = {pd[0] - ps[0], pd[1] - ps[1], pd[2] - ps[2]}; /* src -> dst */
-        float d2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2];
-        if (d2 > pp->cutoff2)
-            continue;
-        float d = sqrtf(d2);
-        float ad = expf(-d * 0.5f * (ps[3] + pd[3]) * pp->sigma_e); /* Eq 3 */
-        if (ad < pp->eps)
-            continue;
-        const float *ls = j->lr4 + 4 * (size_t)si;
-        float am[3];
-        if (d > 0.0f) {
-            for (int k = 0; k < 3; ++k)
-                w[k] /= d;
-            float cone = pp->a / d; /* as kernels/scatter.cl */
-            if (orders)
-                cone = fmaxf(cone, acosf(ls[3]));
-            phase_cone(j->table, ls[0] * w[0] + ls[1] * w[1] + ls[2] * w[2], cone, am);
-        } else {
-            am[0] = am[1] = am[2] = 1.0f;
-        }
-        float blend[3];
-        for (int k = 0; k < 3; ++k)
-            blend[k] = am[k] * ls[3] + (1.0f - ls[3]);
-        const float *dir = pp->lsum_form == CLS_LSUMF_PRINTED ? ls : w;
-        const float *cs = j->c4 + 4 * (size_t)si;
-        if (orders) {
-            float geom = pp->sigma_e * ps[3] * pp->volume * CLS_INV_4PI / fmaxf(d2, pp->a2);
-            float add[3];
-            for (int k = 0; k < 3; ++k) {
-                add[k] = (ad * geom) * blend[k] * cs[k];
-                co[k] += add[k];
-            }
-            float wl = lum3(add);
-            for (int k = 0; k < 3; ++k)
-                lsum[k] += wl * dir[k];
-            lw += wl;
-        } else {
-            float wt = ad * (lum3(am) * ls[3] + (1.0f - ls[3]));
-            for (int k = 0; k < 3; ++k) {
-                co[k] += ad * blend[k] * cs[k];  /* Eq 4 */
-                lsum[k] += wt * dir[k];          /* Eq 5 */
-            }
-        }
-        pairs++;
-    }
-    if (orders) {
-        /* The kernel's self-cell term. */
-        const float *cd = j->c4 + 4 * (size_t)di;
-        float f = 1.0f - expf(-pp->sigma_e * pd[3] * pp->a);
-        float self[3] = {f * cd[0], f * cd[1], f * cd[2]};
-        for (int k = 0; k < 3; ++k)
-            co[k] += self[k];
-        lw += lum3(self);
-    }
+    double co[3], lsum[4];
+    uint32_t pairs = ref_scatter_point(&j->pass, di, co, lsum, NULL);
     float *o = j->co4 + 4 * (size_t)di, *l = j->lsum4 + 4 * (size_t)di;
-    o[0] = co[0], o[1] = co[1], o[2] = co[2], o[3] = 0.0f;
-    l[0] = lsum[0], l[1] = lsum[1], l[2] = lsum[2], l[3] = lw;
+    o[0] = (float)co[0], o[1] = (float)co[1], o[2] = (float)co[2], o[3] = 0.0f;
+    l[0] = (float)lsum[0], l[1] = (float)lsum[1], l[2] = (float)lsum[2], l[3] = (float)lsum[3];
     j->pairs[di] = pairs;
 }
 
@@ -269,6 +170,35 @@ static int stride_list(int n, int k, int first, int *out)
 }
 
 /* ------------------------------------------------------------------ a case */
+
+/* The input of a first scattering pass over pts (solved for the direct light
+ * here): float4 positions and D, L = the sun's direction and R = 1, and the
+ * direct light Cd as the light to scatter. The three arrays are malloc'd. */
+static void first_pass_input(cls_context *ctx, cls_points *pts, float **pos4_out,
+                             float **lr4_out, float **c4_out)
+{
+    cls_solve_options dopt = {0};
+    dopt.passes = CLS_PASSES_NONE;
+    check(cls_solve(ctx, pts, &dopt, NULL), "cls_solve (direct light only)");
+    const int n = (int)cls_points_count(pts);
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    float *pos4 = xmalloc((size_t)n * 16), *lr4 = xmalloc((size_t)n * 16);
+    float *c4 = xmalloc((size_t)n * 16);
+    for (int i = 0; i < n; ++i) {
+        for (int k = 0; k < 3; ++k) {
+            pos4[4 * i + k] = v.p[3 * i + k];
+            lr4[4 * i + k] = (float)pts->sun_dir[k];
+            c4[4 * i + k] = v.cd[3 * i + k];
+        }
+        pos4[4 * i + 3] = v.d[i];
+        lr4[4 * i + 3] = 1.0f; /* R = 1 for the first pass */
+        c4[4 * i + 3] = 0.0f;
+    }
+    *pos4_out = pos4;
+    *lr4_out = lr4;
+    *c4_out = c4;
+}
 
 typedef struct case_result {
     char name[64];
@@ -326,23 +256,8 @@ static void run_case(cls_context *ctx, const cls_scene *scene, const char *name,
     progress("%s 1/%d: %d points, spacing %g", name, rel_den, n, res->h);
 
     /* The direct light: the input of the first pass. */
-    cls_solve_options dopt = {0};
-    dopt.passes = CLS_PASSES_NONE;
-    check(cls_solve(ctx, pts, &dopt, NULL), "cls_solve (direct light only)");
-    cls_points_view v;
-    cls_points_get_view(pts, &v);
-    float *pos4 = xmalloc((size_t)n * 16), *lr4 = xmalloc((size_t)n * 16);
-    float *c4 = xmalloc((size_t)n * 16);
-    for (int i = 0; i < n; ++i) {
-        for (int k = 0; k < 3; ++k) {
-            pos4[4 * i + k] = v.p[3 * i + k];
-            lr4[4 * i + k] = (float)pts->sun_dir[k];
-            c4[4 * i + k] = v.cd[3 * i + k];
-        }
-        pos4[4 * i + 3] = v.d[i];
-        lr4[4 * i + 3] = 1.0f; /* R = 1 for the first pass */
-        c4[4 * i + 3] = 0.0f;
-    }
+    float *pos4, *lr4, *c4;
+    first_pass_input(ctx, pts, &pos4, &lr4, &c4);
 
     /* The pass parameters of a default solve. */
     cls_solve_options sopt = {0};
@@ -404,8 +319,8 @@ static void run_case(cls_context *ctx, const cls_scene *scene, const char *name,
     float *cco = xmalloc((size_t)n * 16), *clsum = xmalloc((size_t)n * 16);
     uint32_t *cpairs = xmalloc((size_t)n * 4);
     int *dst = xmalloc(sizeof(int) * (size_t)n);
-    cloop_job job = {.n = n, .pos4 = pos4, .lr4 = lr4, .c4 = c4, .table = table, .pp = &pp,
-                     .dst = dst, .co4 = cco, .lsum4 = clsum, .pairs = cpairs};
+    cloop_job job = {.pass = {n, pos4, lr4, c4, table, &pp}, .dst = dst, .co4 = cco,
+                     .lsum4 = clsum, .pairs = cpairs};
     int kprobe = n / (64 * threads) > 1 ? n / (64 * threads) : 1;
     job.ndst = stride_list(n, kprobe, kprobe / 2, dst);
     progress("%s 1/%d: C loop probe on %d destinations", name, rel_den, job.ndst);
@@ -514,25 +429,10 @@ static void phase_cost_report(cls_context *ctx, const cls_scene *scene, int rel_
     check(cls_points_create(scene, &popt, &pts), "cls_points_create");
     const int n = (int)cls_points_count(pts);
     const double h = cls_points_spacing(pts);
-    cls_solve_options dopt = {0};
-    dopt.passes = CLS_PASSES_NONE;
-    check(cls_solve(ctx, pts, &dopt, NULL), "cls_solve (direct light only)");
-    cls_points_view v;
-    cls_points_get_view(pts, &v);
-    float *pos4 = xmalloc((size_t)n * 16), *lr4 = xmalloc((size_t)n * 16);
-    float *c4 = xmalloc((size_t)n * 16), *co4 = xmalloc((size_t)n * 16);
-    float *ls4 = xmalloc((size_t)n * 16);
+    float *pos4, *lr4, *c4;
+    first_pass_input(ctx, pts, &pos4, &lr4, &c4);
+    float *co4 = xmalloc((size_t)n * 16), *ls4 = xmalloc((size_t)n * 16);
     uint32_t *pairs = xmalloc((size_t)n * 4);
-    for (int i = 0; i < n; ++i) {
-        for (int k = 0; k < 3; ++k) {
-            pos4[4 * i + k] = v.p[3 * i + k];
-            lr4[4 * i + k] = (float)pts->sun_dir[k];
-            c4[4 * i + k] = v.cd[3 * i + k];
-        }
-        pos4[4 * i + 3] = v.d[i];
-        lr4[4 * i + 3] = 1.0f;
-        c4[4 * i + 3] = 0.0f;
-    }
     char spec[2][48];
     snprintf(spec[0], sizeof spec[0], "hg-table:%g", g);
     snprintf(spec[1], sizeof spec[1], "hg:%g", g);
@@ -634,8 +534,7 @@ static void mie_report(void)
     check(cls__phase_read_csv(path, &csv), "reading the Mie table back");
     remove(path);
     float *table = xmalloc(CLS_PHASE_TABLE_BYTES);
-    cls_phase ph = {CLS_PHASE_TABLE, 0, 0, NULL};
-    ph.kind = CLS_PHASE_DEFAULT; /* the built-in table: the same parameters */
+    cls_phase ph = {.kind = CLS_PHASE_DEFAULT}; /* the built-in table: the same parameters */
     double t0 = (double)clock() / CLOCKS_PER_SEC;
     check(cls__phase_table(&ph, table), "cls__phase_table");
     double t_table = (double)clock() / CLOCKS_PER_SEC - t0;
@@ -644,8 +543,8 @@ static void mie_report(void)
     for (size_t i = 0; i < csv.n; ++i) {
         double deg = csv.theta[i] * 180.0 / M_PI;
         int b = deg < bands[1] ? 0 : deg < bands[2] ? 1 : 2;
-        float v[3];
-        phase_level(table, 0, (float)cos(csv.theta[i]), v);
+        double v[3];
+        ref_phase_level(table, 0, cos(csv.theta[i]), v);
         for (int c = 0; c < 3; ++c) {
             double want = csv.val[3 * i + c];
             err[b] = fmax(err[b], fabs(v[c] - want) / want);
@@ -833,7 +732,7 @@ int main(int argc, char **argv)
            "numbers come from this one run, side by side on the same machine. s/pass: a full\n"
            "solve (default options, 4 passes), scatter + update kernels; kernel s: one scatter\n"
            "pass alone on the direct light; C-loop s: the same pass as a plain O(n^2) loop over\n"
-           "all pairs (T threads, float); ratio = C-loop s / kernel s; max rel diff: Co of the\n"
+           "all pairs (T threads, double); ratio = C-loop s / kernel s; max rel diff: Co of the\n"
            "C loop against the kernel, |a-b| / max(|a|,|b|,%g) (must be <= %g). device\n"
            "MiB: peak of the library's device buffers (solve or render); peak RSS: the\n"
            "process's peak so far. render s: resample + march at 640x480.\n\n",

@@ -29,11 +29,11 @@ Before writing, the script checks miepython itself:
     theorem form |S(0)|^2 / (pi x^2 Q_sca) with Re S(0) = x^2 Q_ext / 4.
 It stops with an error if any check fails.
 
---distribution writes the default droplet distribution instead (host/mie.c):
+--distribution writes the default droplet distribution instead (host/physics/mie.c):
 the gamma distribution of Hansen & Travis, n(r) ~ r^((1-3v)/v) exp(-r/(r_eff v)),
 r_eff 10 um, v_eff 0.1, cut where n(r) r^2 is exp(-20) of its peak, at 680, 550
 and 440 nm with water's index from Hale & Querry (1973) (n linear, k log-linear
-between the 25 nm rows, as host/mie.c). The radius integral is independent of
+between the 25 nm rows, as host/physics/mie.c). The radius integral is independent of
 the C solver's: a plain trapezoid rule with an equal step in size parameter
 over the whole range (the C code uses a weight-adapted step), one miepython
 call per radius. The same sum with every other radius (twice the step) is
@@ -157,7 +157,7 @@ DIST_ANGLES_DEG = [0.0, 5.0, 30.0, 60.0, 90.0, 120.0, 140.0, 160.0, 175.0, 179.0
 DIST_WAVELENGTHS_NM = [680.0, 550.0, 440.0]
 R_EFF_UM, V_EFF, TAIL = 10.0, 0.1, 20.0
 
-# Hale & Querry (1973) Table I, 25 C: wavelength um, n, k (as host/mie.c).
+# Hale & Querry (1973) Table I, 25 C: wavelength um, n, k (as host/physics/mie.c).
 WATER_HQ = [(0.400, 1.339, 1.86e-9), (0.425, 1.338, 1.30e-9), (0.450, 1.337, 1.02e-9),
             (0.475, 1.336, 9.35e-10), (0.500, 1.335, 1.00e-9), (0.525, 1.334, 1.32e-9),
             (0.550, 1.333, 1.96e-9), (0.575, 1.333, 3.60e-9), (0.600, 1.332, 1.09e-8),
@@ -259,7 +259,7 @@ def write_distribution(args):
                 % (R_EFF_UM, V_EFF))
         f.write("# radii %.9g..%.9g um (n r^2 at exp(-%g) of its peak); water m = m_re + i m_im,\n"
                 % (res[0]["rlo"], res[0]["rhi"], TAIL))
-        f.write("# Hale & Querry 1973 interpolated as host/mie.c. Trapezoid rule in size\n")
+        f.write("# Hale & Querry 1973 interpolated as host/physics/mie.c. Trapezoid rule in size\n")
         f.write("# parameter x with an equal step over the whole range, one miepython call a\n")
         f.write("# radius (S1_S2 norm='wiscombe', efficiencies_mx): p_DEG = 4 pi p(theta)\n")
         f.write("# relative to isotropic, g, Q_ext; c_* = the same sum over every other radius\n")

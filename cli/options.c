@@ -1,0 +1,729 @@
+/* The option table of clscatter and what comes from it: the parsing of argv,
+ * the --help text, and the flag that stands for a library field in an error
+ * message. Range checks are the library's: the parser checks only that a
+ * value has the right form (a number, an integer, three numbers, ...), plus
+ * one rule the option structs force on it: where a field's 0 means "the
+ * default", a typed 0 cannot be passed on, and is refused here. */
+#include "options.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef enum value_type {
+    V_FLAG,   /* no value: sets an int to 1 */
+    V_HELP,   /* no value: prints the help */
+    V_STR,
+    V_INT,
+    V_COUNT,  /* an integer >= 0 */
+    V_U32,    /* an integer in 0..2^32-1 */
+    V_DOUBLE,
+    V_NONNEG, /* a number >= 0 (the field gives negative values a meaning of its own) */
+    V_LEN,    /* a number, or relative to the cloud's size with a trailing 'r' */
+    V_VEC3,   /* X,Y,Z */
+    V_RES,    /* WxH */
+    V_CAMERA, /* EYE:TARGET:FOV */
+    V_ENUM,
+    V_PHASE   /* a phase specification (cls_phase_parse) */
+} value_type;
+
+/* Where a typed 0 would read as the field's default (see the top). */
+enum {
+    Z_NONE = 0,
+    Z_ZERO, /* the value, all of X,Y,Z, or W or H is 0 */
+    Z_ANY   /* any of X,Y,Z is 0 */
+};
+
+enum { G_SCENE, G_SCATTER, G_RENDER, G_MIE, G_GENERAL, G_COUNT };
+
+typedef struct choice {
+    const char *name;
+    int value;
+} choice;
+
+typedef struct value {
+    double d, v[3];
+    int i, rel, w, h;
+    uint32_t u;
+    const char *s;
+    cls_camera cam;
+    cls_phase phase;
+} value;
+
+typedef struct option {
+    const char *flag, *alias, *metavar;
+    value_type type;
+    unsigned cmds;            /* the commands that take it */
+    int group;                /* its heading in --help */
+    size_t off, off_rel;      /* where the value goes in cli_args (V_LEN: relative in off_rel) */
+    void (*set)(cli_args *a, const value *v); /* instead of off, where one value sets more */
+    const choice *choices;    /* V_ENUM, ended by a NULL name */
+    int zero;                 /* Z_*: a typed 0 would mean the default */
+    const char *fields;       /* the library fields it sets, comma-separated, for messages */
+    const char *help;         /* lines separated by '\n'; {width} {height} {tolerance}
+                                 stand for the library's defaults */
+} option;
+
+#define AT(member) offsetof(cli_args, member)
+#define RS (CLI_RENDER | CLI_SOLVE)
+
+_Static_assert(sizeof(cls_iteration) == sizeof(int) && sizeof(cls_lsum_form) == sizeof(int),
+               "V_ENUM stores an int");
+
+static void set_sigma_e(cli_args *a, const value *v)
+{
+    a->sopt.sigma_e = v->rel ? 0 : v->d;
+    a->sopt.sigma_e_rel = v->rel ? v->d : 0;
+    /* the points' spacing follows the mean free path */
+    a->popt.sigma_e = a->sopt.sigma_e;
+    a->popt.sigma_e_rel = a->sopt.sigma_e_rel;
+}
+
+static void set_seed(cli_args *a, const value *v) { a->popt.seed = (uint32_t)v->i; }
+
+static void set_passes(cli_args *a, const value *v)
+{
+    a->sopt.passes = v->i == 0 ? CLS_PASSES_NONE : v->i; /* 0: direct light only */
+}
+
+static void set_phase(cli_args *a, const value *v)
+{
+    a->sopt.phase = v->phase;
+    a->ropt.phase = v->phase;
+}
+
+static void set_res(cli_args *a, const value *v)
+{
+    a->ropt.width = v->w;
+    a->ropt.height = v->h;
+}
+
+static void set_camera(cli_args *a, const value *v)
+{
+    a->ropt.camera = v->cam;
+    a->ropt.camera_set = 1;
+}
+
+static void set_sun_color(cli_args *a, const value *v)
+{
+    memcpy(a->ropt.sun.color, v->v, sizeof v->v);
+    a->have_sun_color = 1;
+}
+
+static void set_sky(cli_args *a, const value *v)
+{
+    memcpy(a->ropt.sky, v->v, sizeof v->v);
+    if (v->v[0] == 0 && v->v[1] == 0 && v->v[2] == 0)
+        a->ropt.no_sky = 1;
+}
+
+static const choice k_iteration[] = {
+    {"orders", CLS_ITER_ORDERS}, {"thesis", CLS_ITER_THESIS}, {NULL, 0}};
+static const choice k_lsum[] = {
+    {"arriving", CLS_LSUM_ARRIVING}, {"printed", CLS_LSUM_PRINTED}, {NULL, 0}};
+static const choice k_method[] = {
+    {"points", CLS_METHOD_POINTS}, {"pathtrace", CLS_METHOD_PATHTRACE}, {NULL, 0}};
+
+static const char *const k_heading[G_COUNT] = {
+    "scene and points:", "scattering:", "render:",
+    "mie (droplet phase tables for --phase table:FILE):", "general:"};
+
+static const char k_usage[] =
+    "usage: clscatter render [SCENE.gltf|SCENE.glb] -o OUT.exr|OUT.png [options]\n"
+    "       clscatter render --points POINTS.ply -o OUT.exr|OUT.png [render options]\n"
+    "       clscatter solve [SCENE] -o POINTS.ply [options]\n"
+    "       clscatter mie [--reff UM --veff V | --radius UM] [--wavelengths R,G,B]\n"
+    "                     [--mie-step X] -o TABLE.csv\n"
+    "       clscatter devices\n"
+    "\n"
+    "Without SCENE the built-in cumulus is used. Lengths may be given relative to the\n"
+    "cloud's largest extent with a trailing 'r' (--spacing 0.02r = 2% of its size;\n"
+    "--sigma-e 12r = optical thickness 12 across the cloud at density 1).\n"
+    "\n";
+
+/* The options, in the order of --help. */
+static const option k_options[] = {
+    /* scene and points */
+    {.flag = "--select", .metavar = "NAMES", .type = V_STR, .cmds = RS, .group = G_SCENE,
+     .off = AT(select), .fields = "select",
+     .help = "comma-separated mesh or node names that are cloud (default: the\n"
+             "meshes named *cloud* or with extras clscatter.cloud, else all)"},
+    {.flag = "--spacing", .metavar = "H", .type = V_LEN, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.spacing), .off_rel = AT(popt.spacing_rel), .zero = Z_ZERO,
+     .fields = "spacing,spacing_rel",
+     .help = "lattice spacing (default from the scene: the finest of 0.3 mean\n"
+             "free paths and each mesh's thinnest part / 3.5, / quality)"},
+    {.flag = "--quality", .metavar = "Q", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.quality), .zero = Z_ZERO, .fields = "quality",
+     .help = "scales the automatic spacing as 1/Q (default 1; higher = finer)"},
+    {.flag = "--pair-budget", .metavar = "P", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.pair_budget), .zero = Z_ZERO, .fields = "pair_budget",
+     .help = "automatic spacing: at most P point pairs a pass (default 1e8;\n"
+             "thin parts keep >= 2.5 points across)"},
+    {.flag = "--density", .metavar = "D", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.density), .zero = Z_ZERO, .fields = "density",
+     .help = "base density in (0,1] (default 1)"},
+    {.flag = "--noise", .metavar = "A", .type = V_NONNEG, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.noise), .fields = "noise",
+     .help = "fBm noise amplitude in [0,1] (default 0.35)"},
+    {.flag = "--noise-scale", .metavar = "S", .type = V_LEN, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.noise_scale), .off_rel = AT(noise_scale_rel), .zero = Z_ZERO,
+     .fields = "noise_scale", .help = "fBm base wavelength (default 0.33r)"},
+    {.flag = "--edge", .metavar = "W", .type = V_LEN, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.edge), .off_rel = AT(popt.edge_rel), .fields = "edge,edge_rel",
+     .help = "soft-edge width (default 0.03r; 0 = hard)"},
+    {.flag = "--seed", .metavar = "N", .type = V_INT, .cmds = RS, .group = G_SCENE,
+     .set = set_seed, .fields = "seed", .help = "noise seed (default 1)"},
+    /* scattering */
+    {.flag = "--sigma-e", .metavar = "S", .type = V_LEN, .cmds = RS, .group = G_SCATTER,
+     .set = set_sigma_e, .zero = Z_ZERO, .fields = "sigma_e,sigma_e_rel",
+     .help = "extinction at density 1, per scene unit (default 12r)"},
+    {.flag = "--eps", .metavar = "E", .type = V_DOUBLE, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.eps), .zero = Z_ZERO, .fields = "eps",
+     .help = "Ad threshold eps_Ad; sets the cutoff radius (default 0.05)"},
+    {.flag = "--passes", .metavar = "N", .type = V_COUNT, .cmds = RS, .group = G_SCATTER,
+     .set = set_passes, .fields = "passes",
+     .help = "exactly N scattering passes (default: orders runs passes until\n"
+             "one adds less than --tolerance of the light, at most 64;\n"
+             "thesis runs 8)"},
+    {.flag = "--tolerance", .metavar = "T", .type = V_DOUBLE, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.tolerance), .zero = Z_ZERO, .fields = "tolerance",
+     .help = "orders: stop when a pass adds less than this fraction of the\n"
+             "summed luminance (default {tolerance})"},
+    {.flag = "--iteration", .metavar = "MODEL", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.iteration), .choices = k_iteration, .fields = "iteration",
+     .help = "orders (default: each pass scatters the previous order) or\n"
+             "thesis (each pass re-scatters all light, as printed)"},
+    {.flag = "--lsum", .metavar = "FORM", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.lsum), .choices = k_lsum, .fields = "lsum",
+     .help = "arriving (default: Eq 5 with the src->dst direction) or\n"
+             "printed (Eq 5 as printed, with L_src)"},
+    {.flag = "--cells-per-cutoff", .metavar = "K", .type = V_INT, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.cells_per_cutoff), .zero = Z_ZERO, .fields = "cells_per_cutoff",
+     .help = "binning cells across the cutoff radius, 1..8 (default 2)"},
+    {.flag = "--phase", .metavar = "SPEC", .type = V_PHASE, .cmds = RS, .group = G_SCATTER,
+     .set = set_phase, .fields = "phase",
+     .help = "mie | hg:G | hg-table:G | draine:D_UM | table:FILE | isotropic\n"
+             "(default mie: the built-in Lorenz-Mie table, r_eff 10 um,\n"
+             "v_eff 0.1); hg:G evaluates the HG formula in the kernels\n"
+             "(cone average: HG of g (1 + cos c) / 2), hg-table:G reads\n"
+             "the same HG from the cone-averaged table like the others"},
+    {.flag = "--sun-dir", .metavar = "X,Y,Z", .type = V_VEC3, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.sun_dir), .zero = Z_ZERO, .fields = "sun_dir",
+     .help = "direction the sunlight travels (default scene light or 0.8,-0.35,0.35)"},
+    /* render */
+    {.flag = "--res", .metavar = "WxH", .type = V_RES, .cmds = CLI_RENDER, .group = G_RENDER,
+     .set = set_res, .zero = Z_ZERO, .fields = "width x height,width,height",
+     .help = "image size (default {width}x{height})"},
+    {.flag = "--camera", .metavar = "EYE:TARGET:FOV", .type = V_CAMERA, .cmds = CLI_RENDER,
+     .group = G_RENDER, .set = set_camera, .fields = "camera",
+     .help = "e.g. 0,1,5:0,0.5,0:40 (default scene camera or a front view)"},
+    {.flag = "--sun-color", .metavar = "R,G,B", .type = V_VEC3, .cmds = CLI_RENDER,
+     .group = G_RENDER, .set = set_sun_color, .fields = "sun.color",
+     .help = "linear sun colour (default scene light or 1,1,1)"},
+    /* the library checks colour x intensity, as sun.color */
+    {.flag = "--sun-intensity", .metavar = "I", .type = V_DOUBLE, .cmds = CLI_RENDER,
+     .group = G_RENDER, .off = AT(sun_intensity), .fields = "sun.intensity,sun.color",
+     .help = "multiplies the sun colour (default 1)"},
+    {.flag = "--sky", .metavar = "R,G,B", .type = V_VEC3, .cmds = CLI_RENDER, .group = G_RENDER,
+     .set = set_sky, .fields = "sky",
+     .help = "ambient sky radiance (default 0.10,0.13,0.18; 0,0,0 = none)"},
+    {.flag = "--no-sky", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(ropt.no_sky), .fields = "no_sky", .help = "no ambient sky light"},
+    {.flag = "--step", .metavar = "S", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(ropt.step), .zero = Z_ZERO, .fields = "step",
+     .help = "march step in spacings (default 0.5)"},
+    {.flag = "--mie-scale", .metavar = "M", .type = V_DOUBLE, .cmds = CLI_RENDER,
+     .group = G_RENDER, .off = AT(ropt.mie_scale), .fields = "mie_scale",
+     .help = "scale of the Mie terms (default 1)"},
+    {.flag = "--iso-scale", .metavar = "A", .type = V_DOUBLE, .cmds = CLI_RENDER,
+     .group = G_RENDER, .off = AT(ropt.iso_scale), .fields = "iso_scale",
+     .help = "A_iso, scale of the isotropic term (default 1)"},
+    {.flag = "--exposure", .metavar = "E", .type = V_DOUBLE, .cmds = CLI_RENDER,
+     .group = G_RENDER, .off = AT(wopt.exposure), .zero = Z_ZERO, .fields = "exposure",
+     .help = "PNG tone map 1 - exp(-E x) (default 8)"},
+    {.flag = "--half", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(wopt.half), .fields = "half", .help = "EXR in half floats (default float)"},
+    {.flag = "--transparent", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(wopt.transparent), .fields = "transparent",
+     .help = "PNG with alpha instead of the sky background"},
+    {.flag = "--method", .metavar = "M", .type = V_ENUM, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(ropt.method), .choices = k_method, .fields = "method",
+     .help = "points (default: solve, then march the points) or pathtrace\n"
+             "(the Monte Carlo reference on the same density grid; no solve)"},
+    {.flag = "--spp", .metavar = "N", .type = V_INT, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(ropt.spp), .zero = Z_ZERO, .fields = "spp",
+     .help = "pathtrace: samples per pixel, >= 1 (default 64)"},
+    {.flag = "--pt-seed", .metavar = "S", .type = V_U32, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(ropt.seed), .fields = "seed",
+     .help = "pathtrace: random sequence (default 0; --seed is the noise's)"},
+    {.flag = "--albedo", .metavar = "A", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(ropt.albedo), .zero = Z_ZERO, .fields = "albedo",
+     .help = "pathtrace: single-scattering albedo in (0, 1] (default 1)"},
+    {.flag = "--export-density", .metavar = "FILE", .type = V_STR, .cmds = CLI_RENDER,
+     .group = G_RENDER, .off = AT(export_density), .fields = "export_density",
+     .help = "also write the density grid the renderer samples: raw\n"
+             "little-endian float32 D per node, x fastest, and FILE.json\n"
+             "(dims, world bounds, spacing, sigma_e, sun, sky, camera)"},
+    /* mie */
+    {.flag = "--reff", .metavar = "UM", .type = V_DOUBLE, .cmds = CLI_MIE, .group = G_MIE,
+     .off = AT(mie.r_eff_um), .zero = Z_ZERO, .fields = "r_eff_um",
+     .help = "gamma size distribution: effective radius (default 10 um)"},
+    {.flag = "--veff", .metavar = "V", .type = V_DOUBLE, .cmds = CLI_MIE, .group = G_MIE,
+     .off = AT(mie.v_eff), .zero = Z_ZERO, .fields = "v_eff",
+     .help = "gamma size distribution: effective variance (default 0.1)"},
+    {.flag = "--radius", .metavar = "UM", .type = V_DOUBLE, .cmds = CLI_MIE, .group = G_MIE,
+     .off = AT(mie.radius_um), .zero = Z_ZERO, .fields = "radius_um",
+     .help = "one droplet radius instead"},
+    {.flag = "--wavelengths", .metavar = "R,G,B", .type = V_VEC3, .cmds = CLI_MIE, .group = G_MIE,
+     .off = AT(mie.wavelength_nm), .zero = Z_ANY, .fields = "wavelength_nm",
+     .help = "nm, 400..700 (default 680,550,440)"},
+    {.flag = "--mie-step", .metavar = "X", .type = V_DOUBLE, .cmds = CLI_MIE, .group = G_MIE,
+     .off = AT(mie.step_x), .zero = Z_ZERO, .fields = "step_x",
+     .help = "radius step in size parameter at the distribution's peak\n"
+             "(default 0.015625 = 1/64: 1e-4..3e-3 from the converged\n"
+             "phase function at 30-180 deg; 0.00048828125 = 1/2048 for\n"
+             "1e-4 at every angle, about 30x the time)"},
+    /* general */
+    {.flag = "--output", .alias = "-o", .metavar = "FILE", .type = V_STR,
+     .cmds = RS | CLI_MIE, .group = G_GENERAL, .off = AT(out),
+     .help = "output image (.exr, .png), points (.ply) or phase table (.csv)"},
+    {.flag = "--points", .metavar = "FILE", .type = V_STR, .cmds = CLI_RENDER, .group = G_GENERAL,
+     .off = AT(points), .help = "render saved points instead of solving"},
+    {.flag = "--device", .metavar = "N|NAME|gpu", .type = V_STR, .cmds = RS, .group = G_GENERAL,
+     .off = AT(device), .fields = "device",
+     .help = "OpenCL device: index, name part or kind (env CLSCATTER_DEVICE)"},
+    {.flag = "--platform", .metavar = "N|NAME", .type = V_STR, .cmds = RS | CLI_DEVICES,
+     .group = G_GENERAL, .off = AT(platform), .fields = "platform",
+     .help = "OpenCL platform (env CLSCATTER_PLATFORM)"},
+    {.flag = "--build-options", .metavar = "OPTS", .type = V_STR, .cmds = RS, .group = G_GENERAL,
+     .off = AT(build_options), .fields = "build_options",
+     .help = "extra OpenCL kernel build options (for driver trouble)"},
+    {.flag = "--stats", .metavar = "FILE.json", .type = V_STR, .cmds = RS, .group = G_GENERAL,
+     .off = AT(stats), .help = "counts and per-stage times"},
+    {.flag = "--quiet", .type = V_FLAG, .cmds = RS | CLI_MIE | CLI_DEVICES, .group = G_GENERAL,
+     .off = AT(quiet), .help = "no progress on stderr"},
+    {.flag = "--help", .alias = "-h", .type = V_HELP, .cmds = RS | CLI_MIE | CLI_DEVICES,
+     .group = G_GENERAL, .help = "this text"},
+};
+
+#define N_OPTIONS (sizeof k_options / sizeof k_options[0])
+_Static_assert(sizeof k_options / sizeof k_options[0] <= CLI_MAX_OPTIONS, "raise CLI_MAX_OPTIONS");
+
+int cli_usage_error(const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    fputs("clscatter: error: ", stderr);
+    vfprintf(stderr, fmt, ap);
+    fputs(" (see clscatter --help)\n", stderr);
+    va_end(ap);
+    return 2;
+}
+
+/* ---------------------------------------------------------------- help */
+
+/* One line of help text, with the library's defaults put in. */
+static void put_help_line(FILE *f, const char *s, size_t len)
+{
+    static const struct { const char *name; int kind; } k_vars[] = {
+        {"{width}", 0}, {"{height}", 1}, {"{tolerance}", 2}};
+    while (len > 0) {
+        size_t k = 0, n = sizeof k_vars / sizeof k_vars[0];
+        if (*s == '{')
+            while (k < n && strncmp(s, k_vars[k].name, strlen(k_vars[k].name)))
+                ++k;
+        if (*s != '{' || k == n) {
+            fputc(*s++, f);
+            --len;
+            continue;
+        }
+        switch (k_vars[k].kind) {
+        case 0: fprintf(f, "%d", CLS_DEFAULT_WIDTH); break;
+        case 1: fprintf(f, "%d", CLS_DEFAULT_HEIGHT); break;
+        default: fprintf(f, "%g", CLS_DEFAULT_TOLERANCE); break;
+        }
+        size_t skip = strlen(k_vars[k].name);
+        s += skip;
+        len -= skip;
+    }
+    fputc('\n', f);
+}
+
+static void print_help(FILE *f)
+{
+    fputs(k_usage, f);
+    for (int g = 0; g < G_COUNT; ++g) {
+        fprintf(f, "%s\n", k_heading[g]);
+        for (size_t i = 0; i < N_OPTIONS; ++i) {
+            const option *o = &k_options[i];
+            if (o->group != g)
+                continue;
+            char left[64];
+            snprintf(left, sizeof left, "%s%s%s%s%s", o->alias ? o->alias : "",
+                     o->alias ? ", " : "", o->flag, o->metavar ? " " : "",
+                     o->metavar ? o->metavar : "");
+            fprintf(f, "  %-21s  ", left);
+            const char *line = o->help;
+            for (int first = 1;; first = 0) {
+                const char *e = strchr(line, '\n');
+                if (!first)
+                    fprintf(f, "%25s", "");
+                put_help_line(f, line, e ? (size_t)(e - line) : strlen(line));
+                if (!e)
+                    break;
+                line = e + 1;
+            }
+        }
+    }
+}
+
+/* ---------------------------------------------------------------- values */
+
+static int parse_double(const char *flag, const char *s, double *out, int *relative)
+{
+    char *end;
+    errno = 0;
+    double v = strtod(s, &end);
+    if (relative) {
+        *relative = 0;
+        if (*end == 'r' && end != s) {
+            *relative = 1;
+            ++end;
+        }
+    }
+    if (errno || end == s || *end || !isfinite(v))
+        return cli_usage_error("%s: \"%s\" is not a number", flag, s);
+    *out = v;
+    return 0;
+}
+
+static int parse_vec3(const char *flag, const char *s, double v[3])
+{
+    char *end;
+    const char *p = s;
+    for (int i = 0; i < 3; ++i) {
+        errno = 0;
+        v[i] = strtod(p, &end);
+        if (errno || end == p || !isfinite(v[i]) || (i < 2 ? *end != ',' : *end != '\0'))
+            return cli_usage_error("%s: \"%s\" is not three comma-separated numbers", flag, s);
+        p = end + 1;
+    }
+    return 0;
+}
+
+/* An integer of at most 1e9 in size, ending at *end (or the string's end). */
+static int read_int(const char *s, char **end, int *out)
+{
+    errno = 0;
+    long v = strtol(s, end, 10);
+    if (errno || *end == s || v < -1000000000L || v > 1000000000L)
+        return 1;
+    *out = (int)v;
+    return 0;
+}
+
+static int parse_int(const char *flag, const char *s, int *out)
+{
+    char *end;
+    if (read_int(s, &end, out) || *end)
+        return cli_usage_error("%s: \"%s\" is not an integer", flag, s);
+    return 0;
+}
+
+static int parse_u32(const char *flag, const char *s, uint32_t *out)
+{
+    char *end;
+    errno = 0;
+    unsigned long v = strtoul(s, &end, 10);
+    if (errno || end == s || *end || s[strspn(s, " \t")] == '-' || v > 0xffffffffUL)
+        return cli_usage_error("%s: \"%s\" is not an integer in 0..4294967295", flag, s);
+    *out = (uint32_t)v;
+    return 0;
+}
+
+static int parse_res(const char *flag, const char *s, int *w, int *h)
+{
+    char *end;
+    if (read_int(s, &end, w) || *end != 'x' || read_int(end + 1, &end, h) || *end)
+        return cli_usage_error("%s: \"%s\" is not WxH (two integers, e.g. 640x480)", flag, s);
+    return 0;
+}
+
+static int parse_camera(const char *flag, const char *s, cls_camera *cam)
+{
+    char buf[512];
+    if (strlen(s) >= sizeof buf)
+        return cli_usage_error("%s: too long", flag);
+    strcpy(buf, s);
+    char *eye = buf, *target = strchr(eye, ':');
+    char *fov = target ? strchr(target + 1, ':') : NULL;
+    if (!target || !fov)
+        return cli_usage_error("%s: \"%s\" is not EYE:TARGET:FOV (e.g. 0,1,5:0,0.5,0:40)", flag, s);
+    *target++ = '\0';
+    *fov++ = '\0';
+    char what[64];
+    memset(cam, 0, sizeof *cam);
+    snprintf(what, sizeof what, "%s eye", flag);
+    if (parse_vec3(what, eye, cam->eye))
+        return 2;
+    snprintf(what, sizeof what, "%s target", flag);
+    if (parse_vec3(what, target, cam->target))
+        return 2;
+    snprintf(what, sizeof what, "%s fov", flag);
+    if (parse_double(what, fov, &cam->yfov_deg, NULL))
+        return 2;
+    cam->up[1] = 1;
+    return 0;
+}
+
+static int parse_enum(const char *flag, const char *s, const choice *c, int *out)
+{
+    for (const choice *k = c; k->name; ++k)
+        if (!strcmp(s, k->name)) {
+            *out = k->value;
+            return 0;
+        }
+    char names[256] = "";
+    for (const choice *k = c; k->name; ++k)
+        snprintf(names + strlen(names), sizeof names - strlen(names), "%s%s",
+                 k == c ? "" : (k + 1)->name ? ", " : " or ", k->name);
+    return cli_usage_error("%s: \"%s\" is not %s", flag, s, names);
+}
+
+static int parse_value(const cli_args *a, const option *o, const char *flag, const char *s,
+                       value *v)
+{
+    char buf[1024];
+    switch (o->type) {
+    case V_STR: v->s = s; return 0;
+    case V_INT: return parse_int(flag, s, &v->i);
+    case V_COUNT:
+        if (parse_int(flag, s, &v->i))
+            return 2;
+        if (v->i < 0)
+            return cli_usage_error("%s: \"%s\" is not an integer >= 0", flag, s);
+        return 0;
+    case V_U32: return parse_u32(flag, s, &v->u);
+    case V_DOUBLE: return parse_double(flag, s, &v->d, NULL);
+    case V_NONNEG:
+        if (parse_double(flag, s, &v->d, NULL))
+            return 2;
+        if (v->d < 0)
+            return cli_usage_error("%s: \"%s\" is not a number >= 0", flag, s);
+        return 0;
+    case V_LEN: return parse_double(flag, s, &v->d, &v->rel);
+    case V_VEC3: return parse_vec3(flag, s, v->v);
+    case V_RES: return parse_res(flag, s, &v->w, &v->h);
+    case V_CAMERA: return parse_camera(flag, s, &v->cam);
+    case V_ENUM: return parse_enum(flag, s, o->choices, &v->i);
+    case V_PHASE:
+        if (cls_phase_parse(s, &v->phase) != CLS_OK)
+            return cli_usage_error("%s", cli_error_text(a, "bad phase", buf, sizeof buf));
+        return 0;
+    case V_FLAG:
+    case V_HELP: break;
+    }
+    return 0;
+}
+
+/* A typed value that the option structs would read as "the default". */
+static int reads_as_default(const option *o, const value *v)
+{
+    if (o->zero == Z_NONE)
+        return 0;
+    switch (o->type) {
+    case V_INT: return v->i == 0;
+    case V_DOUBLE:
+    case V_LEN: return v->d == 0;
+    case V_VEC3:
+        if (o->zero == Z_ANY)
+            return v->v[0] == 0 || v->v[1] == 0 || v->v[2] == 0;
+        return v->v[0] == 0 && v->v[1] == 0 && v->v[2] == 0;
+    case V_RES: return v->w == 0 || v->h == 0;
+    default: return 0;
+    }
+}
+
+static void store(cli_args *a, const option *o, const value *v)
+{
+    if (o->set) {
+        o->set(a, v);
+        return;
+    }
+    char *at = (char *)a + o->off;
+    switch (o->type) {
+    case V_FLAG: *(int *)at = 1; break;
+    case V_STR: *(const char **)at = v->s; break;
+    case V_INT:
+    case V_COUNT:
+    case V_ENUM: *(int *)at = v->i; break;
+    case V_U32: *(uint32_t *)at = v->u; break;
+    case V_DOUBLE:
+    case V_NONNEG: *(double *)at = v->d; break;
+    case V_LEN: {
+        char *rel = (char *)a + o->off_rel;
+        *(double *)(v->rel ? rel : at) = v->d;
+        *(double *)(v->rel ? at : rel) = 0;
+        break;
+    }
+    case V_VEC3: memcpy(at, v->v, sizeof v->v); break;
+    case V_RES:
+    case V_CAMERA:
+    case V_PHASE:
+    case V_HELP: break; /* through setters */
+    }
+}
+
+/* ---------------------------------------------------------------- parsing */
+
+static const option *find_option(const char *s)
+{
+    for (size_t i = 0; i < N_OPTIONS; ++i)
+        if (!strcmp(s, k_options[i].flag) || (k_options[i].alias && !strcmp(s, k_options[i].alias)))
+            return &k_options[i];
+    return NULL;
+}
+
+/* "render", "render or solve", ... */
+static const char *command_names(unsigned cmds, char *buf, size_t cap)
+{
+    static const char *const names[] = {"render", "solve", "mie", "devices"};
+    int n = 0, total = 0;
+    for (int k = 0; k < 4; ++k)
+        total += (cmds >> k) & 1;
+    buf[0] = '\0';
+    for (int k = 0; k < 4; ++k)
+        if ((cmds >> k) & 1) {
+            size_t len = strlen(buf);
+            snprintf(buf + len, cap - len, "%s%s", n == 0 ? "" : n == total - 1 ? " or " : ", ",
+                     names[k]);
+            ++n;
+        }
+    return buf;
+}
+
+int cli_given(const cli_args *a, const char *flag)
+{
+    const option *o = find_option(flag);
+    return o && a->typed[o - k_options] != NULL;
+}
+
+static void set_defaults(cli_args *a)
+{
+    memset(a, 0, sizeof *a);
+    a->popt.noise = 0.35;
+    a->popt.edge_rel = 0.03;
+    a->popt.seed = 1;
+    a->wopt.exposure = 8.0;
+    a->sun_intensity = 1.0;
+}
+
+/* Combinations of options that do not go together. */
+static int check_combinations(const cli_args *a)
+{
+    if (a->cmd != CLI_DEVICES && !a->out)
+        return cli_usage_error("%s needs an output file: -o FILE", a->cmd_name);
+    if (cli_given(a, "--radius") && (cli_given(a, "--reff") || cli_given(a, "--veff")))
+        return cli_usage_error(
+            "--radius (one droplet size) excludes --reff and --veff (a distribution)");
+    if (a->points && a->scene)
+        return cli_usage_error(
+            "--points renders saved points: give no scene, and use it with render");
+    if (a->points && cli_given(a, "--sun-dir"))
+        return cli_usage_error("--sun-dir changes the scattering: solve again instead of --points");
+    return 0;
+}
+
+int cli_parse(int argc, char **argv, cli_args *a)
+{
+    static const struct { const char *name; int cmd; } k_cmds[] = {
+        {"render", CLI_RENDER}, {"solve", CLI_SOLVE}, {"mie", CLI_MIE}, {"devices", CLI_DEVICES}};
+    set_defaults(a);
+    if (argc < 2)
+        return cli_usage_error("no command given");
+    a->cmd_name = argv[1];
+    for (size_t k = 0; k < sizeof k_cmds / sizeof k_cmds[0]; ++k)
+        if (!strcmp(argv[1], k_cmds[k].name))
+            a->cmd = k_cmds[k].cmd;
+    if (!a->cmd) {
+        const option *o = find_option(argv[1]);
+        if (o && o->type == V_HELP) {
+            print_help(stdout);
+            exit(0);
+        }
+        return cli_usage_error("unknown command \"%s\" (render, solve, mie or devices)", argv[1]);
+    }
+    for (int i = 2; i < argc; ++i) {
+        const char *arg = argv[i];
+        if (arg[0] != '-' || !arg[1]) {
+            if (a->scene)
+                return cli_usage_error("more than one scene given (\"%s\" and \"%s\")", a->scene,
+                                       arg);
+            a->scene = arg;
+            continue;
+        }
+        const option *o = find_option(arg);
+        if (!o)
+            return cli_usage_error("unknown option \"%s\"", arg);
+        if (o->type == V_HELP) {
+            print_help(stdout);
+            exit(0);
+        }
+        if (!(o->cmds & (unsigned)a->cmd)) {
+            char names[64];
+            return cli_usage_error("%s goes with %s", arg,
+                                   command_names(o->cmds, names, sizeof names));
+        }
+        a->typed[o - k_options] = arg;
+        value v;
+        memset(&v, 0, sizeof v);
+        if (o->type != V_FLAG) {
+            if (i + 1 >= argc)
+                return cli_usage_error("%s needs a value", arg);
+            const char *s = argv[++i];
+            int rc = parse_value(a, o, arg, s, &v);
+            if (rc)
+                return rc;
+            if (reads_as_default(o, &v))
+                return cli_usage_error("%s %s: the library reads a 0 here as \"the default\"; "
+                                       "leave %s out for the default",
+                                       arg, s, arg);
+        }
+        store(a, o, &v);
+    }
+    return check_combinations(a);
+}
+
+/* ---------------------------------------------------------------- messages */
+
+const char *cli_error_text(const cli_args *a, const char *fallback, char *buf, size_t cap)
+{
+    const char *msg = cls_last_error();
+    if (!msg[0])
+        msg = fallback;
+    size_t best = 0;
+    const char *flag = NULL;
+    for (size_t i = 0; i < N_OPTIONS; ++i) {
+        const char *f = k_options[i].fields;
+        if (!a->typed[i] || !f)
+            continue;
+        while (*f) { /* the longest field name wins: "width x height" before "width" */
+            size_t len = strcspn(f, ",");
+            if (len > best && !strncmp(msg, f, len) && (msg[len] == ':' || msg[len] == ' ')) {
+                best = len;
+                flag = a->typed[i];
+            }
+            f += len + (f[len] == ',');
+        }
+    }
+    if (flag)
+        snprintf(buf, cap, "%s%s", flag, msg + best);
+    else
+        snprintf(buf, cap, "%s", msg);
+    return buf;
+}

@@ -1,0 +1,144 @@
+/* The --stats JSON: counts and per-stage times of a render or a solve. */
+#include "stats.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+#include <unistd.h>
+
+/* A JSON string: quotes, backslashes and control characters escaped. */
+static void json_str(FILE *f, const char *s)
+{
+    fputc('"', f);
+    for (; s && *s; ++s) {
+        unsigned char c = (unsigned char)*s;
+        if (c == '"' || c == '\\')
+            fprintf(f, "\\%c", c);
+        else if (c < 0x20)
+            fprintf(f, "\\u%04x", c);
+        else
+            fputc(c, f);
+    }
+    fputc('"', f);
+}
+
+/* What was modelled: the spacing and its rule, per mesh the points, and the
+ * meshes the scene left out (issue 6). */
+static void write_model_stats(FILE *f, const cls_points *pts, const cls_scene *scene)
+{
+    cls_points_stats ps;
+    if (pts && cls_points_get_stats(pts, &ps) == CLS_OK) {
+        fputs("  \"spacing_rule\": ", f);
+        json_str(f, ps.rule);
+        fprintf(f, ",\n  \"quality\": %.6g,\n  \"planned_points\": %.0f,\n  \"meshes\": [", ps.quality,
+                ps.planned_points);
+        for (size_t i = 0; i < ps.meshes; ++i) {
+            cls_points_mesh_stats m;
+            if (cls_points_get_mesh_stats(pts, i, &m) != CLS_OK)
+                break;
+            fputs(i ? ",\n    {\"name\": " : "\n    {\"name\": ", f);
+            json_str(f, m.name);
+            fprintf(f,
+                    ", \"triangles\": %zu, \"points\": %zu, \"thickness\": %.6g, "
+                    "\"volume\": %.6g, \"spacing_needed\": %.6g, \"spacing\": %.6g, \"rule\": ",
+                    m.triangles, m.points, m.thickness, m.volume, m.spacing_needed, ps.spacing);
+            json_str(f, m.rule);
+            fputc('}', f);
+        }
+        fputs(ps.meshes ? "\n  ],\n" : "],\n", f);
+    }
+    if (scene) {
+        fputs("  \"meshes_left_out\": [", f);
+        const char *w = cls_scene_left_out(scene);
+        int first = 1;
+        while (*w) { /* lines "NAME\tREASON" */
+            const char *e = strchr(w, '\n');
+            size_t len = e ? (size_t)(e - w) : strlen(w);
+            char line[1024];
+            snprintf(line, sizeof line, "%.*s", (int)(len < sizeof line ? len : sizeof line - 1), w);
+            char *tab = strchr(line, '\t');
+            if (tab)
+                *tab++ = '\0';
+            fputs(first ? "\n    {\"name\": " : ",\n    {\"name\": ", f);
+            json_str(f, line);
+            fputs(", \"reason\": ", f);
+            json_str(f, tab ? tab : "");
+            fputc('}', f);
+            first = 0;
+            w += len + (e != NULL);
+        }
+        fputs(first ? "],\n" : "\n  ],\n", f);
+    }
+}
+
+/* The passes, the cutoff and the solve's counts and times. */
+static void write_solve_stats(FILE *f, const cls_solve_stats *ss)
+{
+    fputs("  \"passes\": {\"run\": ", f);
+    fprintf(f, "%d, \"tolerance\": %.6g, \"stop_reason\": ", ss->passes_run, ss->tolerance);
+    json_str(f, ss->stop_reason);
+    fputs(", \"added_fraction\": [", f);
+    for (int k = 0; k < ss->passes_run && k < CLS_PASS_STATS; ++k)
+        fprintf(f, "%s%.6g", k ? ", " : "", ss->added_fraction[k]);
+    fprintf(f, "]},\n  \"cutoff\": {\"radius\": %.9g, \"cell_size\": %.9g, \"d_min\": %.6g, "
+               "\"rule\": ",
+            ss->cutoff_radius, ss->cell_size, ss->d_min);
+    json_str(f, ss->cutoff_rule);
+    fputs("},\n", f);
+    fprintf(f,
+            "  \"solve\": {\"points\": %zu, \"cells\": %zu, \"cells_occupied\": %zu, "
+            "\"cutoff_radius\": %.9g, \"cell_size\": %.9g, \"sigma_e\": %.9g, "
+            "\"interactions_per_pass\": %.0f, \"passes\": %d, \"seconds_upload\": %.6f, "
+            "\"seconds_direct\": %.6f, \"seconds_binning\": %.6f, \"seconds_passes\": %.6f, "
+            "\"seconds_per_pass\": %.6f, \"seconds_download\": %.6f, \"device_bytes\": %zu},\n",
+            ss->points, ss->cells, ss->cells_occupied, ss->cutoff_radius, ss->cell_size,
+            ss->sigma_e, ss->interactions_per_pass, ss->passes_run, ss->seconds_upload,
+            ss->seconds_direct, ss->seconds_binning, ss->seconds_passes, ss->seconds_per_pass,
+            ss->seconds_download, ss->device_bytes);
+}
+
+/* The render's counts and times. */
+static void write_render_stats(FILE *f, const cls_render_stats *rs)
+{
+    fprintf(f,
+            "  \"render\": {\"width\": %d, \"height\": %d, \"grid_cells\": %zu, "
+            "\"seconds_resample\": %.6f, \"seconds_march\": %.6f, \"seconds_download\": %.6f, "
+            "\"device_bytes\": %zu, \"bricks_occupied\": %zu, \"bricks_total\": %.0f, "
+            "\"rays_marched\": %zu, \"steps_per_pixel\": %.3f, \"paths\": %.0f, "
+            "\"scatter_events\": %.0f},\n",
+            rs->width, rs->height, rs->grid_cells, rs->seconds_resample, rs->seconds_march,
+            rs->seconds_download, rs->device_bytes, rs->bricks_occupied, rs->bricks_total,
+            rs->rays_marched, rs->steps_per_pixel, rs->paths, rs->scatter_events);
+}
+
+/* Writes the stats JSON through a temporary file. */
+int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_render_stats *rs,
+                    const char *device, double seconds_points, double seconds_write,
+                    const cls_points *pts, const cls_scene *scene)
+{
+    double spacing = pts ? cls_points_spacing(pts) : 0;
+    size_t triangles = scene ? cls_scene_triangle_count(scene) : 0;
+    char tmp[4096];
+    snprintf(tmp, sizeof tmp, "%s.tmp%ld", path, (long)getpid());
+    FILE *f = fopen(tmp, "w");
+    if (!f) {
+        fprintf(stderr, "clscatter: error: --stats %s: cannot write: %s\n", path, strerror(errno));
+        return 1;
+    }
+    fprintf(f, "{\n  \"device\": \"%s\",\n  \"triangles\": %zu,\n  \"spacing\": %.9g,\n", device,
+            triangles, spacing);
+    fprintf(f, "  \"seconds_points\": %.6f,\n", seconds_points);
+    write_model_stats(f, pts, scene);
+    if (ss)
+        write_solve_stats(f, ss);
+    if (rs)
+        write_render_stats(f, rs);
+    fprintf(f, "  \"seconds_write\": %.6f\n}\n", seconds_write);
+    if (fclose(f) != 0 || rename(tmp, path) != 0) {
+        remove(tmp);
+        fprintf(stderr, "clscatter: error: --stats %s: cannot write\n", path);
+        return 1;
+    }
+    return 0;
+}
+

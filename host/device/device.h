@@ -1,0 +1,125 @@
+/* The device layer: the sparse grids the kernels read (binning cells, the
+ * render grid's bricks) and one launch function a kernel. The stages call
+ * these and never set kernel arguments themselves. Private: never installed. */
+#ifndef CLS_DEVICE_H
+#define CLS_DEVICE_H
+
+#include "core/cl.h"
+#include "model/model.h"
+
+/* ---- sparse grids (device/sparse.c) */
+/* A grid of `cell`-sized cells covering [lo, hi] (local frame), nothing
+ * stored yet. Refuses grids of CLS_KEY_AXIS cells or more along an axis. */
+cls_status cls__grid_make(const double lo[3], const double hi[3], double cell, cls_grid *out);
+/* The 64-bit key of cell (x, y, z) (cls_shared.h) and back. */
+uint64_t cls__key3(int64_t x, int64_t y, int64_t z);
+void cls__unkey3(uint64_t k, int32_t c[3]);
+/* Stable LSD radix sort of idx[0..n) by key[idx[i]] (keys below 2^60). */
+cls_status cls__radix_sort(const uint64_t *key, uint32_t *idx, size_t n);
+/* An empty hash of at least 2 * entries uint4 slots (*mask = slots - 1; NULL
+ * when out of memory or over 2^31 slots), and insertion by linear probing:
+ * the layout kernels/grid.cl's hash_find reads. */
+uint32_t *cls__hash_new(size_t entries, uint32_t *mask);
+void cls__hash_put(uint32_t *tab, uint32_t mask, uint64_t key, uint32_t value);
+
+/* ---- binning (device/bins.c) */
+/* Result of binning n points into a sparse grid: the occupied cells in
+ * ascending key order (cls_shared.h) with start/count, int4 coordinates and a
+ * hash of their keys (grid.ncells of them, grid.hash_mask + 1 slots), and the
+ * point indices in cell order, ascending within each cell. Memory is O(n). */
+typedef struct cls__bins {
+    cls_grid grid;
+    cls__buf start, count, coord, hash, order;
+    int32_t *coord_host;      /* host copy of coord (4 ints a cell) */
+} cls__bins;
+/* Bins the float4 positions of `pos` (n of them). */
+cls_status cls__bin(cls_context *ctx, const cls__buf *pos, int n, const cls_grid *g,
+                    cls__bins *b);
+void cls__bins_release(cls_context *ctx, cls__bins *b);
+
+/* ---- the render grid (device/volume.c) */
+/* The resampled render grid (nodes of spacing h over the points' bounds,
+ * with a margin): A = (D, Cd, R), B = (Co), C = (L), all premultiplied by D,
+ * stored in bricks of CLS_BRICK^3 nodes: only the bricks with a node within
+ * one spacing of a point (nodes.ncells of them). bricks is the hash of brick
+ * keys and reach keys (kernels/grid.cl, trilinear; kernels/ray.cl,
+ * region_empty); brick_coord lists the bricks' int4 coordinates. Bound: a
+ * brick is 8^3 x 48 bytes of nodes; the hash holds it and at most 8 reach keys
+ * in a table at most half full, at most 36 slots of 16 bytes (576 bytes, 2.4%
+ * of the brick). Nothing is sized by the bounding box: two clouds 1000 units
+ * apart cost the bricks of two clouds. */
+typedef struct cls__volume {
+    cls_grid nodes;
+    cls__buf a, b, c, bricks, brick_coord;
+} cls__volume;
+cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *ci,
+                         const cls__buf *cd, const cls__buf *lr, int n, double spacing,
+                         const double lo[3], const double hi[3], cls__volume *vol);
+void cls__volume_release(cls_context *ctx, cls__volume *v);
+/* For tests: a sparse volume from dense host grids over `dense` (nx*ny*nz
+ * float4 nodes, x fastest; gb, gc may be NULL), storing the bricks with a
+ * nonzero node (all_bricks: every brick, so nothing can be skipped: the dense
+ * march); and the dense grids back from a volume (NULL skips one). */
+cls_status cls__volume_from_dense(cls_context *ctx, const cls_grid *dense, const float *ga,
+                                  const float *gb, const float *gc, int all_bricks,
+                                  cls__volume *vol);
+cls_status cls__volume_read_dense(cls_context *ctx, const cls__volume *vol, float *ga, float *gb,
+                                  float *gc);
+/* Uploads point positions with density as float4 (x, y, z, D). */
+cls_status cls__upload_pos(cls_context *ctx, const cls_points *pts, cls__buf *pos);
+
+/* ---- kernel launches (device/launch.c); each only enqueues */
+/* dst[k] = src[order[k]] for float4 arrays (kernels/binning.cl); dst created here. */
+cls_status cls__enqueue_permute(cls_context *ctx, const cls__buf *src, const cls__buf *order,
+                                int n, cls__buf *dst, const char *what);
+/* The direct light of dp->n points towards the sun through vol (kernels/direct.cl). */
+cls_status cls__enqueue_direct(cls_context *ctx, const cls__buf *pos, const cls_direct_params *dp,
+                               const cls__volume *vol, cls__buf *cd);
+/* One scattering pass over points in cell order (kernels/scatter.cl). */
+cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls__buf *lr,
+                                const cls__buf *src, const cls__bins *bins,
+                                const cls_pass_params *pp, const cls__buf *table, cls__buf *co,
+                                cls__buf *lsum, cls__buf *pairs);
+/* The pass update (kernels/update.cl). It also writes per work-group
+ * luminance sums of co (the light the pass adds) and of the new Ci into
+ * `sums`, created here on first use (sums->mem NULL). */
+cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
+                               const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode,
+                               cls__buf *sums);
+/* The update's work-group size and count for n points. */
+cls_status cls__update_groups(cls_context *ctx, int n, size_t *local, size_t *groups);
+/* Reads and adds the partial sums: the luminance the pass added and the
+ * total after it, over all points. Waits for the queue. */
+cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total);
+/* The ray march into fb (CLS_CHANNELS floats a pixel); steps gets a uint a
+ * pixel: grid samples taken, bit 31 set when the ray met the cloud. */
+cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
+                              const cls_march_params *mp, cls__buf *fb, cls__buf *steps);
+/* One launch of the path tracer (kernels/pathtrace.cl): pp->samples samples a
+ * pixel added into sum, scattering events into events. */
+cls_status cls__enqueue_pathtrace(cls_context *ctx, const cls__volume *vol, const cls__buf *dens,
+                                  const cls__buf *table, const cls__buf *cdf,
+                                  const cls_march_params *mp, const cls_pt_params *pp,
+                                  cls__buf *sum, cls__buf *events);
+
+/* ---- host-array entry points to single kernels, for the kernel tests and the
+ * benchmark (device/host_calls.c). Arrays are float4 a point (or a node), in
+ * any order; outputs come back in the same order. */
+cls_status cls__scatter_pass_host(cls_context *ctx, int n, const float *pos4, const float *lr4,
+                                  const float *c4, const cls_pass_params *pp, double cell,
+                                  const float *table, float *co4, float *lsum4, uint32_t *pairs,
+                                  double *seconds);
+cls_status cls__update_host(cls_context *ctx, int n, float *ci4, const float *co4,
+                            const float *lsum4, float *lr4, float *lacc4, int mode);
+cls_status cls__bin_host(cls_context *ctx, int n, const float *pos4, const cls_grid *g,
+                         uint32_t *cell, uint32_t *start, uint32_t *count, uint32_t *order);
+cls_status cls__direct_host(cls_context *ctx, int n, const float *pos4,
+                            const cls_direct_params *dp, const cls_grid *nodes, const float *ga,
+                            float *cd);
+cls_status cls__march_host(cls_context *ctx, const cls_grid *nodes, const float *ga,
+                           const float *gb, const float *gc, const float *table,
+                           const cls_march_params *mp, float *out);
+/* The device's sizeof and field offsets of the shared structs (kernels/probe.cl):
+ * *count ints into out (cap of them). */
+cls_status cls__struct_layout_device(cls_context *ctx, int *out, int cap, int *count);
+#endif

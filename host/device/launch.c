@@ -1,0 +1,134 @@
+/* Kernel launches: each sets one kernel's arguments and enqueues it. The stages
+ * launch kernels only through these. */
+#include "device/device.h"
+
+#include <stdlib.h>
+#include <string.h>
+
+cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls__buf *lr,
+                                const cls__buf *src, const cls__bins *bins,
+                                const cls_pass_params *pp, const cls__buf *table, cls__buf *co,
+                                cls__buf *lsum, cls__buf *pairs)
+{
+    cls_status s = cls__set_args(ctx, CLS_K_SCATTER_PASS, sizeof(cl_mem), &pos->mem,
+                                 sizeof(cl_mem), &lr->mem, sizeof(cl_mem), &src->mem,
+                                 sizeof(cl_mem), &bins->start.mem, sizeof(cl_mem),
+                                 &bins->count.mem, sizeof(cl_mem), &bins->coord.mem,
+                                 sizeof(cl_mem), &bins->hash.mem, sizeof(cls_grid), &bins->grid,
+                                 sizeof *pp, pp,
+                                 sizeof(cl_mem), &table->mem, sizeof(cl_mem), &co->mem,
+                                 sizeof(cl_mem), &lsum->mem, sizeof(cl_mem), &pairs->mem, (size_t)0);
+    if (s != CLS_OK)
+        return s;
+    /* One work-group an occupied cell: the group shares the cell's neighbour tiles. */
+    size_t local = CLS_WG_SCATTER, global = (size_t)bins->grid.ncells * CLS_WG_SCATTER;
+    cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[CLS_K_SCATTER_PASS], 1, NULL, &global,
+                                        &local, 0, NULL, NULL);
+    return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(scatter_pass)");
+}
+
+cls_status cls__update_groups(cls_context *ctx, int n, size_t *local, size_t *groups)
+{
+    size_t lim = 0;
+    clGetKernelWorkGroupInfo(ctx->k[CLS_K_PASS_UPDATE], ctx->device, CL_KERNEL_WORK_GROUP_SIZE,
+                             sizeof lim, &lim, NULL);
+    *local = CLS_WG_1D;
+    if (lim && lim < *local)
+        *local = lim;
+    *groups = ((size_t)n + *local - 1) / *local;
+    return CLS_OK;
+}
+
+cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
+                               const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode,
+                               cls__buf *sums)
+{
+    size_t local, groups;
+    cls__update_groups(ctx, n, &local, &groups);
+    cls_status s = CLS_OK;
+    if (!sums->mem)
+        s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_PASS_UPDATE, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
+                          &co->mem, sizeof(cl_mem), &lsum->mem, sizeof(cl_mem), &lr->mem,
+                          sizeof(cl_mem), &lacc->mem, sizeof(int), &n, sizeof(int), &mode,
+                          sizeof(cl_mem), &sums->mem, local * 8, (const void *)NULL, (size_t)0);
+    return s == CLS_OK ? cls__run1d(ctx, CLS_K_PASS_UPDATE, (size_t)n, local) : s;
+}
+
+cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total)
+{
+    size_t local, groups;
+    cls__update_groups(ctx, n, &local, &groups);
+    *added = *total = 0;
+    float *h = malloc((groups ? groups : 1) * 8);
+    if (!h)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "pass light sums: out of host memory");
+    cls_status s = cls__buf_read(ctx, sums, h, groups * 8);
+    for (size_t g = 0; s == CLS_OK && g < groups; ++g) {
+        *added += h[2 * g];
+        *total += h[2 * g + 1];
+    }
+    free(h);
+    return s;
+}
+
+cls_status cls__enqueue_permute(cls_context *ctx, const cls__buf *src, const cls__buf *order, int n,
+                          cls__buf *dst, const char *what)
+{
+    cls_status s = cls__buf_create(ctx, dst, (size_t)n * 16, NULL, what);
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_PERMUTE4, sizeof(cl_mem), &src->mem, sizeof(cl_mem),
+                          &order->mem, sizeof(int), &n, sizeof(cl_mem), &dst->mem, (size_t)0);
+    if (s == CLS_OK)
+        s = cls__run1d(ctx, CLS_K_PERMUTE4, (size_t)n, 0);
+    return s;
+}
+
+cls_status cls__enqueue_direct(cls_context *ctx, const cls__buf *pos, const cls_direct_params *dp,
+                               const cls__volume *vol, cls__buf *cd)
+{
+    cls_status s = cls__set_args(ctx, CLS_K_DIRECT_LIGHT, sizeof(cl_mem), &pos->mem, sizeof *dp,
+                                 dp, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
+                                 &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem),
+                                 &cd->mem, (size_t)0);
+    return s == CLS_OK ? cls__run1d(ctx, CLS_K_DIRECT_LIGHT, (size_t)dp->n, 0) : s;
+}
+
+cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
+                              const cls_march_params *mp, cls__buf *fb, cls__buf *steps)
+{
+    cls_status s = cls__set_args(ctx, CLS_K_MARCH, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
+                                 &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem),
+                                 &vol->b.mem, sizeof(cl_mem), &vol->c.mem, sizeof(cl_mem),
+                                 &table->mem, sizeof *mp, mp, sizeof(cl_mem), &fb->mem,
+                                 sizeof(cl_mem), &steps->mem, (size_t)0);
+    if (s != CLS_OK)
+        return s;
+    /* 8x8 tiles: neighbouring rays read neighbouring grid nodes. */
+    size_t local[2] = {8, 8};
+    size_t global[2] = {((size_t)mp->width + 7) / 8 * 8, ((size_t)mp->height + 7) / 8 * 8};
+    cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[CLS_K_MARCH], 2, NULL, global, local, 0,
+                                        NULL, NULL);
+    return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(march)");
+}
+
+cls_status cls__enqueue_pathtrace(cls_context *ctx, const cls__volume *vol, const cls__buf *dens,
+                                  const cls__buf *table, const cls__buf *cdf,
+                                  const cls_march_params *mp, const cls_pt_params *pp,
+                                  cls__buf *sum, cls__buf *events)
+{
+    /* 8 x 8 tiles of pixels: neighbouring paths walk the same bricks. */
+    size_t local[2] = {8, 8};
+    size_t global[2] = {((size_t)mp->width + 7) / 8 * 8, ((size_t)mp->height + 7) / 8 * 8};
+    cls_status s = cls__set_args(ctx, CLS_K_PATHTRACE, sizeof(cls_grid), &vol->nodes,
+                                 sizeof(cl_mem), &vol->bricks.mem, sizeof(cl_mem), &dens->mem,
+                                 sizeof(cl_mem), &table->mem, sizeof(cl_mem), &cdf->mem,
+                                 sizeof *mp, mp, sizeof *pp, pp, sizeof(cl_mem), &sum->mem,
+                                 sizeof(cl_mem), &events->mem, (size_t)0);
+    if (s != CLS_OK)
+        return s;
+    cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[CLS_K_PATHTRACE], 2, NULL, global,
+                                        local, 0, NULL, NULL);
+    return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(pathtrace)");
+}

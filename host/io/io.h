@@ -1,0 +1,41 @@
+/* Files in and out: the strict glTF reader (C++ inside, io/gltf.cpp), PLY point
+ * sets, images through OpenImageIO (io/image_oiio.cpp) and phase tables as CSV.
+ * Readers name the file in every error. Private: never installed. */
+#ifndef CLS_IO_H
+#define CLS_IO_H
+
+#include "model/model.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* glTF (io/gltf.cpp): loads the meshes selected by `select` (NULL: the marked
+ * ones, else all) with the camera and sun into scene. */
+cls_status cls__gltf_load(cls_scene *scene, const char *path, const char *select);
+
+/* Images (io/image_oiio.cpp): writes exactly `path` (the caller handles the
+ * temporary name and rename). `format` is "exr" or "png". */
+cls_status cls__image_write_oiio(const cls_image *img, const char *path, const char *format,
+                                 const cls_image_write_options *opt);
+/* For the tests: reads every channel of an image as float, the stored values
+ * unchanged (no alpha association), with up to max_names channel names.
+ * *pixels is malloc'd: free() it. */
+cls_status cls__image_read_oiio_for_test(const char *path, int *w, int *h, int *nch,
+                                         char names[][32], int max_names, float **pixels);
+
+/* Phase tables (io/phase_csv.c): theta_deg, r, g, b rows. */
+typedef struct cls__phase_csv {
+    size_t n;
+    double *theta; /* radians, increasing 0..pi */
+    double *val;   /* 3n, normalised relative-to-isotropic values */
+} cls__phase_csv;
+cls_status cls__phase_read_csv(const char *path, cls__phase_csv *t);
+/* The same from text in memory (`name` for messages). */
+cls_status cls__phase_parse_csv(const char *text, size_t len, const char *name, cls__phase_csv *t);
+void cls__phase_free_csv(cls__phase_csv *t);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

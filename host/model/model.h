@@ -1,0 +1,83 @@
+/* The objects the public API hands out: the scene (triangles and what came with
+ * them), the point set, and the image, with the helpers that build them. Every
+ * layer above reads these structs; nothing here launches a kernel or reads a
+ * file. Private: never installed. */
+#ifndef CLS_MODEL_H
+#define CLS_MODEL_H
+
+#include "core/core.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- scene: triangle soup in double precision, world space (model/scene.c) */
+typedef struct cls__mesh_info {
+    char *name;               /* mesh name (or node name when the mesh has none) */
+    size_t first_tri, tri_count;
+} cls__mesh_info;
+
+struct cls_scene {
+    size_t ntri, cap_tri;
+    double *tri;              /* 9 doubles a triangle */
+    size_t nmesh, cap_mesh;
+    cls__mesh_info *mesh;
+    int has_camera;
+    cls_camera camera;
+    int has_sun;
+    cls_sun sun;
+};
+
+/* Appends a mesh (world-space triangles, 9 doubles each). Rejects non-finite values. */
+cls_status cls__scene_add_mesh_d(cls_scene *scene, const char *name, const double *tri,
+                                 size_t ntri);
+/* Records a mesh the loader left out and why, for cls_scene_left_out(). */
+cls_status cls__scene_add_left_out(cls_scene *scene, const char *name, const char *why);
+/* Records a warning line for cls_scene_warnings(). */
+cls_status cls__scene_add_warning(cls_scene *scene, const char *line);
+
+/* ---- points (model/points.c) */
+typedef struct cls__points_mesh {   /* what one named mesh got (cls_points_mesh_stats) */
+    char name[128];
+    size_t triangles, points;
+    double thickness, volume, spacing_needed;
+    const char *rule;               /* static string */
+} cls__points_mesh;
+
+struct cls_points {
+    size_t n;
+    double origin[3];         /* world position of local (0,0,0): the cloud's bbox centre */
+    double spacing;
+    float *p, *d, *cd, *ci, *co, *l, *r;   /* SoA; xyz arrays are 3n */
+    int solved;
+    double sigma_e;           /* of the last solve (0 before) */
+    int iteration;            /* cls_iteration of the last solve */
+    double sun_dir[3];        /* travel direction used for Cd */
+    cls_phase phase;          /* of the last solve; path points into phase_path */
+    char phase_path[1024];
+    /* how the spacing was chosen (cls_points_get_stats); empty for PLY and arrays */
+    char spacing_rule[320];
+    double quality, plan_sigma_e, planned_points;
+    size_t nmesh;
+    cls__points_mesh *mesh;
+};
+cls_status cls__points_alloc(size_t n, cls_points **out);
+/* Local-frame bounds of the points (lo/hi over positions; zeros when empty). */
+void cls__points_bounds(const cls_points *pts, double lo[3], double hi[3]);
+
+/* ---- the phase function as a value (model/phase_spec.c) */
+/* Records the solve's phase in pts (copying a table path). */
+void cls__points_set_phase(cls_points *pts, const cls_phase *ph);
+/* "hg:0.7", "draine:20", "table:FILE", "isotropic" or "default". */
+void cls__phase_format(const cls_phase *ph, char *buf, size_t cap);
+
+/* ---- images (model/image.c; written by io/image_write.c) */
+struct cls_image {
+    int width, height;
+    float *px;                /* CLS_CHANNELS floats a pixel */
+};
+
+#ifdef __cplusplus
+}
+#endif
+#endif

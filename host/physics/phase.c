@@ -1,0 +1,295 @@
+/* Phase functions (§4, §6): Henyey-Greenstein, the HG + Draine fit to cloud
+ * droplets (Jendersie and d'Eon 2023, "An Approximate Mie Scattering Function
+ * for Fog and Cloud Rendering"), tabulated CSV files, and the tables the
+ * kernels read. All values are relative to isotropic: 4 pi p(theta). */
+#include "physics/phase.h"
+#include "io/io.h"
+#include "core/embedded.h"
+
+#include <errno.h>
+#include <math.h>
+#include <pthread.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define PI 3.14159265358979323846
+
+static double hg(double g, double c)
+{
+    double d = 1.0 + g * g - 2.0 * g * c;
+    return (1.0 - g * g) / (d * sqrt(d)); /* 4 pi p_HG */
+}
+
+static double draine(double g, double alpha, double c)
+{
+    return hg(g, c) * (1.0 + alpha * c * c) / (1.0 + alpha * (1.0 + 2.0 * g * g) / 3.0);
+}
+
+/* Fitted parameters for droplet diameters 5-50 um (their Eq 4-7). */
+static double hg_draine(double d_um, double c)
+{
+    double g_hg = exp(-0.0990567 / (d_um - 1.67154));
+    double g_d = exp(-2.20679 / (d_um + 3.91029) - 0.428934);
+    double alpha = exp(3.62489 - 8.29288 / (d_um + 5.52825));
+    double w_d = exp(-0.599085 / (d_um - 0.641583) - 0.665888);
+    return (1.0 - w_d) * hg(g_hg, c) + w_d * draine(g_d, alpha, c);
+}
+
+
+
+
+
+
+
+static void csv_eval(const cls__phase_csv *t, double theta, double out[3])
+{
+    size_t lo = 0, hi = t->n - 1;
+    while (hi - lo > 1) {
+        size_t mid = (lo + hi) / 2;
+        if (t->theta[mid] <= theta)
+            lo = mid;
+        else
+            hi = mid;
+    }
+    double u = (theta - t->theta[lo]) / (t->theta[hi] - t->theta[lo]);
+    u = u < 0 ? 0 : u > 1 ? 1 : u;
+    for (int c = 0; c < 3; ++c)
+        out[c] = t->val[3 * lo + c] * (1 - u) + t->val[3 * hi + c] * u;
+}
+
+static void analytic_eval(const cls_phase *ph, double theta, double out[3])
+{
+    double c = cos(theta), v = 1.0;
+    switch (ph->kind) {
+    case CLS_PHASE_HG: v = hg(ph->g, c); break;
+    case CLS_PHASE_DRAINE: v = hg_draine(ph->diameter_um, c); break;
+    default: v = 1.0; break;
+    }
+    out[0] = out[1] = out[2] = v;
+}
+
+/* The library's default phase function is the Lorenz-Mie table of cumulus
+ * droplets in assets/ (gamma distribution, r_eff 10 um, v_eff 0.1; 680, 550
+ * and 440 nm), embedded at build time (core/embedded.h); parsed once, as it
+ * is constant. */
+static cls__phase_csv builtin;
+static cls_status builtin_status;
+static pthread_once_t builtin_once = PTHREAD_ONCE_INIT;
+
+static void parse_builtin(void)
+{
+    builtin_status = cls__phase_parse_csv(cls_asset_sources[0], cls_asset_lengths[0],
+                                          "built-in Mie table", &builtin);
+}
+
+/* The table of ph into t; *owned says whether t must be freed. */
+static cls_status load_table(const cls_phase *ph, cls__phase_csv *t, int *owned)
+{
+    *owned = ph->kind == CLS_PHASE_TABLE;
+    if (*owned)
+        return cls__phase_read_csv(ph->path, t);
+    pthread_once(&builtin_once, parse_builtin);
+    if (builtin_status != CLS_OK)
+        return cls__fail(builtin_status, "the built-in Mie table does not parse");
+    *t = builtin;
+    return CLS_OK;
+}
+
+static int is_table(const cls_phase *ph)
+{
+    return ph->kind == CLS_PHASE_TABLE || ph->kind == CLS_PHASE_DEFAULT;
+}
+
+cls_status cls_phase_eval(const cls_phase *ph, double theta, double out[3])
+{
+    if (!is_table(ph)) {
+        analytic_eval(ph, theta, out);
+        return CLS_OK;
+    }
+    cls__phase_csv t;
+    int owned;
+    cls_status s = load_table(ph, &t, &owned);
+    if (s != CLS_OK)
+        return s;
+    csv_eval(&t, theta, out);
+    if (owned)
+        cls__phase_free_csv(&t);
+    return CLS_OK;
+}
+
+double cls__phase_theta(int i)
+{
+    const int H = CLS_PHASE_N / 2;
+    int k = i < H ? i : i - H;
+    double x = (double)k / (H - 1);
+    return acos(i < H ? 1.0 - x * x : -1.0 + x * x);
+}
+
+/* The base function on a fine grid in the kernels' two-sided mapping (by
+ * cos theta): 0.005 degrees near 0 and 180, fine enough for the forward peak
+ * of the narrowest fit (about 0.3 degrees wide) and the cone averages below. */
+#define FINE_H 16384
+
+static double fine_theta(int i)
+{
+    int k = i < FINE_H ? i : i - FINE_H;
+    double x = (double)k / (FINE_H - 1);
+    return acos(i < FINE_H ? 1.0 - x * x : -1.0 + x * x);
+}
+
+/* The fine samples in increasing angle: the forward half as stored, then the
+ * backward half reversed (its first sample, 90 degrees, is the forward
+ * half's last). */
+static size_t fine_sorted(const double *fine, double *theta, double *val)
+{
+    size_t m = 0;
+    for (int i = 0; i < FINE_H; ++i, ++m) {
+        theta[m] = fine_theta(i);
+        val[m] = fine[i];
+    }
+    for (int i = 2 * FINE_H - 2; i >= FINE_H; --i, ++m) {
+        theta[m] = fine_theta(i);
+        val[m] = fine[i];
+    }
+    return m;
+}
+
+/* Average of f over the spherical cap of half-angle alpha around a direction
+ * at angle theta from the axis, as a 1-D integral over the angle t from the
+ * axis: the directions at angle t inside the cap form an arc of azimuthal
+ * extent 2 phi(t), so the average is int f(t) 2 phi(t) sin t dt over the same
+ * integral of 1 (so that a constant is reproduced exactly). The trapezoid runs
+ * over the fine samples, every one of them within 3 degrees of the two poles,
+ * where the forward peak and the glory are narrower than any cone. */
+static double cone_average(const double *th, const double *f, size_t m, double theta, double alpha)
+{
+    /* the samples from the last one below theta - alpha to the first above theta + alpha */
+    size_t l = 0, r = m - 1;
+    while (r - l > 1) {
+        size_t mid = (l + r) / 2;
+        if (th[mid] < theta - alpha) l = mid; else r = mid;
+    }
+    const size_t a = l;
+    l = 0;
+    r = m - 1;
+    while (r - l > 1) {
+        size_t mid = (l + r) / 2;
+        if (th[mid] <= theta + alpha) l = mid; else r = mid;
+    }
+    const size_t b = r;
+    const double ct = cos(theta), st = sin(theta), ca = cos(alpha);
+    const double pole = 3.0 * PI / 180.0;
+    const size_t stride = (b - a) / 512 + 1;
+    double num = 0, den = 0, pw = 0, pf = 0, pt = 0;
+    for (size_t j = a;;) {
+        double t = th[j], w;
+        if (st < 1e-12) { /* cap centred on a pole: whole rings */
+            w = fabs(t - theta) <= alpha ? 2.0 * PI * sin(t) : 0.0;
+        } else {
+            double stt = sin(t), cphi = stt > 0 ? (ca - ct * cos(t)) / (st * stt) : 2.0;
+            double phi = cphi >= 1 ? 0 : cphi <= -1 ? PI : acos(cphi);
+            w = 2.0 * phi * stt;
+        }
+        if (j > a) {
+            num += 0.5 * (t - pt) * (pw * pf + w * f[j]);
+            den += 0.5 * (t - pt) * (pw + w);
+        }
+        pw = w;
+        pf = f[j];
+        pt = t;
+        if (j == b)
+            break;
+        size_t step = (t < pole || t > PI - pole) ? 1 : stride;
+        j = j + step > b ? b : j + step;
+    }
+    return den > 0 ? num / den : f[a];
+}
+
+int cls__phase_eval_mode(const cls_phase *ph, float *g)
+{
+    *g = ph->kind == CLS_PHASE_HG ? (float)ph->g : 0.0f;
+    return ph->kind == CLS_PHASE_HG && !ph->tabulate ? CLS_PHASE_EVAL_HG : CLS_PHASE_EVAL_TABLE;
+}
+
+cls_status cls__phase_table(const cls_phase *ph, float *table4)
+{
+    cls__phase_csv t = {0};
+    int owned = 0;
+    if (is_table(ph)) {
+        cls_status s = load_table(ph, &t, &owned);
+        if (s != CLS_OK)
+            return s;
+    }
+    double *fine = malloc(3 * 2 * FINE_H * sizeof *fine);
+    if (!fine) {
+        if (owned)
+            cls__phase_free_csv(&t);
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    }
+    for (int i = 0; i < 2 * FINE_H; ++i) {
+        double v[3];
+        if (is_table(ph))
+            csv_eval(&t, fine_theta(i), v);
+        else
+            analytic_eval(ph, fine_theta(i), v);
+        for (int c = 0; c < 3; ++c)
+            fine[c * 2 * FINE_H + i] = v[c];
+    }
+    if (owned)
+        cls__phase_free_csv(&t);
+    double *th = malloc(2 * FINE_H * sizeof *th), *val = malloc(3 * 2 * FINE_H * sizeof *val);
+    if (!th || !val) {
+        free(th);
+        free(val);
+        free(fine);
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    }
+    size_t m = 0;
+    for (int c = 0; c < 3; ++c)
+        m = fine_sorted(fine + c * 2 * FINE_H, th, val + c * 2 * FINE_H);
+    for (int l = 0; l < CLS_PHASE_LEVELS; ++l) {
+        double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l);
+        float *row = table4 + (size_t)4 * CLS_PHASE_N * l;
+        for (int i = 0; i < CLS_PHASE_N; ++i) {
+            for (int c = 0; c < 3; ++c)
+                row[4 * i + c] =
+                    (float)cone_average(th, val + c * 2 * FINE_H, m, cls__phase_theta(i), alpha);
+            row[4 * i + 3] = 0.0f;
+        }
+    }
+    free(th);
+    free(val);
+    free(fine);
+    return CLS_OK;
+}
+
+/* The tables are cached in the context, keyed by the phase's text form: the
+ * cone averages take a CPU-second to build. */
+cls_status cls__context_phase_table(cls_context *ctx, const cls_phase *ph, const float **out)
+{
+    char key[sizeof ctx->phase_key];
+    cls__phase_format(ph, key, sizeof key);
+    if (!ctx->phase_table || strcmp(key, ctx->phase_key) != 0) {
+        if (!ctx->phase_table && !(ctx->phase_table = malloc(CLS_PHASE_TABLE_BYTES)))
+            return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+        ctx->phase_key[0] = '\0';
+        cls_status s = cls__phase_table(ph, ctx->phase_table);
+        if (s != CLS_OK)
+            return s;
+        snprintf(ctx->phase_key, sizeof ctx->phase_key, "%s", key);
+    }
+    *out = ctx->phase_table;
+    return CLS_OK;
+}
+
+cls_status cls__context_phase_setup(cls_context *ctx, const cls_phase *ph, const float **table,
+                                     int *eval, float *g)
+{
+    if (ph->kind == CLS_PHASE_HG && !(ph->g > -1.0 && ph->g < 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "phase: hg needs an anisotropy g with -1 < g < 1, not %g", ph->g);
+    *eval = cls__phase_eval_mode(ph, g);
+    *table = NULL;
+    return *eval == CLS_PHASE_EVAL_TABLE ? cls__context_phase_table(ctx, ph, table) : CLS_OK;
+}

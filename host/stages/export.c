@@ -1,0 +1,141 @@
+/* The density export: the node grid the march and the path tracer read,
+ * written densely as raw little-endian float32 with a JSON description, for an
+ * external renderer. */
+#include "stages/stages.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Writes f (fopen'ed on the temporary name tmp) and commits it over path. */
+static cls_status finish_file(FILE *f, int ok, char *tmp, const char *path)
+{
+    char what[4200];
+    snprintf(what, sizeof what, "the density export %.4096s", path);
+    return cls__finish_temp(f, ok, tmp, path, what);
+}
+
+static FILE *open_temp(const char *path, char **tmp, cls_status *s)
+{
+    *tmp = cls__temp_path(path);
+    if (!*tmp) {
+        *s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+        return NULL;
+    }
+    FILE *f = fopen(*tmp, "wb");
+    if (!f) {
+        *s = cls__fail(CLS_ERROR_IO, "%s: cannot create %s: %s", path, *tmp,
+                       strerror(errno));
+        free(*tmp);
+        *tmp = NULL;
+    }
+    return f;
+}
+
+cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
+                                     const cls__render_setup *su, const char *path)
+{
+    /* The file is the dense lattice over the cloud's box (absent bricks are
+     * zero), which any reader can index; refuse what would not fit in memory
+     * as one array rather than write gigabytes of zeros. */
+    const cls_grid *g = &vol->nodes;
+    size_t n = (size_t)g->nx * g->ny * g->nz;
+    if ((double)g->nx * g->ny * g->nz > (double)(1u << 28))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: the dense grid would have %dx%dx%d nodes (more "
+                         "than 2^28, %.1f GB); export a coarser spacing or one cloud at a time",
+                         path, g->nx, g->ny, g->nz, 4.0 * g->nx * g->ny * g->nz / 1e9);
+    float *ga = malloc(n * 16), *dens = malloc(n * sizeof *dens), dmax = 0;
+    cls_status s = ga && dens ? CLS_OK
+                              : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+    if (s == CLS_OK)
+        s = cls__volume_read_dense(ctx, vol, ga, NULL, NULL);
+    for (size_t i = 0; s == CLS_OK && i < n; ++i) {
+        dens[i] = ga[4 * i];
+        dmax = fmaxf(dmax, dens[i]);
+    }
+    free(ga);
+    if (s != CLS_OK) {
+        free(dens);
+        return s;
+    }
+    size_t jlen = strlen(path) + 6;
+    char *jpath = malloc(jlen);
+    unsigned char *buf = malloc(n * 4);
+    if (!jpath || !buf) {
+        free(jpath); free(buf); free(dens);
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+    }
+    snprintf(jpath, jlen, "%s.json", path);
+    for (size_t i = 0; i < n; ++i) { /* little-endian whatever the host */
+        uint32_t u;
+        memcpy(&u, &dens[i], 4);
+        for (int b = 0; b < 4; ++b)
+            buf[4 * i + b] = (unsigned char)(u >> (8 * b));
+    }
+    free(dens);
+    char *tmp = NULL;
+    FILE *f = open_temp(path, &tmp, &s);
+    if (f)
+        s = finish_file(f, fwrite(buf, 4, n, f) == n, tmp, path);
+    free(buf);
+    if (s == CLS_OK) {
+        f = open_temp(jpath, &tmp, &s);
+        if (f) {
+            const double *o = su->pts->origin;
+            double w0[3] = {o[0] + g->ox, o[1] + g->oy, o[2] + g->oz};
+            double h = g->cell;
+            const cls_camera *c = &su->cam;
+            /* the file's base name: the JSON refers to the raw file beside it */
+            const char *base = strrchr(path, '/');
+            base = base ? base + 1 : path;
+            fprintf(f, "{\n  \"format\": \"clscatter density grid 1\",\n  \"file\": \"");
+            for (const char *p = base; *p; ++p) {
+                if (*p == '"' || *p == '\\')
+                    fputc('\\', f);
+                if ((unsigned char)*p >= 0x20)
+                    fputc(*p, f);
+            }
+            fprintf(f, "\",\n  \"dtype\": \"float32\",\n  \"endianness\": \"little\",\n"
+                       "  \"order\": \"x fastest, then y, then z: index = (z * ny + y) * nx + x\",\n");
+            fprintf(f, "  \"dims\": [%d, %d, %d],\n", g->nx, g->ny, g->nz);
+            fprintf(f, "  \"value\": \"density D in [0, 1] at the nodes; extinction sigma = sigma_e * D, "
+                       "interpolated trilinearly between nodes, 0 outside the lattice\",\n");
+            fprintf(f, "  \"max_value\": %.9g,\n", dmax);
+            fprintf(f, "  \"origin\": [%.17g, %.17g, %.17g],\n", w0[0], w0[1], w0[2]);
+            fprintf(f, "  \"spacing\": %.17g,\n", h);
+            fprintf(f, "  \"bounds_min\": [%.17g, %.17g, %.17g],\n", w0[0], w0[1], w0[2]);
+            fprintf(f, "  \"bounds_max\": [%.17g, %.17g, %.17g],\n", w0[0] + (g->nx - 1) * h,
+                    w0[1] + (g->ny - 1) * h, w0[2] + (g->nz - 1) * h);
+            fprintf(f, "  \"local_origin\": [%.17g, %.17g, %.17g],\n", o[0], o[1], o[2]);
+            fprintf(f, "  \"sigma_e\": %.9g,\n", su->sigma_e);
+            fprintf(f, "  \"sun_direction\": [%.17g, %.17g, %.17g],\n", su->sun_dir[0],
+                    su->sun_dir[1], su->sun_dir[2]);
+            fprintf(f, "  \"sun_direction_meaning\": \"direction the light travels\",\n");
+            fprintf(f, "  \"sun_color\": [%.9g, %.9g, %.9g],\n", su->sun_rgb[0], su->sun_rgb[1],
+                    su->sun_rgb[2]);
+            fprintf(f, "  \"sky\": [%.9g, %.9g, %.9g],\n", su->sky[0], su->sky[1], su->sky[2]);
+            char phase[1100];
+            cls__phase_format(su->phase, phase, sizeof phase);
+            fprintf(f, "  \"phase\": \"");
+            for (const char *p = phase; *p; ++p) {
+                if (*p == '"' || *p == '\\')
+                    fputc('\\', f);
+                if ((unsigned char)*p >= 0x20)
+                    fputc(*p, f);
+            }
+            fprintf(f, "\",\n");
+            fprintf(f,
+                    "  \"camera\": {\"eye\": [%.17g, %.17g, %.17g], \"target\": [%.17g, %.17g, "
+                    "%.17g], \"up\": [%.17g, %.17g, %.17g], \"yfov_deg\": %.17g},\n",
+                    c->eye[0], c->eye[1], c->eye[2], c->target[0], c->target[1], c->target[2],
+                    c->up[0], c->up[1], c->up[2], c->yfov_deg);
+            fprintf(f, "  \"resolution\": [%d, %d]\n}\n", su->width, su->height);
+            s = finish_file(f, 1, tmp, jpath);
+        }
+    }
+    free(jpath);
+    return s;
+}

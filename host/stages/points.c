@@ -1,0 +1,816 @@
+/* Stage 1 (§3): points on a lattice inside the cloud meshes, their density.
+ *
+ * Inside/outside: for each of the three axes a ray is cast along every lattice
+ * column in both directions and the signed crossings are summed (the winding
+ * number along that ray). Where all 6 rays agree the answer stands: overlapping
+ * parts give winding 2 and stay inside (no hollow slabs). A hole lets the rays
+ * through it escape; the few nodes whose rays disagree are settled by the
+ * generalised winding number (the solid angle of the mesh seen from the node
+ * over 4 pi), which a hole lowers only by the solid angle it subtends, so a
+ * mesh with holes fills without the streaks a single parity ray leaves. */
+#include "physics/medium.h"
+
+#include <math.h>
+#include <pthread.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct crossing { double t; int sign; } crossing;
+
+static int cmp_crossing(const void *a, const void *b)
+{
+    double x = ((const crossing *)a)->t, y = ((const crossing *)b)->t;
+    return (x > y) - (x < y);
+}
+
+/* Half-open edge rule: a point on an edge shared by two triangles is counted by
+ * exactly one of them (the edge runs in opposite directions in the two). */
+static int edge_in(double w, double dx, double dy)
+{
+    return w > 0.0 || (w == 0.0 && (dy > 0.0 || (dy == 0.0 && dx < 0.0)));
+}
+
+/* The triangles of one mesh (a range of the scene's soup). */
+typedef struct tri_set {
+    const double *tri;        /* 9 doubles a triangle */
+    size_t ntri;
+} tri_set;
+
+typedef struct lattice {
+    int n[3];
+    double x0[3];   /* local position of node (0,0,0) */
+    double h;
+} lattice;
+
+static size_t lat_index(const lattice *L, int i, int j, int k)
+{
+    return ((size_t)k * L->n[1] + j) * L->n[0] + i;
+}
+
+/* Adds this axis's two votes to `votes` for every lattice node. */
+static cls_status vote_axis(const tri_set *sc, const double *ctr, const lattice *L, int a,
+                            unsigned char *votes)
+{
+    int ua = (a + 1) % 3, va = (a + 2) % 3;
+    int nu = L->n[ua], nv = L->n[va];
+    size_t ncol = (size_t)nu * nv;
+    size_t *cnt = calloc(ncol + 1, sizeof *cnt);
+    if (!cnt)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "inside test: out of host memory");
+    crossing *cr = NULL;
+    for (int pass = 0; pass < 2; ++pass) {
+        for (size_t t = 0; t < sc->ntri; ++t) {
+            const double *v = sc->tri + 9 * t;
+            double P[3][3];
+            for (int q = 0; q < 3; ++q)
+                for (int c = 0; c < 3; ++c)
+                    P[q][c] = v[3 * q + c] - ctr[c];
+            double area = (P[1][ua] - P[0][ua]) * (P[2][va] - P[0][va]) -
+                          (P[2][ua] - P[0][ua]) * (P[1][va] - P[0][va]);
+            if (area == 0.0)
+                continue; /* edge-on or degenerate: no crossing */
+            int sign = area > 0 ? 1 : -1;
+            if (sign < 0) { /* orient counter-clockwise in (u, v) */
+                for (int c = 0; c < 3; ++c) {
+                    double tmp = P[1][c]; P[1][c] = P[2][c]; P[2][c] = tmp;
+                }
+                area = -area;
+            }
+            double umin = fmin(P[0][ua], fmin(P[1][ua], P[2][ua]));
+            double umax = fmax(P[0][ua], fmax(P[1][ua], P[2][ua]));
+            double vmin = fmin(P[0][va], fmin(P[1][va], P[2][va]));
+            double vmax = fmax(P[0][va], fmax(P[1][va], P[2][va]));
+            int i0 = (int)ceil((umin - L->x0[ua]) / L->h), i1 = (int)floor((umax - L->x0[ua]) / L->h);
+            int j0 = (int)ceil((vmin - L->x0[va]) / L->h), j1 = (int)floor((vmax - L->x0[va]) / L->h);
+            if (i0 < 0) i0 = 0;
+            if (j0 < 0) j0 = 0;
+            if (i1 >= nu) i1 = nu - 1;
+            if (j1 >= nv) j1 = nv - 1;
+            for (int j = j0; j <= j1; ++j)
+                for (int i = i0; i <= i1; ++i) {
+                    double pu = L->x0[ua] + i * L->h, pv = L->x0[va] + j * L->h;
+                    double w[3];
+                    int in = 1;
+                    for (int e = 0; e < 3 && in; ++e) {
+                        const double *A = P[e], *B = P[(e + 1) % 3];
+                        double dx = B[ua] - A[ua], dy = B[va] - A[va];
+                        w[e] = dx * (pv - A[va]) - dy * (pu - A[ua]);
+                        in = edge_in(w[e], dx, dy);
+                    }
+                    if (!in)
+                        continue;
+                    size_t col = (size_t)j * nu + i;
+                    if (pass == 0) {
+                        cnt[col + 1]++;
+                        continue;
+                    }
+                    /* barycentric weights: w[e] is opposite vertex (e + 2) % 3 */
+                    double t = (w[1] * P[0][a] + w[2] * P[1][a] + w[0] * P[2][a]) / area;
+                    /* With counter-clockwise (u, v) and the outward normal, the
+                     * normal's a-component has the sign of the original area. */
+                    cr[cnt[col]++] = (crossing){t, sign};
+                }
+        }
+        if (pass == 0) {
+            for (size_t c = 0; c < ncol; ++c)
+                cnt[c + 1] += cnt[c];
+            cr = malloc((cnt[ncol] ? cnt[ncol] : 1) * sizeof *cr);
+            if (!cr) {
+                free(cnt);
+                return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "inside test: out of host memory");
+            }
+            /* cnt[c] is now the start of column c; the fill pass advances it. */
+        }
+    }
+    /* After the fill, cnt[c] is the end of column c and cnt[c-1] its start. */
+    for (size_t col = 0; col < ncol; ++col) {
+        size_t s = col ? cnt[col - 1] : 0, e = cnt[col];
+        crossing *c = cr + s;
+        size_t m = e - s;
+        if (m == 0)
+            continue;
+        qsort(c, m, sizeof *c, cmp_crossing);
+        int i = (int)(col % nu), j = (int)(col / nu);
+        int total = 0;
+        for (size_t q = 0; q < m; ++q)
+            total += c[q].sign;
+        size_t q = 0;
+        int before = 0; /* sum of signs of crossings below the node */
+        for (int k = 0; k < L->n[a]; ++k) {
+            double x = L->x0[a] + k * L->h;
+            while (q < m && c[q].t < x)
+                before += c[q++].sign;
+            int plus = total - before;  /* ray towards +a: crossings above */
+            int minus = -before;        /* ray towards -a: crossings below, reversed */
+            int idx[3];
+            idx[a] = k; idx[ua] = i; idx[va] = j;
+            size_t node = lat_index(L, idx[0], idx[1], idx[2]);
+            votes[node] += (plus != 0) + (minus != 0);
+        }
+    }
+    free(cr);
+    free(cnt);
+    return CLS_OK;
+}
+
+/* ---- generalised winding number for the nodes whose rays disagree */
+typedef struct gwn_job {
+    const tri_set *sc;
+    const double *ctr;
+    const lattice *L;
+    const size_t *nodes;
+    size_t count;
+    unsigned char *inside;
+    int stride, offset;
+} gwn_job;
+
+static double winding(const tri_set *sc, const double *ctr, const double p[3])
+{
+    double sum = 0;
+    for (size_t t = 0; t < sc->ntri; ++t) {
+        const double *v = sc->tri + 9 * t;
+        double a[3], b[3], c[3];
+        for (int k = 0; k < 3; ++k) {
+            a[k] = v[k] - ctr[k] - p[k];
+            b[k] = v[3 + k] - ctr[k] - p[k];
+            c[k] = v[6 + k] - ctr[k] - p[k];
+        }
+        double la = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+        double lb = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
+        double lc = sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        double det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
+                     a[2] * (b[0] * c[1] - b[1] * c[0]);
+        double den = la * lb * lc + (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) * lc +
+                     (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) * lb +
+                     (b[0] * c[0] + b[1] * c[1] + b[2] * c[2]) * la;
+        sum += 2.0 * atan2(det, den); /* Van Oosterom and Strackee */
+    }
+    return sum / (4.0 * M_PI);
+}
+
+static void *gwn_worker(void *arg)
+{
+    gwn_job *j = arg;
+    const lattice *L = j->L;
+    for (size_t q = (size_t)j->offset; q < j->count; q += (size_t)j->stride) {
+        size_t id = j->nodes[q];
+        size_t i = id % L->n[0], jj = (id / L->n[0]) % L->n[1], k = id / ((size_t)L->n[0] * L->n[1]);
+        double p[3] = {L->x0[0] + i * L->h, L->x0[1] + jj * L->h, L->x0[2] + k * L->h};
+        /* |w|: an inverted mesh winds -1 inside; overlaps wind 2. */
+        j->inside[id] = fabs(winding(j->sc, j->ctr, p)) >= 0.5;
+    }
+    return NULL;
+}
+
+/* Settles nodes with 1..5 inside votes; the rest keep the unanimous answer.
+ * Beyond 3e8 solid angles (about a second on two cores; a badly broken mesh,
+ * where most nodes are disputed) the majority of the votes decides: a fuzzed
+ * teapot with 6,320 triangles took 7 s and more before this limit. */
+static void settle_disputed(const tri_set *sc, const double *ctr, const lattice *L,
+                            unsigned char *votes, const int box[6])
+{
+#define BOX_LOOP(body)                                                                        \
+    for (int bk = box[4]; bk <= box[5]; ++bk)                                                 \
+        for (int bj = box[2]; bj <= box[3]; ++bj)                                             \
+            for (size_t i = lat_index(L, box[0], bj, bk), ie = i + (size_t)(box[1] - box[0]); \
+                 i <= ie; ++i) {                                                              \
+                body                                                                          \
+            }
+    size_t count = 0;
+    BOX_LOOP(count += votes[i] > 0 && votes[i] < 6;)
+    size_t *nodes = count && (double)count * sc->ntri <= 3e8 ? malloc(count * sizeof *nodes) : NULL;
+    if (!nodes) {
+        BOX_LOOP(votes[i] = votes[i] >= 4;)
+        return;
+    }
+    count = 0;
+    BOX_LOOP(if (votes[i] > 0 && votes[i] < 6) nodes[count++] = i; votes[i] = votes[i] == 6;)
+#undef BOX_LOOP
+    enum { THREADS = 8 };
+    pthread_t th[THREADS];
+    gwn_job jobs[THREADS];
+    int started = 0;
+    for (int t = 0; t < THREADS; ++t) {
+        jobs[t] = (gwn_job){sc, ctr, L, nodes, count, votes, THREADS, t};
+        if (pthread_create(&th[t], NULL, gwn_worker, &jobs[t]) == 0)
+            started |= 1 << t;
+        else
+            gwn_worker(&jobs[t]);
+    }
+    for (int t = 0; t < THREADS; ++t)
+        if (started & (1 << t))
+            pthread_join(th[t], NULL);
+    free(nodes);
+}
+
+/* ---- fBm value noise, deterministic for a seed */
+static double hash3(int x, int y, int z, uint32_t seed)
+{
+    uint32_t h = seed ^ 0x9e3779b9u;
+    h ^= (uint32_t)x * 0x85ebca6bu; h = (h << 13) | (h >> 19);
+    h ^= (uint32_t)y * 0xc2b2ae35u; h = (h << 13) | (h >> 19);
+    h ^= (uint32_t)z * 0x27d4eb2fu;
+    h ^= h >> 16; h *= 0x7feb352du; h ^= h >> 15; h *= 0x846ca68bu; h ^= h >> 16;
+    return (double)h / 4294967295.0;
+}
+
+static double value_noise(double x, double y, double z, uint32_t seed)
+{
+    double fx = floor(x), fy = floor(y), fz = floor(z);
+    int ix = (int)fx, iy = (int)fy, iz = (int)fz;
+    double tx = x - fx, ty = y - fy, tz = z - fz;
+    tx = tx * tx * (3 - 2 * tx); ty = ty * ty * (3 - 2 * ty); tz = tz * tz * (3 - 2 * tz);
+    double acc = 0;
+    for (int k = 0; k < 8; ++k) {
+        int dx = k & 1, dy = (k >> 1) & 1, dz = (k >> 2) & 1;
+        double w = (dx ? tx : 1 - tx) * (dy ? ty : 1 - ty) * (dz ? tz : 1 - tz);
+        acc += w * hash3(ix + dx, iy + dy, iz + dz, seed);
+    }
+    return acc;
+}
+
+/* Five octaves, gain 1/2: result in [0, 1]. */
+static double fbm01(double x, double y, double z, uint32_t seed)
+{
+    double sum = 0, amp = 0.5, norm = 0;
+    for (int o = 0; o < 5; ++o) {
+        sum += amp * value_noise(x, y, z, seed + (uint32_t)o * 101u);
+        norm += amp;
+        x *= 2.03; y *= 2.03; z *= 2.03;
+        amp *= 0.5;
+    }
+    return sum / norm;
+}
+
+/* Chamfer distance (in lattice units) from each inside node to the nearest
+ * outside node: two raster sweeps with 26-neighbour weights 1, sqrt 2, sqrt 3. */
+static void chamfer(const lattice *L, const unsigned char *inside, float *dist)
+{
+    size_t total = (size_t)L->n[0] * L->n[1] * L->n[2];
+    for (size_t i = 0; i < total; ++i)
+        dist[i] = inside[i] ? 1e30f : 0.0f;
+    for (int sweep = 0; sweep < 2; ++sweep) {
+        int s = sweep ? -1 : 1;
+        for (int kk = 0; kk < L->n[2]; ++kk)
+            for (int jj = 0; jj < L->n[1]; ++jj)
+                for (int ii = 0; ii < L->n[0]; ++ii) {
+                    int k = sweep ? L->n[2] - 1 - kk : kk, j = sweep ? L->n[1] - 1 - jj : jj,
+                        i = sweep ? L->n[0] - 1 - ii : ii;
+                    size_t id = lat_index(L, i, j, k);
+                    if (!inside[id])
+                        continue;
+                    float best = dist[id];
+                    for (int dz = -1; dz <= 0; ++dz)
+                        for (int dy = -1; dy <= 1; ++dy)
+                            for (int dx = -1; dx <= 1; ++dx) {
+                                if (dz == 0 && (dy > 0 || (dy == 0 && dx >= 0)))
+                                    continue; /* only already-visited neighbours */
+                                int x = i + s * dx, y = j + s * dy, z = k + s * dz;
+                                float c = (float)sqrt((double)(dx * dx + dy * dy + dz * dz));
+                                float nd = (x < 0 || y < 0 || z < 0 || x >= L->n[0] ||
+                                            y >= L->n[1] || z >= L->n[2])
+                                               ? c /* outside the lattice is outside */
+                                               : dist[lat_index(L, x, y, z)] + c;
+                                if (nd < best)
+                                    best = nd;
+                            }
+                    dist[id] = best;
+                }
+    }
+}
+
+/* ---- the spacing the scene needs (issue 6, item 1) */
+
+/* Points across the thinnest part of a mesh, and the spacing per mean free
+ * path: at the defaults (sigma_e = 12 / size, D = 1) 0.3 mean free paths is
+ * size / 40, the fixed default this rule replaced. */
+#define CLS_POINTS_ACROSS 3.5
+#define CLS_SPACING_PER_MFP 0.3
+#define CLS_THICKNESS_SAMPLES 256
+/* An optically thin cloud still needs a shape: at least this many points
+ * across its largest extent (a blob of 4 points renders as a blurred box). */
+#define CLS_EXTENT_POINTS 32.0
+/* The pair budget: pairs a scattering pass may visit, about 5 s a pass on two
+ * CPU cores (PoCL, ~2e7 pairs/s) and a fraction of a second on a GPU. Where it
+ * binds, the thinnest part still keeps CLS_POINTS_MIN_ACROSS points across. */
+#define CLS_PAIR_BUDGET 1e8
+#define CLS_POINTS_MIN_ACROSS 2.5
+
+/* Pairs a pass visits at spacing h: N = volume / h^3 points, each with the
+ * points within the cutoff r_c (at most all N). Both factors go as h^-3. */
+static double pairs_estimate(double volume, double h, double rc)
+{
+    double n = volume / (h * h * h), k = 4.0 / 3.0 * M_PI * rc * rc * rc / (h * h * h);
+    return n * fmin(n, k);
+}
+
+/* Moller-Trumbore: the ray parameter of the hit, or -1. */
+static double ray_tri(const double o[3], const double d[3], const double *v)
+{
+    double e1[3], e2[3], pv[3], tv[3], qv[3];
+    for (int c = 0; c < 3; ++c) {
+        e1[c] = v[3 + c] - v[c];
+        e2[c] = v[6 + c] - v[c];
+    }
+    pv[0] = d[1] * e2[2] - d[2] * e2[1];
+    pv[1] = d[2] * e2[0] - d[0] * e2[2];
+    pv[2] = d[0] * e2[1] - d[1] * e2[0];
+    double det = e1[0] * pv[0] + e1[1] * pv[1] + e1[2] * pv[2];
+    if (det == 0.0)
+        return -1;
+    double inv = 1.0 / det;
+    for (int c = 0; c < 3; ++c)
+        tv[c] = o[c] - v[c];
+    double u = (tv[0] * pv[0] + tv[1] * pv[1] + tv[2] * pv[2]) * inv;
+    if (u < 0.0 || u > 1.0)
+        return -1;
+    qv[0] = tv[1] * e1[2] - tv[2] * e1[1];
+    qv[1] = tv[2] * e1[0] - tv[0] * e1[2];
+    qv[2] = tv[0] * e1[1] - tv[1] * e1[0];
+    double w = (d[0] * qv[0] + d[1] * qv[1] + d[2] * qv[2]) * inv;
+    if (w < 0.0 || u + w > 1.0)
+        return -1;
+    return (e2[0] * qv[0] + e2[1] * qv[1] + e2[2] * qv[2]) * inv;
+}
+
+static int cmp_double(const void *a, const void *b)
+{
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* The thickness of a mesh's thinnest parts: at CLS_THICKNESS_SAMPLES surface
+ * points, spread evenly by area, a ray goes inwards along the normal to the
+ * next surface it meets (the local chord); the estimate is the 5th percentile
+ * of those chords, so that a thin part covering a twentieth of the surface
+ * (the bunny's ears, a sheet's faces) sets it while one sliver triangle or a
+ * crease does not. The inward side is found from the sign of the enclosed
+ * volume, so inverted meshes work too. Returns 0 when no chord closes (an
+ * open mesh, or a flat one, or sample is 0: only the volume is wanted);
+ * *volume gets |enclosed volume|. Costs samples x
+ * ntri ray-triangle tests: 256 samples, fewer (down to 32) above 120,000
+ * triangles so that the work stays near 3e7 tests (0.1-0.2 s). */
+static double mesh_thickness(const tri_set *m, double *volume, int sample)
+{
+    *volume = 0;
+    if (m->ntri == 0)
+        return 0;
+    double c0[3] = {m->tri[0], m->tri[1], m->tri[2]};
+    double vol = 0, area = 0;
+    double *cum = malloc(m->ntri * sizeof *cum);
+    if (!cum)
+        return 0;
+    for (size_t t = 0; t < m->ntri; ++t) {
+        const double *v = m->tri + 9 * t;
+        double a[3], b[3], c[3], n[3];
+        for (int k = 0; k < 3; ++k) {
+            a[k] = v[k] - c0[k];
+            b[k] = v[3 + k] - c0[k];
+            c[k] = v[6 + k] - c0[k];
+        }
+        vol += (a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
+                a[2] * (b[0] * c[1] - b[1] * c[0])) / 6.0;
+        for (int k = 0; k < 3; ++k) {
+            b[k] -= a[k];
+            c[k] -= a[k];
+        }
+        n[0] = b[1] * c[2] - b[2] * c[1];
+        n[1] = b[2] * c[0] - b[0] * c[2];
+        n[2] = b[0] * c[1] - b[1] * c[0];
+        area += 0.5 * sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        cum[t] = area;
+    }
+    *volume = fabs(vol);
+    if (!sample || !(area > 0) || vol == 0.0) {
+        free(cum);
+        return 0;
+    }
+    double inward = vol > 0 ? -1.0 : 1.0; /* positive volume: normals point out */
+    double chords[CLS_THICKNESS_SAMPLES];
+    int nch = 0, samples = CLS_THICKNESS_SAMPLES;
+    if ((double)m->ntri * samples > 3e7)
+        samples = (int)fmax(32.0, 3e7 / (double)m->ntri);
+    size_t j = 0;
+    for (int q = 0; q < samples; ++q) {
+        double target = (q + 0.5) / samples * area;
+        while (j + 1 < m->ntri && cum[j] < target)
+            ++j;
+        const double *v = m->tri + 9 * j;
+        double e1[3], e2[3], n[3], o[3];
+        for (int k = 0; k < 3; ++k) {
+            e1[k] = v[3 + k] - v[k];
+            e2[k] = v[6 + k] - v[k];
+            o[k] = (v[k] + v[3 + k] + v[6 + k]) / 3.0;
+        }
+        n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+        n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+        n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+        double len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+        if (!(len > 0))
+            continue;
+        for (int k = 0; k < 3; ++k)
+            n[k] *= inward / len;
+        double best = INFINITY;
+        for (size_t t = 0; t < m->ntri; ++t) {
+            if (t == j)
+                continue;
+            double h = ray_tri(o, n, m->tri + 9 * t);
+            /* a hit at the start is a neighbour sharing the sample's edge */
+            if (h > 1e-9 * sqrt(len) && h < best)
+                best = h;
+        }
+        if (isfinite(best))
+            chords[nch++] = best;
+    }
+    free(cum);
+    if (nch == 0)
+        return 0;
+    qsort(chords, (size_t)nch, sizeof chords[0], cmp_double);
+    return chords[(size_t)(0.05 * (nch - 1))];
+}
+
+/* One entry of the point set's mesh table, by name (the default cloud's
+ * puffs share one). */
+static cls__points_mesh *mesh_entry(cls_points *pts, const char *name)
+{
+    /* Entries hold the name cut to their field: compare the cut name, or a
+     * long name would never find its own entry. */
+    char key[sizeof pts->mesh[0].name];
+    snprintf(key, sizeof key, "%s", name);
+    for (size_t i = 0; i < pts->nmesh; ++i)
+        if (!strcmp(pts->mesh[i].name, key))
+            return &pts->mesh[i];
+    cls__points_mesh *e = &pts->mesh[pts->nmesh++];
+    memset(e, 0, sizeof *e);
+    memcpy(e->name, key, sizeof key);
+    return e;
+}
+
+cls_status cls_points_create(const cls_scene *scene, const cls_points_options *opt,
+                             cls_points **out)
+{
+    cls__clear_error();
+    if (!scene || !out)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_create: NULL argument");
+    *out = NULL;
+    cls_points_options zero = {0};
+    if (!opt)
+        opt = &zero;
+    if (scene->ntri == 0)
+        return cls__fail(CLS_ERROR_EMPTY_SCENE, "the scene has no cloud triangles");
+    double lo[3], hi[3], ctr[3], size = 0;
+    cls_scene_bounds(scene, lo, hi);
+    for (int c = 0; c < 3; ++c) {
+        ctr[c] = lo[c] + 0.5 * (hi[c] - lo[c]); /* lo + hi can overflow */
+        if (hi[c] - lo[c] > size)
+            size = hi[c] - lo[c];
+    }
+    if (!(size > 0) || !isfinite(size))
+        return cls__fail(CLS_ERROR_EMPTY_SCENE, "the cloud meshes have no extent (all vertices "
+                                                "coincide)");
+    /* The kernels work in float relative to the cloud's centre: h^3 and the
+     * squared distances must stay inside float's exponent range. */
+    if (size < 1e-9 || size > 1e12)
+        return cls__fail(CLS_ERROR_UNSUPPORTED,
+                         "the cloud is %g units across: sizes from 1e-9 to 1e12 scene units are "
+                         "supported (scale the scene)",
+                         size);
+    double dens = opt->density == 0.0 ? 1.0 : opt->density;
+    if (!(dens > 0.0 && dens <= 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "density: %g must lie in (0, 1]", dens);
+    double noise = opt->noise > 0 ? opt->noise : 0.0;
+    if (!(noise <= 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "noise: %g must lie in [0, 1]", noise);
+    if (!(opt->noise_scale >= 0.0) || !isfinite(opt->noise_scale))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "noise_scale: %g must be a positive length (0 = a third of the size)",
+                         opt->noise_scale);
+    double nscale = opt->noise_scale > 0 ? opt->noise_scale : size / 3.0;
+    double edge = opt->edge_rel > 0 ? opt->edge_rel * size : opt->edge;
+    if (!(opt->edge_rel >= 0.0) || !isfinite(opt->edge_rel))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "edge_rel: %g must be >= 0", opt->edge_rel);
+    if (!(edge >= 0.0) || !isfinite(edge))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "edge: %g must be >= 0", edge);
+    double quality = opt->quality == 0.0 ? 1.0 : opt->quality;
+    if (!(quality > 0.0 && quality <= 1000.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "quality: %g must lie in (0, 1000]",
+                         opt->quality);
+    /* The extinction the solve will use (physics/medium.c, the same default). */
+    double sigma;
+    cls_status ss = cls__extinction(opt->sigma_e, opt->sigma_e_rel, size, &sigma);
+    if (ss != CLS_OK)
+        return ss;
+    if (opt->pair_budget != 0.0 && !(opt->pair_budget >= 1e3 && opt->pair_budget <= 1e15))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "pair_budget: %g must lie in [1e3, 1e15]",
+                         opt->pair_budget);
+    size_t max_points = opt->max_points ? opt->max_points : (size_t)16 << 20;
+    size_t budget = opt->point_budget ? opt->point_budget : (size_t)1 << 20;
+    if (budget > max_points)
+        budget = max_points;
+
+    /* The meshes: thickness and volume of each (the default cloud's puffs are
+     * separate meshes under one name; the table groups them by name). */
+    size_t nparts = scene->nmesh ? scene->nmesh : 1;
+    tri_set *parts = malloc(nparts * sizeof *parts);
+    double *thick = malloc(nparts * sizeof *thick), *pvol = malloc(nparts * sizeof *pvol);
+    size_t *ppoints = calloc(nparts, sizeof *ppoints);
+    cls__points_mesh *table = calloc(nparts, sizeof *table);
+    unsigned char *votes = NULL, *inside = NULL;
+    float *dist = NULL;
+    cls_points tmp_names; /* only its mesh table, for mesh_entry() */
+    memset(&tmp_names, 0, sizeof tmp_names);
+    tmp_names.mesh = table;
+    cls_status s = CLS_OK;
+    if (!parts || !thick || !pvol || !ppoints || !table) {
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
+        goto fail;
+    }
+    for (size_t m = 0; m < nparts; ++m) {
+        if (scene->nmesh)
+            parts[m] = (tri_set){scene->tri + 9 * scene->mesh[m].first_tri, scene->mesh[m].tri_count};
+        else
+            parts[m] = (tri_set){scene->tri, scene->ntri};
+        /* a given spacing needs no thickness (the fuzzer's and the asset runs' time) */
+        thick[m] = mesh_thickness(&parts[m], &pvol[m], opt->spacing == 0.0 && opt->spacing_rel == 0.0);
+    }
+    double mfp = 1.0 / (sigma * dens);
+    double h;
+    char rule[sizeof tmp_names.spacing_rule];
+    double volume = 0;
+    for (size_t m = 0; m < nparts; ++m)
+        volume += pvol[m];
+    if (!(volume > 0))
+        volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
+    /* Each named mesh: the spacing it needs and the rule that sets it (with a
+     * given spacing, the mean free path's only). */
+    for (size_t m = 0; m < nparts; ++m) {
+        cls__points_mesh *e = mesh_entry(&tmp_names, scene->nmesh && scene->mesh[m].name
+                                                         ? scene->mesh[m].name : "mesh");
+        double need = CLS_SPACING_PER_MFP * mfp / quality;
+        const char *why = "mean free path";
+        if (thick[m] > 0 && thick[m] / (CLS_POINTS_ACROSS * quality) < need) {
+            need = thick[m] / (CLS_POINTS_ACROSS * quality);
+            why = "thinnest part";
+        }
+        if (e->triangles == 0 || need < e->spacing_needed) {
+            e->spacing_needed = need;
+            e->rule = why;
+        }
+        if (thick[m] > 0 && (e->thickness == 0 || thick[m] < e->thickness))
+            e->thickness = thick[m];
+        e->triangles += parts[m].ntri;
+        e->volume += pvol[m];
+    }
+    if (opt->spacing_rel != 0.0) {
+        if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel)) {
+            s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing_rel: %g must be > 0",
+                          opt->spacing_rel);
+            goto fail;
+        }
+        h = opt->spacing_rel * size;
+        snprintf(rule, sizeof rule, "given: --spacing %gr of the extent %g", opt->spacing_rel, size);
+    } else if (opt->spacing != 0.0) {
+        if (!(opt->spacing > 0) || !isfinite(opt->spacing)) {
+            s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing: %g must be a positive length",
+                          opt->spacing);
+            goto fail;
+        }
+        h = opt->spacing;
+        snprintf(rule, sizeof rule, "given: --spacing %g", opt->spacing);
+    } else {
+        /* One lattice for the scene: the finest spacing any mesh needs. (A
+         * spacing per mesh would need a volume per point in the passes and
+         * one binning grid per spacing.) */
+        const cls__points_mesh *fine = NULL;
+        for (size_t m = 0; m < tmp_names.nmesh; ++m)
+            if (!fine || table[m].spacing_needed < fine->spacing_needed)
+                fine = &table[m];
+        h = fine->spacing_needed;
+        if (!strcmp(fine->rule, "thinnest part"))
+            snprintf(rule, sizeof rule,
+                     "thinnest part of mesh '%s': %.4g thick / %.1f points across / quality %g",
+                     fine->name, fine->thickness, CLS_POINTS_ACROSS, quality);
+        else
+            snprintf(rule, sizeof rule,
+                     "mean free path: %.2f x 1/(sigma_e %.4g x D %.3g) / quality %g", CLS_SPACING_PER_MFP,
+                     sigma, dens, quality);
+        /* An optically thin cloud would get a spacing as large as itself. */
+        double cap = size / (CLS_EXTENT_POINTS * quality);
+        if (h > cap) {
+            h = cap;
+            snprintf(rule, sizeof rule, "extent: %.4g across / %.1f points across / quality %g",
+                     size, CLS_EXTENT_POINTS, quality);
+        }
+        /* The pair budget, at the solve's default eps (0.05) and base density. */
+        double pair_budget = opt->pair_budget > 0 ? opt->pair_budget : CLS_PAIR_BUDGET;
+        double rc = -log(0.05) / (sigma * dens), pairs = pairs_estimate(volume, h, rc);
+        if (pairs > pair_budget) {
+            double want = h, thin = 0;
+            for (size_t m = 0; m < nparts; ++m)
+                if (thick[m] > 0 && (thin == 0 || thick[m] < thin))
+                    thin = thick[m];
+            double hb = h * pow(pairs / pair_budget, 1.0 / 6.0);
+            if (thin > 0)
+                hb = fmin(hb, fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality)));
+            if (hb > want) {
+                h = hb;
+                snprintf(rule, sizeof rule,
+                         "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
+                         "%.3g pairs); thinnest part %.4g keeps >= %.1f points across / quality %g",
+                         pairs_estimate(volume, h, rc), want, pairs, thin, CLS_POINTS_MIN_ACROSS,
+                         quality);
+            }
+        }
+        if (volume / (h * h * h) > (double)budget) {
+            double want = h;
+            h = cbrt(volume / (double)budget);
+            snprintf(rule, sizeof rule,
+                     "point budget: %zu points in a volume of %.4g (the finer rules asked for %.4g)",
+                     budget, volume, want);
+        }
+    }
+    if (h > size) {
+        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                      "spacing: %g is larger than the cloud (%g across)", h, size);
+        goto fail;
+    }
+
+    lattice L;
+    L.h = h;
+    double nodes = 1;
+    /* A small irrational offset keeps lattice columns off mesh vertices and
+     * axis-aligned faces, where crossings would be ambiguous. */
+    const double jitter = 0.01734 * h;
+    for (int c = 0; c < 3; ++c) {
+        double ext = hi[c] - lo[c];
+        double n = ceil(ext / h) + 1;
+        nodes *= n;
+        L.n[c] = (int)fmin(n, 2e9);
+        L.x0[c] = -0.5 * (n - 1) * h + jitter * (c + 1);
+    }
+    if (nodes > 16.0 * (double)max_points || nodes > 2e9) {
+        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                      "spacing: %g gives a lattice of %.3g nodes for a cloud %g across "
+                      "(at most %zu points are allowed)",
+                      h, nodes, size, max_points);
+        goto fail;
+    }
+    size_t total = (size_t)nodes;
+    votes = malloc(total);
+    inside = calloc(total, 1);
+    if (!votes || !inside) {
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory", total);
+        goto fail;
+    }
+    /* Each mesh is filled on its own (within its bounding box) and the union
+     * taken; a point belongs to the first mesh that holds it. */
+    size_t n = 0;
+    for (size_t m = 0; m < nparts && s == CLS_OK; ++m) {
+        const tri_set *ts = &parts[m];
+        if (ts->ntri == 0)
+            continue;
+        int box[6] = {INT32_MAX, -1, INT32_MAX, -1, INT32_MAX, -1};
+        for (size_t q = 0; q < 3 * ts->ntri; ++q)
+            for (int c = 0; c < 3; ++c) {
+                double u = (ts->tri[3 * q + c] - ctr[c] - L.x0[c]) / h;
+                int i0 = (int)fmax(floor(u) - 1, 0), i1 = (int)fmin(ceil(u) + 1, L.n[c] - 1);
+                if (i0 < box[2 * c]) box[2 * c] = i0;
+                if (i1 > box[2 * c + 1]) box[2 * c + 1] = i1;
+            }
+        memset(votes, 0, total);
+        for (int a = 0; a < 3 && s == CLS_OK; ++a)
+            s = vote_axis(ts, ctr, &L, a, votes);
+        if (s != CLS_OK)
+            break;
+        settle_disputed(ts, ctr, &L, votes, box);
+        for (int k = box[4]; k <= box[5]; ++k)
+            for (int j = box[2]; j <= box[3]; ++j)
+                for (int i = box[0]; i <= box[1]; ++i) {
+                    size_t id = lat_index(&L, i, j, k);
+                    if (votes[id] && !inside[id]) {
+                        inside[id] = 1;
+                        ppoints[m]++;
+                        n++;
+                    }
+                }
+    }
+    free(votes);
+    votes = NULL;
+    if (s != CLS_OK)
+        goto fail;
+    if (n == 0) {
+        s = cls__fail(CLS_ERROR_EMPTY_SCENE,
+                      "no lattice point lies inside the cloud meshes at spacing %g (a "
+                      "flat, open or degenerate mesh, or a spacing too coarse)",
+                      h);
+        goto fail;
+    }
+    if (n > max_points) {
+        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                      "spacing: %g gives %zu points, more than the limit of %zu", h, n,
+                      max_points);
+        goto fail;
+    }
+    if (edge > 0) {
+        dist = malloc(total * sizeof *dist);
+        if (!dist) {
+            s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "soft edges: out of host memory");
+            goto fail;
+        }
+        chamfer(&L, inside, dist);
+    }
+    cls_points *pts;
+    s = cls__points_alloc(n, &pts);
+    if (s != CLS_OK)
+        goto fail;
+    memcpy(pts->origin, ctr, sizeof ctr);
+    pts->spacing = h;
+    size_t m = 0;
+    for (int k = 0; k < L.n[2]; ++k)
+        for (int j = 0; j < L.n[1]; ++j)
+            for (int i = 0; i < L.n[0]; ++i) {
+                size_t id = lat_index(&L, i, j, k);
+                if (!inside[id])
+                    continue;
+                double x = L.x0[0] + i * h, y = L.x0[1] + j * h, z = L.x0[2] + k * h;
+                double d = dens;
+                if (noise > 0)
+                    d *= (1.0 - noise) + noise * fbm01(x / nscale, y / nscale, z / nscale, opt->seed);
+                if (dist) {
+                    /* the surface lies about half a spacing beyond the last node */
+                    double t = (dist[id] - 0.5) * h / edge;
+                    t = t < 0 ? 0 : t > 1 ? 1 : t;
+                    d *= t * t * (3 - 2 * t);
+                }
+                pts->p[3 * m] = (float)x;
+                pts->p[3 * m + 1] = (float)y;
+                pts->p[3 * m + 2] = (float)z;
+                pts->d[m] = (float)d;
+                pts->r[m] = 1.0f;
+                m++;
+            }
+    /* The mesh table: points per name. */
+    for (size_t q = 0; q < nparts; ++q)
+        mesh_entry(&tmp_names, scene->nmesh && scene->mesh[q].name ? scene->mesh[q].name : "mesh")
+            ->points += ppoints[q];
+    pts->mesh = table;
+    pts->nmesh = tmp_names.nmesh;
+    table = NULL;
+    memcpy(pts->spacing_rule, rule, sizeof rule);
+    pts->quality = quality;
+    pts->plan_sigma_e = sigma;
+    pts->planned_points = volume / (h * h * h);
+    *out = pts;
+fail:
+    free(parts);
+    free(thick);
+    free(pvol);
+    free(ppoints);
+    free(table);
+    free(votes);
+    free(inside);
+    free(dist);
+    return s;
+}

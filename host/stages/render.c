@@ -1,0 +1,423 @@
+/* Stage 3 (§5): resample the solved points onto the render grid and ray-march
+ * the camera rays, or hand the grid to the path tracer or the density export.
+ * cls_render reads as its steps: check the options, resolve the view (camera,
+ * sun, sky, medium, phase), build the render grid, then march. */
+#include "stages/stages.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static double dot3(const double a[3], const double b[3])
+{
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+static void cross3(const double a[3], const double b[3], double o[3])
+{
+    o[0] = a[1] * b[2] - a[2] * b[1];
+    o[1] = a[2] * b[0] - a[0] * b[2];
+    o[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+static int normalize3(double v[3])
+{
+    double l = sqrt(dot3(v, v));
+    if (!(l > 1e-300) || !isfinite(l))
+        return 0;
+    v[0] /= l; v[1] /= l; v[2] /= l;
+    return 1;
+}
+
+/* A front view slightly from above that frames the points' bounding sphere. */
+static void default_camera(const cls_points *pts, cls_camera *cam)
+{
+    double lo[3], hi[3], r = 0;
+    cls__points_bounds(pts, lo, hi);
+    for (int c = 0; c < 3; ++c) {
+        double e = 0.5 * (hi[c] - lo[c]);
+        r += e * e;
+        cam->target[c] = pts->origin[c] + 0.5 * (lo[c] + hi[c]);
+    }
+    r = sqrt(r) + pts->spacing;
+    cam->yfov_deg = 40.0;
+    double dist = r / sin(0.5 * cam->yfov_deg * M_PI / 180.0) * 1.05;
+    double dir[3] = {0.0, 0.18, 1.0};
+    normalize3(dir);
+    for (int c = 0; c < 3; ++c)
+        cam->eye[c] = cam->target[c] + dist * dir[c];
+    cam->up[0] = 0; cam->up[1] = 1; cam->up[2] = 0;
+}
+
+/* Everything a render resolved before it touches the device. */
+typedef struct render_plan {
+    cls__render_setup su;     /* camera, sun, sky, medium, size, phase */
+    cls_march_params mp;      /* the same in the kernels' local frame */
+    const float *table;       /* phase table (NULL: the analytic HG path) */
+} render_plan;
+
+/* The device side of a render: inputs, the grid, and the march's outputs. */
+typedef struct render_bufs {
+    cls__buf pos, ci, cd, lr, tab, fb, steps;
+    cls__volume vol;
+} render_bufs;
+
+static void release_bufs(cls_context *ctx, render_bufs *b)
+{
+    cls__buf *bl[] = {&b->pos, &b->ci, &b->cd, &b->lr, &b->tab, &b->fb, &b->steps};
+    for (size_t i = 0; i < sizeof bl / sizeof bl[0]; ++i)
+        cls__buf_release(ctx, bl[i]);
+    cls__volume_release(ctx, &b->vol);
+}
+
+/* A given camera: eye and target apart, finite, and a field of view in (0, 179). */
+static cls_status check_camera(const cls_camera *cam)
+{
+    double fwd[3];
+    for (int c = 0; c < 3; ++c)
+        fwd[c] = cam->target[c] - cam->eye[c];
+    if (!normalize3(fwd) || !(cam->yfov_deg > 0 && cam->yfov_deg < 179) ||
+        !isfinite(cam->eye[0] + cam->eye[1] + cam->eye[2]))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "camera: eye and target must differ and the field of view lie in "
+                         "(0, 179) degrees");
+    return CLS_OK;
+}
+
+/* The sun's colour times its intensity (white without sun_set) and the sky
+ * (its default, or none), checked. */
+static cls_status light_of(const cls_render_options *o, double sun_rgb[3], double sky[3])
+{
+    sun_rgb[0] = sun_rgb[1] = sun_rgb[2] = 1;
+    if (o->sun_set) {
+        for (int c = 0; c < 3; ++c)
+            sun_rgb[c] = o->sun.color[c] * (o->sun.intensity == 0 ? 1.0 : o->sun.intensity);
+        if (!(sun_rgb[0] >= 0 && sun_rgb[1] >= 0 && sun_rgb[2] >= 0) || !cls__finite3(sun_rgb))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                             "sun.color: (%g, %g, %g) times the intensity must be finite and "
+                             "non-negative",
+                             sun_rgb[0], sun_rgb[1], sun_rgb[2]);
+    }
+    const double sky_default[3] = {0.035, 0.05, 0.08};
+    memcpy(sky, sky_default, sizeof sky_default);
+    if (o->no_sky)
+        sky[0] = sky[1] = sky[2] = 0;
+    else if (o->sky[0] != 0 || o->sky[1] != 0 || o->sky[2] != 0)
+        memcpy(sky, o->sky, sizeof o->sky);
+    if (!(sky[0] >= 0 && sky[1] >= 0 && sky[2] >= 0) || !cls__finite3(sky))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "sky: must be finite and non-negative");
+    return CLS_OK;
+}
+
+cls_status cls_render_check_options(const cls_render_options *opt)
+{
+    static const cls_render_options defaults;
+    const cls_render_options *o = opt ? opt : &defaults;
+    int w = o->width ? o->width : CLS_DEFAULT_WIDTH;
+    int h = o->height ? o->height : CLS_DEFAULT_HEIGHT;
+    if (w <= 0 || h <= 0 || w > 16384 || h > 16384)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "width x height: %dx%d is not a resolution between 1x1 and 16384x16384",
+                         w, h);
+    if (o->method != CLS_METHOD_POINTS && o->method != CLS_METHOD_PATHTRACE)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "method: %d is not points (%d) or pathtrace (%d)",
+                         o->method, CLS_METHOD_POINTS, CLS_METHOD_PATHTRACE);
+    if (o->method == CLS_METHOD_PATHTRACE) {
+        cls_status s = cls__pathtrace_check(o);
+        if (s != CLS_OK)
+            return s;
+    }
+    double step = o->step == 0.0 ? 0.5 : o->step;
+    if (!(step > 0.0 && step <= 100.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "step: %g must lie in (0, 100]", step);
+    double mie_scale = o->mie_scale == 0.0 ? 1.0 : o->mie_scale;
+    double iso_scale = o->iso_scale == 0.0 ? 1.0 : o->iso_scale;
+    if (!(mie_scale >= 0 && isfinite(mie_scale)))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "mie_scale: %g must be finite and >= 0",
+                         mie_scale);
+    if (!(iso_scale >= 0 && isfinite(iso_scale)))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "iso_scale: %g must be finite and >= 0",
+                         iso_scale);
+    double sun_rgb[3], sky[3];
+    cls_status s = light_of(o, sun_rgb, sky);
+    if (s == CLS_OK && o->camera_set)
+        s = check_camera(&o->camera);
+    return s;
+}
+
+/* The arguments, the options, and points fit for the request. */
+static cls_status check_request(const cls_context *ctx, const cls_points *pts,
+                                const cls_render_options *o, int export, int *w, int *h)
+{
+    if (!ctx->k[CLS_K_MARCH])
+        return cls__fail(CLS_ERROR_BUILD_PROGRAM, "cls_render: the context's kernels did not build");
+    /* The path tracer's settings do not matter to the export. */
+    cls_render_options checked = *o;
+    if (export)
+        checked.method = CLS_METHOD_POINTS;
+    cls_status s = cls_render_check_options(&checked);
+    if (s != CLS_OK)
+        return s;
+    *w = o->width ? o->width : CLS_DEFAULT_WIDTH;
+    *h = o->height ? o->height : CLS_DEFAULT_HEIGHT;
+    /* The path tracer and the export need only the positions and densities. */
+    if (!pts->solved && o->method == CLS_METHOD_POINTS && !export)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_render: the points have not been solved");
+    if (pts->n == 0)
+        return cls__fail(CLS_ERROR_EMPTY_SCENE, "cls_render: the point set is empty");
+    return CLS_OK;
+}
+
+/* The camera's frame in the cloud's local frame: positions are relative to
+ * the cloud's centre, which keeps float precision for far-away clouds. */
+static cls_status view_camera(const cls_points *pts, const cls_render_options *o,
+                              render_plan *p)
+{
+    cls_camera cam;
+    if (o->camera_set)
+        cam = o->camera;
+    else
+        default_camera(pts, &cam);
+    cls_status s = check_camera(&cam);
+    if (s != CLS_OK)
+        return s;
+    double fwd[3], right[3], up[3];
+    for (int c = 0; c < 3; ++c)
+        fwd[c] = cam.target[c] - cam.eye[c];
+    normalize3(fwd);
+    double upv[3] = {cam.up[0], cam.up[1], cam.up[2]};
+    if (!normalize3(upv)) {
+        upv[0] = 0; upv[1] = 1; upv[2] = 0;
+    }
+    cross3(fwd, upv, right);
+    if (!normalize3(right)) { /* looking along up: pick another up */
+        double alt[3] = {1, 0, 0};
+        cross3(fwd, alt, right);
+        normalize3(right);
+    }
+    cross3(right, fwd, up);
+    int w = p->su.width, hgt = p->su.height;
+    double th = tan(0.5 * cam.yfov_deg * M_PI / 180.0), aspect = (double)w / hgt;
+    cls_march_params *mp = &p->mp;
+    mp->ex = (float)(cam.eye[0] - pts->origin[0]);
+    mp->ey = (float)(cam.eye[1] - pts->origin[1]);
+    mp->ez = (float)(cam.eye[2] - pts->origin[2]);
+    mp->rx = (float)(right[0] * th * aspect); mp->ry = (float)(right[1] * th * aspect);
+    mp->rz = (float)(right[2] * th * aspect);
+    mp->ux = (float)(up[0] * th); mp->uy = (float)(up[1] * th); mp->uz = (float)(up[2] * th);
+    mp->fx = (float)fwd[0]; mp->fy = (float)fwd[1]; mp->fz = (float)fwd[2];
+    mp->width = w;
+    mp->height = hgt;
+    p->su.cam = cam;
+    return CLS_OK;
+}
+
+/* The medium (the solve's, or for unsolved points the options'), the sun's
+ * colour and the sky. */
+static cls_status view_light(const cls_points *pts, const cls_render_options *o, render_plan *p)
+{
+    cls__render_setup *su = &p->su;
+    su->sigma_e = pts->sigma_e;
+    memcpy(su->sun_dir, pts->sun_dir, sizeof su->sun_dir);
+    if (!pts->solved) {
+        cls_status s = cls__medium(pts, o->medium, &su->sigma_e, su->sun_dir);
+        if (s != CLS_OK)
+            return s;
+    }
+    double *sun_rgb = su->sun_rgb, *sky = su->sky;
+    cls_status s = light_of(o, sun_rgb, sky);
+    if (s != CLS_OK)
+        return s;
+
+    cls_march_params *mp = &p->mp;
+    mp->sx = (float)su->sun_dir[0]; mp->sy = (float)su->sun_dir[1]; mp->sz = (float)su->sun_dir[2];
+    mp->sun_r = (float)sun_rgb[0]; mp->sun_g = (float)sun_rgb[1]; mp->sun_b = (float)sun_rgb[2];
+    mp->sky_r = (float)sky[0]; mp->sky_g = (float)sky[1]; mp->sky_b = (float)sky[2];
+    mp->sigma_e = (float)su->sigma_e;
+    mp->step = (float)((o->step == 0.0 ? 0.5 : o->step) * pts->spacing);
+    mp->mie_scale = (float)(o->mie_scale == 0.0 ? 1.0 : o->mie_scale);
+    /* Most gathered light comes from within a mean free path: the point
+     * volume (radius a) seen from there sets the spread of its direction. */
+    mp->scatter_cone = (float)atan2(cbrt(3.0 / (4.0 * M_PI)) * pts->spacing,
+                                    fmax(1.0 / su->sigma_e, pts->spacing));
+    mp->iso_scale = (float)(o->iso_scale == 0.0 ? 1.0 : o->iso_scale);
+    mp->resultant_cone = pts->iteration != CLS_ITER_THESIS;
+    return CLS_OK;
+}
+
+/* The solve's phase function unless the caller asks for another; the table
+ * when the kernels read it (the path tracer always does: NEE and the CDF). */
+static cls_status view_phase(cls_context *ctx, const cls_points *pts, const cls_render_options *o,
+                             render_plan *p)
+{
+    const cls_phase *phase = &o->phase;
+    if (o->phase.kind == CLS_PHASE_DEFAULT)
+        phase = pts->solved ? &pts->phase : o->medium ? &o->medium->phase : &o->phase;
+    p->su.phase = phase;
+    int eval = CLS_PHASE_EVAL_TABLE;
+    float hg_g = 0.0f;
+    p->table = NULL;
+    cls_status s = cls__context_phase_setup(ctx, phase, &p->table, &eval, &hg_g); /* checks g */
+    if (s == CLS_OK && o->method == CLS_METHOD_PATHTRACE && !p->table)
+        s = cls__context_phase_table(ctx, phase, &p->table);
+    p->mp.phase_eval = eval;
+    p->mp.hg_g = hg_g;
+    return s;
+}
+
+/* Uploads the points and resamples them onto the render grid. */
+static cls_status build_grid(cls_context *ctx, const cls_points *pts, const render_plan *p,
+                             render_bufs *b, cls_render_stats *rs)
+{
+    const int n = (int)pts->n;
+    double lo[3], hi[3];
+    cls__points_bounds(pts, lo, hi);
+    double t0 = cls__now();
+    float *tmp = malloc((size_t)n * 16);
+    cls_status s = tmp ? CLS_OK : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "render: out of host memory");
+    if (s == CLS_OK)
+        s = cls__upload_pos(ctx, pts, &b->pos);
+    if (s == CLS_OK) {
+        for (int i = 0; i < n; ++i) {
+            for (int c = 0; c < 3; ++c)
+                tmp[4 * i + c] = pts->ci[3 * i + c];
+            tmp[4 * i + 3] = 0;
+        }
+        s = cls__buf_create(ctx, &b->ci, (size_t)n * 16, tmp, "render: light Ci");
+    }
+    if (s == CLS_OK) {
+        for (int i = 0; i < n; ++i)
+            tmp[i] = pts->cd[3 * i + 1]; /* Cd is grey per unit white sun */
+        s = cls__buf_create(ctx, &b->cd, (size_t)n * 4, tmp, "render: direct light");
+    }
+    if (s == CLS_OK) {
+        for (int i = 0; i < n; ++i) {
+            for (int c = 0; c < 3; ++c)
+                tmp[4 * i + c] = pts->l[3 * i + c];
+            tmp[4 * i + 3] = pts->r[i];
+        }
+        s = cls__buf_create(ctx, &b->lr, (size_t)n * 16, tmp, "render: directions");
+    }
+    free(tmp);
+    if (s == CLS_OK)
+        s = cls__buf_create(ctx, &b->tab, CLS__PHASE_BUF_BYTES(p->table), p->table, "phase table");
+    if (s == CLS_OK)
+        s = cls__resample(ctx, &b->pos, &b->ci, &b->cd, &b->lr, n, pts->spacing, lo, hi, &b->vol);
+    rs->seconds_resample = cls__now() - t0;
+    if (s == CLS_OK) {
+        const cls_grid *g = &b->vol.nodes;
+        rs->grid_cells = (size_t)g->ncells * CLS_BRICK_NODES;
+        rs->bricks_occupied = (size_t)g->ncells;
+        rs->bricks_total = ceil(g->nx / (double)CLS_BRICK) * ceil(g->ny / (double)CLS_BRICK) *
+                           ceil(g->nz / (double)CLS_BRICK);
+    }
+    return s;
+}
+
+/* The march into img, with its per-pixel sample counts in the stats. */
+static cls_status march(cls_context *ctx, const render_plan *p, render_bufs *b, cls_image *img,
+                        cls_render_stats *rs)
+{
+    const size_t npx = (size_t)p->su.width * p->su.height;
+    const size_t fb_bytes = npx * CLS_CHANNELS * sizeof(float);
+    double t0 = cls__now();
+    cls_status s = cls__buf_create(ctx, &b->fb, fb_bytes, NULL, "framebuffer");
+    if (s == CLS_OK)
+        s = cls__buf_create(ctx, &b->steps, npx * 4, NULL, "march steps");
+    if (s == CLS_OK)
+        s = cls__enqueue_march(ctx, &b->vol, &b->tab, &p->mp, &b->fb, &b->steps);
+    if (s == CLS_OK)
+        s = cls__finish(ctx);
+    rs->seconds_march = cls__now() - t0;
+    uint32_t *steps = NULL;
+    if (s == CLS_OK && !(steps = malloc(npx * 4)))
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "render: out of host memory");
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &b->steps, steps, npx * 4);
+    if (s == CLS_OK) {
+        double total = 0;
+        for (size_t i = 0; i < npx; ++i) {
+            total += steps[i] & 0x7fffffffu;
+            rs->rays_marched += steps[i] >> 31;
+        }
+        rs->steps_per_pixel = total / (double)npx;
+    }
+    free(steps);
+    t0 = cls__now();
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &b->fb, img->px, fb_bytes);
+    rs->seconds_download = cls__now() - t0;
+    return s;
+}
+
+/* cls_render, and cls_export_density when export_path is set (out unused). */
+static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
+                              cls_image **out, cls_render_stats *stats, const char *export_path)
+{
+    cls__clear_error();
+    if (!ctx || !pts || (!out && !export_path))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_render: NULL argument");
+    if (out)
+        *out = NULL;
+    cls_render_options zero = {0};
+    const cls_render_options *o = opt ? opt : &zero;
+    render_plan p;
+    memset(&p, 0, sizeof p);
+    p.su.pts = pts;
+    cls_status s = check_request(ctx, pts, o, export_path != NULL, &p.su.width, &p.su.height);
+    if (s == CLS_OK)
+        s = view_light(pts, o, &p);
+    if (s == CLS_OK)
+        s = view_camera(pts, o, &p);
+    cls_image *img = NULL;
+    if (s == CLS_OK && !export_path)
+        s = cls_image_create(p.su.width, p.su.height, &img);
+    if (s == CLS_OK)
+        s = view_phase(ctx, pts, o, &p);
+    if (s != CLS_OK) {
+        cls_image_destroy(img);
+        return s;
+    }
+
+    cls_render_stats rs;
+    memset(&rs, 0, sizeof rs);
+    rs.width = p.su.width;
+    rs.height = p.su.height;
+    ctx->bytes_peak = ctx->bytes_live;
+    render_bufs b;
+    memset(&b, 0, sizeof b);
+    s = build_grid(ctx, pts, &p, &b, &rs);
+    if (s == CLS_OK && export_path)
+        s = cls__export_density_write(ctx, &b.vol, &p.su, export_path);
+    else if (s == CLS_OK && o->method == CLS_METHOD_PATHTRACE)
+        s = cls__pathtrace(ctx, &b.vol, &b.tab, p.table, &p.su, &p.mp, o, img->px, &rs);
+    else if (s == CLS_OK)
+        s = march(ctx, &p, &b, img, &rs);
+    rs.device_bytes = ctx->bytes_peak;
+    release_bufs(ctx, &b);
+    if (s != CLS_OK) {
+        cls_image_destroy(img);
+        return s;
+    }
+    if (stats)
+        *stats = rs;
+    if (out)
+        *out = img;
+    return CLS_OK;
+}
+
+cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
+                      cls_image **out, cls_render_stats *stats)
+{
+    return render_impl(ctx, pts, opt, out, stats, NULL);
+}
+
+cls_status cls_export_density(cls_context *ctx, const cls_points *pts,
+                              const cls_render_options *opt, const char *path)
+{
+    if (!path || !*path) {
+        cls__clear_error();
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "export_density: no file name given");
+    }
+    return render_impl(ctx, pts, opt, NULL, NULL, path);
+}

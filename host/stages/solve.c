@@ -1,0 +1,392 @@
+/* Stage 2 (§4): direct light, binning, and the scattering passes. cls_solve
+ * reads as its steps: plan (options, medium, phase), upload, direct light,
+ * binning into cell order, the passes, and the download back into the
+ * caller's order. */
+#include "stages/stages.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Device buffers of one solve. Point data lives in cell order once binned
+ * (the q suffix); c[2] ping-pongs the orders of scattering by pass parity. */
+typedef struct solve_bufs {
+    cls__buf pos, posq, lr, lrq, ci, ciq, cd, c[2], lsum, lacc, pairs, table, zero4, sums;
+    cls__volume vol;
+    cls__bins bins;
+} solve_bufs;
+
+/* One solve in progress: what was planned, the buffers, and the stats. */
+typedef struct solve_run {
+    cls_context *ctx;
+    cls_points *pts;
+    const cls_solve_options *o;
+    int n, passes, automatic, k_cells;
+    double tol, rc, dmin, cell, sun[3];
+    char cutoff_why[200];
+    cls_pass_params pp;
+    cls_grid g;
+    const float *table;
+    float *host4;             /* n float4 of host scratch */
+    solve_bufs b;
+    cls_solve_stats st;
+} solve_run;
+
+static void release_all(cls_context *ctx, solve_bufs *b)
+{
+    cls__buf *list[] = {&b->pos, &b->posq, &b->lr, &b->lrq, &b->ci, &b->ciq, &b->cd,
+                        &b->c[0], &b->c[1], &b->lsum, &b->lacc, &b->pairs, &b->table, &b->zero4, &b->sums};
+    for (size_t i = 0; i < sizeof list / sizeof list[0]; ++i)
+        cls__buf_release(ctx, list[i]);
+    cls__volume_release(ctx, &b->vol);
+    cls__bins_release(ctx, &b->bins);
+}
+
+/* A device buffer of `bytes` bytes, zeroed. */
+static cls_status zeroed(cls_context *ctx, cls__buf *b, size_t bytes, const char *what)
+{
+    cls_status s = cls__buf_create(ctx, b, bytes, NULL, what);
+    return s == CLS_OK ? cls__buf_zero(ctx, b) : s;
+}
+
+/* The options that need no medium, and the pass count they imply. */
+static cls_status plan_passes(solve_run *r)
+{
+    const cls_solve_options *o = r->o;
+    if (o->cells_per_cutoff < 0 || o->cells_per_cutoff > 8)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cells_per_cutoff: %d must lie in 0..8",
+                         o->cells_per_cutoff);
+    if (o->passes < CLS_PASSES_NONE)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "passes: %d must be >= 0", o->passes);
+    if (r->pts->n == 0)
+        return cls__fail(CLS_ERROR_EMPTY_SCENE, "cls_solve: the point set is empty");
+    if (r->pts->n > (size_t)INT32_MAX / 4)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_solve: %zu points are too many",
+                         r->pts->n);
+    if (o->max_passes < 0 || o->max_passes > 100000)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "max_passes: %d must lie in 0..100000",
+                         o->max_passes);
+    r->tol = o->tolerance == 0.0 ? CLS_DEFAULT_TOLERANCE : o->tolerance;
+    if (!(r->tol > 0.0 && r->tol < 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "tolerance: %g must lie in (0, 1)",
+                         o->tolerance);
+    /* `orders` with no count given stops by itself (at most `passes` then) */
+    r->automatic = o->passes == 0 && o->iteration != CLS_ITER_THESIS;
+    r->passes = o->passes == 0 ? (r->automatic ? (o->max_passes ? o->max_passes : 64) : 8)
+                : o->passes == CLS_PASSES_NONE ? 0 : o->passes;
+    r->n = (int)r->pts->n;
+    return CLS_OK;
+}
+
+/* The medium (pass parameters, cutoff, sun) and how the kernels read the phase. */
+static cls_status plan_medium(solve_run *r)
+{
+    cls_status s = cls__solve_settings_why(r->pts, r->o, &r->pp, &r->rc, &r->dmin, r->cutoff_why,
+                                           sizeof r->cutoff_why);
+    if (s == CLS_OK)
+        s = cls__solve_sun(r->o, r->sun);
+    int eval;
+    float hg_g;
+    if (s == CLS_OK)
+        s = cls__context_phase_setup(r->ctx, &r->o->phase, &r->table, &eval, &hg_g);
+    if (s == CLS_OK) {
+        r->pp.phase_eval = eval;
+        r->pp.hg_g = hg_g;
+    }
+    return s;
+}
+
+/* Positions, the phase table, L = the sun with R = 1, and zeroed light. */
+static cls_status upload(solve_run *r)
+{
+    cls_context *ctx = r->ctx;
+    solve_bufs *b = &r->b;
+    const int n = r->n;
+    double t0 = cls__now();
+    r->host4 = malloc((size_t)n * 16);
+    cls_status s = r->host4 ? CLS_OK : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "solve: out of host memory");
+    if (s == CLS_OK)
+        s = cls__upload_pos(ctx, r->pts, &b->pos);
+    if (s == CLS_OK)
+        s = cls__buf_create(ctx, &b->table, CLS__PHASE_BUF_BYTES(r->table), r->table, "phase table");
+    if (s == CLS_OK) {
+        for (int i = 0; i < n; ++i) {
+            r->host4[4 * i] = (float)r->sun[0];
+            r->host4[4 * i + 1] = (float)r->sun[1];
+            r->host4[4 * i + 2] = (float)r->sun[2];
+            r->host4[4 * i + 3] = 1.0f; /* R starts at pure Mie */
+        }
+        s = cls__buf_create(ctx, &b->lr, (size_t)n * 16, r->host4, "light directions");
+    }
+    if (s == CLS_OK)
+        s = zeroed(ctx, &b->zero4, (size_t)n * 16, "zero light");
+    if (s == CLS_OK)
+        s = zeroed(ctx, &b->cd, (size_t)n * 4, "direct light");
+    if (s == CLS_OK)
+        s = cls__finish(ctx);
+    r->st.seconds_upload = cls__now() - t0;
+    return s;
+}
+
+/* Direct light: the density is resampled to the grid the render uses, and
+ * each point marches towards the sun through it. */
+static cls_status direct_light(solve_run *r)
+{
+    cls_context *ctx = r->ctx;
+    solve_bufs *b = &r->b;
+    const double h = r->pts->spacing;
+    double lo[3], hi[3];
+    cls__points_bounds(r->pts, lo, hi);
+    double t0 = cls__now();
+    cls_status s = cls__resample(ctx, &b->pos, &b->zero4, &b->cd, &b->lr, r->n, h, lo, hi, &b->vol);
+    cls_direct_params dp = {(float)r->sun[0], (float)r->sun[1], (float)r->sun[2], r->pp.sigma_e,
+                            (float)(0.5 * h), r->n};
+    if (s == CLS_OK)
+        s = cls__enqueue_direct(ctx, &b->pos, &dp, &b->vol, &b->cd);
+    if (s == CLS_OK)
+        s = cls__finish(ctx);
+    cls__volume_release(ctx, &b->vol);
+    r->st.seconds_direct = cls__now() - t0;
+    return s;
+}
+
+/* Binning for the passes: cells of r_c / k (never finer than the spacing),
+ * so a point's neighbours lie within k cells. k = 1 visits 27 cells (27 r_c^3
+ * of candidates for a 4.2 r_c^3 sphere); k = 2 visits the cells of a 5^3
+ * block that come within r_c (about 15 r_c^3) and gives 8 times more
+ * work-groups, which a GPU needs. The point data then moves into cell order,
+ * with the direct light as the first Ci. */
+static cls_status bin_points(solve_run *r)
+{
+    cls_context *ctx = r->ctx;
+    solve_bufs *b = &r->b;
+    const int n = r->n;
+    double lo[3], hi[3];
+    cls__points_bounds(r->pts, lo, hi);
+    double t0 = cls__now();
+    r->k_cells = r->o->cells_per_cutoff > 0 ? r->o->cells_per_cutoff : 2;
+    /* and at least 2.5 spacings (about 16 points a full cell): a work-group a
+     * cell with one point in it would leave most of its work-items idle */
+    r->cell = fmax(r->rc / r->k_cells, 2.5 * r->pts->spacing);
+    cls_status s = cls__grid_make(lo, hi, r->cell, &r->g);
+    r->pp.reach = (cls_int)ceil(r->rc / r->cell - 1e-6);
+    if (r->pp.reach < 1)
+        r->pp.reach = 1;
+    if (s == CLS_OK)
+        s = cls__bin(ctx, &b->pos, n, &r->g, &b->bins);
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &b->cd, r->pts->cd, (size_t)n * 4);
+    if (s == CLS_OK) {
+        for (int i = 0; i < n; ++i) {
+            r->host4[4 * i] = r->host4[4 * i + 1] = r->host4[4 * i + 2] = r->pts->cd[i];
+            r->host4[4 * i + 3] = 0.0f;
+        }
+        s = cls__buf_create(ctx, &b->ci, (size_t)n * 16, r->host4, "light Ci");
+    }
+    const cls__buf *order = &b->bins.order;
+    if (s == CLS_OK)
+        s = cls__enqueue_permute(ctx, &b->pos, order, n, &b->posq, "positions (cell order)");
+    if (s == CLS_OK)
+        s = cls__enqueue_permute(ctx, &b->lr, order, n, &b->lrq, "directions (cell order)");
+    if (s == CLS_OK)
+        s = cls__enqueue_permute(ctx, &b->ci, order, n, &b->ciq, "light Ci (cell order)");
+    /* `orders` starts its ping-pong from the direct light; `thesis` needs no copy */
+    if (s == CLS_OK && r->pp.mode == CLS_MODE_ORDERS)
+        s = cls__enqueue_permute(ctx, &b->ci, order, n, &b->c[0], "light order A");
+    if (s == CLS_OK)
+        s = cls__buf_create(ctx, &b->c[1], (size_t)n * 16, NULL, "light order B");
+    if (s == CLS_OK)
+        s = cls__buf_create(ctx, &b->lsum, (size_t)n * 16, NULL, "Lsum");
+    if (s == CLS_OK)
+        s = zeroed(ctx, &b->lacc, (size_t)n * 16, "Lsum over all orders");
+    if (s == CLS_OK)
+        s = cls__buf_create(ctx, &b->pairs, (size_t)n * 4, NULL, "pair counts");
+    if (s == CLS_OK)
+        s = cls__finish(ctx);
+    r->st.seconds_binning = cls__now() - t0;
+    return s;
+}
+
+/* The passes. `orders` ping-pongs the scattered light by pass parity: pass
+ * k scatters c[k & 1] (the previous order) into c[(k + 1) & 1]. `thesis`
+ * scatters all of Ci every pass into c[1]. Automatic `orders` stops when a
+ * pass adds less than the tolerance of the light. */
+static cls_status run_passes(solve_run *r)
+{
+    cls_context *ctx = r->ctx;
+    solve_bufs *b = &r->b;
+    const cls_solve_options *o = r->o;
+    cls_solve_stats *st = &r->st;
+    double t0 = cls__now();
+    double added = 0;
+    int stopped = 0;
+    cls_status s = CLS_OK;
+    for (int k = 0; k < r->passes && s == CLS_OK && !stopped; ++k) {
+        int orders = r->pp.mode == CLS_MODE_ORDERS;
+        cls__buf *src = orders ? &b->c[k & 1] : &b->ciq;
+        cls__buf *dst = orders ? &b->c[(k + 1) & 1] : &b->c[1];
+        s = cls__enqueue_scatter(ctx, &b->posq, &b->lrq, src, &b->bins, &r->pp, &b->table, dst,
+                                 &b->lsum, &b->pairs);
+        if (s == CLS_OK)
+            s = cls__enqueue_update(ctx, &b->ciq, dst, &b->lsum, &b->lrq, &b->lacc, r->n,
+                                    r->pp.mode, &b->sums);
+        double sum_add = 0, sum_all = 0;
+        if (s == CLS_OK)
+            s = cls__update_sums(ctx, r->n, &b->sums, &sum_add, &sum_all); /* also waits */
+        added = sum_all > 0 ? sum_add / sum_all : 0;
+        if (k < CLS_PASS_STATS)
+            st->added_fraction[k] = added;
+        st->passes_run = k + 1;
+        if (r->automatic && s == CLS_OK && added < r->tol)
+            stopped = 1;
+        if (s == CLS_OK && o->progress)
+            o->progress(o->progress_user, "scattering pass", k + 1, stopped ? k + 1 : r->passes);
+    }
+    if (!r->automatic)
+        snprintf(st->stop_reason, sizeof st->stop_reason,
+                 o->passes == CLS_PASSES_NONE ? "direct light only (no passes)"
+                 : o->passes > 0               ? "forced (a pass count was given)"
+                                               : "fixed count of 8 (thesis)");
+    else if (stopped)
+        snprintf(st->stop_reason, sizeof st->stop_reason, "tolerance %g reached: added %.3g",
+                 r->tol, added);
+    else
+        snprintf(st->stop_reason, sizeof st->stop_reason,
+                 "cap of %d passes (added %.3g > tolerance %g)", r->passes, added, r->tol);
+    st->tolerance = r->automatic ? r->tol : 0;
+    st->seconds_passes = cls__now() - t0;
+    return s;
+}
+
+/* `orders`: the render shades the sum of all orders, so its direction and
+ * ratio come from the direction sums over all passes (lr4 in cell order). */
+static cls_status direction_of_all_orders(solve_run *r, float *lr4)
+{
+    const int n = r->n;
+    float *acc = malloc((size_t)n * 16);
+    cls_status s = acc ? CLS_OK : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "solve: out of host memory");
+    if (s == CLS_OK)
+        s = cls__buf_read(r->ctx, &r->b.lacc, acc, (size_t)n * 16);
+    for (int k = 0; s == CLS_OK && k < n; ++k) {
+        const float *a = acc + 4 * k;
+        /* double: the sums of faint light can be ~1e-30 */
+        double len = sqrt((double)a[0] * a[0] + (double)a[1] * a[1] + (double)a[2] * a[2]);
+        if (len > 0 && a[3] > 0) {
+            for (int c = 0; c < 3; ++c)
+                lr4[4 * k + c] = (float)(a[c] / len);
+            lr4[4 * k + 3] = (float)fmin(len / a[3], 1.0);
+        }
+    }
+    free(acc);
+    return s;
+}
+
+/* Download in cell order and put back in the caller's order. */
+static cls_status download(solve_run *r)
+{
+    cls_context *ctx = r->ctx;
+    cls_points *pts = r->pts;
+    const int n = r->n;
+    double t0 = cls__now();
+    uint32_t *order = malloc((size_t)n * 4), *pairs = malloc((size_t)n * 4);
+    float *lr4 = malloc((size_t)n * 16), *host4 = r->host4;
+    cls_status s = order && pairs && lr4
+                       ? CLS_OK
+                       : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "solve: out of host memory");
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &r->b.bins.order, order, (size_t)n * 4);
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &r->b.ciq, host4, (size_t)n * 16);
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &r->b.lrq, lr4, (size_t)n * 16);
+    if (s == CLS_OK && r->pp.mode == CLS_MODE_ORDERS && r->passes > 0)
+        s = direction_of_all_orders(r, lr4);
+    if (s == CLS_OK && r->passes > 0)
+        s = cls__buf_read(ctx, &r->b.pairs, pairs, (size_t)n * 4);
+    if (s == CLS_OK) {
+        double total_pairs = 0;
+        for (int k = 0; k < n; ++k) {
+            uint32_t i = order[k];
+            float cdv = pts->cd[i];
+            for (int c = 0; c < 3; ++c) {
+                pts->ci[3 * i + c] = host4[4 * k + c];
+                pts->co[3 * i + c] = fmaxf(host4[4 * k + c] - cdv, 0.0f);
+                pts->l[3 * i + c] = lr4[4 * k + c];
+            }
+            pts->r[i] = lr4[4 * k + 3];
+            if (r->passes > 0)
+                total_pairs += pairs[k];
+        }
+        /* cd was read as one value a point: spread to rgb (right to left so
+         * the scalar at i is read before rgb slot 3i overwrites it). */
+        for (int i = n - 1; i >= 0; --i) {
+            float v = pts->cd[i];
+            pts->cd[3 * i] = pts->cd[3 * i + 1] = pts->cd[3 * i + 2] = v;
+        }
+        pts->solved = 1;
+        pts->sigma_e = r->pp.sigma_e;
+        pts->iteration = r->pp.mode == CLS_MODE_THESIS ? CLS_ITER_THESIS : CLS_ITER_ORDERS;
+        memcpy(pts->sun_dir, r->sun, sizeof r->sun);
+        cls__points_set_phase(pts, &r->o->phase);
+        r->st.interactions_per_pass = total_pairs;
+    }
+    r->st.seconds_download = cls__now() - t0;
+    free(order);
+    free(pairs);
+    free(lr4);
+    return s;
+}
+
+static void finish_stats(const solve_run *r, cls_solve_stats *out)
+{
+    cls_solve_stats st = r->st;
+    st.cells_occupied = (size_t)r->b.bins.grid.ncells;
+    st.points = r->pts->n;
+    st.cells = (size_t)r->g.nx * (size_t)r->g.ny * (size_t)r->g.nz;
+    st.cutoff_radius = r->rc;
+    st.cell_size = r->cell;
+    st.d_min = r->dmin;
+    snprintf(st.cutoff_rule, sizeof st.cutoff_rule, "%s; cell = max(r_c / %d, 2.5 h)",
+             r->cutoff_why, r->k_cells);
+    st.sigma_e = r->pp.sigma_e;
+    st.seconds_per_pass = st.passes_run ? st.seconds_passes / st.passes_run : 0;
+    st.device_bytes = r->ctx->bytes_peak;
+    *out = st;
+}
+
+cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options *opt,
+                     cls_solve_stats *stats)
+{
+    cls__clear_error();
+    if (!ctx || !pts)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_solve: NULL argument");
+    if (!ctx->k[CLS_K_MARCH])
+        return cls__fail(CLS_ERROR_BUILD_PROGRAM, "cls_solve: the context's kernels did not build");
+    static const cls_solve_options defaults;
+    solve_run r;
+    memset(&r, 0, sizeof r);
+    r.ctx = ctx;
+    r.pts = pts;
+    r.o = opt ? opt : &defaults;
+    cls_status s = plan_passes(&r);
+    if (s == CLS_OK)
+        s = plan_medium(&r);
+    if (s != CLS_OK)
+        return s;
+    ctx->bytes_peak = ctx->bytes_live;
+    s = upload(&r);
+    if (s == CLS_OK)
+        s = direct_light(&r);
+    if (s == CLS_OK)
+        s = bin_points(&r);
+    if (s == CLS_OK)
+        s = run_passes(&r);
+    if (s == CLS_OK)
+        s = download(&r);
+    if (s == CLS_OK && stats)
+        finish_stats(&r, stats);
+    free(r.host4);
+    release_all(ctx, &r.b);
+    return s;
+}

@@ -1,0 +1,184 @@
+/* The phase tables the kernels read (host/physics/phase.c, cls__phase_table)
+ * and the kernels' analytic HG path (kernels/phase.cl): every level of each
+ * table normalised under the kernels' interpolant (ref_table_integral), level
+ * 0 the function itself, each level's forward value the exact cone average,
+ * and the HG formula's cone average against the table's levels. */
+#include "testutil_kernels.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+
+/* Table `which` against its phase function (tu_phase_of). theta_max_deg:
+ * level 0 is compared with the function below this angle only (the Mie
+ * table's glory rings are narrower than some cones near 180). */
+static void check_phase_table(const char *label, int which, double theta_max_deg)
+{
+    const float *table = tu_phase_table(which);
+    const cls_phase phase = tu_phase_of(which), *ph = &phase;
+    tu_chk c;
+    tu_chk_init(&c, label);
+    for (int l = 0; l < CLS_PHASE_LEVELS; ++l) {
+        const float *row = table + (size_t)4 * CLS_PHASE_N * l;
+        for (int ch = 0; ch < 3; ++ch) {
+            char what[64];
+            snprintf(what, sizeof what, "normalisation of level %d channel %d", l, ch);
+            tu_chk_near(&c, what, (size_t)l, ref_table_integral(row, ch), 1.0, 1e-3, 0.0);
+        }
+    }
+    /* Level 0 (the sun's disc, 0.27 degrees) is the function itself away from
+     * the forward peak. */
+    const float *row0 = table;
+    for (int i = 0; i < CLS_PHASE_N; ++i) {
+        double theta = ref_table_theta(i);
+        if (theta <= 5.0 * REF_PI / 180.0 || theta > theta_max_deg * REF_PI / 180.0)
+            continue;
+        double v[3];
+        tu_assert_ok(cls_phase_eval(ph, theta, v));
+        for (int ch = 0; ch < 3; ++ch)
+            tu_chk_near(&c, "level 0 vs cls_phase_eval (theta > 5 deg)", (size_t)i,
+                        row0[4 * i + ch], v[ch], 0.0, 0.02);
+    }
+    /* Each level at theta = 0 is the average of the function over its cone:
+     * (integral of f sin over [0, alpha]) / (1 - cos alpha), here by the
+     * midpoint rule in x with theta = alpha x^2 (dense where a forward peak is).
+     * 10%: the host's 12 x 12 sample cone average is that good for a lobe as
+     * wide as HG 0.85's (6% low at the widest cone, 34 degrees); it must not
+     * be off by factors. */
+    for (int l = 0; l < CLS_PHASE_LEVELS; ++l) {
+        double alpha = (double)CLS_PHASE_CONE0 * ldexp(1.0, l), sum = 0;
+        enum { M = 20000 };
+        for (int k = 0; k < M; ++k) {
+            double x = (k + 0.5) / M, th = alpha * x * x, v[3];
+            tu_assert_ok(cls_phase_eval(ph, th, v));
+            sum += v[0] * sin(th) * 2.0 * alpha * x / M;
+        }
+        double want = sum / (1.0 - cos(alpha));
+        char what[96];
+        snprintf(what, sizeof what, "level %d (cone %.3g deg) at theta = 0 vs the exact cone average",
+                 l, alpha * 180.0 / REF_PI);
+        tu_chk_near(&c, what, (size_t)l, table[(size_t)4 * CLS_PHASE_N * l], want, 0.0, 0.10);
+    }
+    /* Wider cones are smoother: the forward maximum falls level by level. */
+    for (int l = 1; l < CLS_PHASE_LEVELS; ++l)
+        for (int ch = 0; ch < 3; ++ch) {
+            const float *prev = table + (size_t)4 * CLS_PHASE_N * (l - 1);
+            const float *cur = table + (size_t)4 * CLS_PHASE_N * l;
+            c.checked++;
+            if (!(cur[ch] < prev[ch] && cur[ch] < row0[ch]))
+                tu_chk_fail(&c,
+                            "level %d at theta = 0, channel %d: got %.9g, expected below level %d "
+                            "(%.9g) and level 0 (%.9g)",
+                            l, ch, cur[ch], l - 1, prev[ch], row0[ch]);
+        }
+    tu_chk_finish(&c);
+}
+
+static void test_phase_table_hg_normalised_and_smoothed(void **state)
+{
+    (void)state;
+    check_phase_table("phase table hg 0.85", TU_TAB_HG085, 180);
+}
+
+/* The analytic path's cone average (HG of g (1 + cos c) / 2, the exact first
+ * moment) against the table's cone-averaged levels, which integrate HG over
+ * each cap (host/physics/phase.c), at every table angle: the largest relative error
+ * and the fraction of the light the approximation puts in the wrong place
+ * (half the integral of |approx - table| over the sphere, from
+ * ref_table_integral's rule). A single HG keeps the first moment but attenuates
+ * the higher moments less than a cap does, so its forward peak is too high
+ * for cones comparable to the lobe's width (1 - g radians). The bounds are the
+ * measured values plus 10 %: a change of the formula or the table shows. */
+static void check_hg_formula_levels(double g, int which, const double max_rel[CLS_PHASE_LEVELS],
+                                    const double max_moved[CLS_PHASE_LEVELS])
+{
+    const float *table = tu_phase_table(which);
+    char label[64];
+    snprintf(label, sizeof label, "hg %.2f formula vs table levels", g);
+    tu_chk c;
+    tu_chk_init(&c, label);
+    float *diff = tu_xcalloc((size_t)CLS_PHASE_N, 16);
+    for (int l = 0; l < CLS_PHASE_LEVELS; ++l) {
+        const float *row = table + (size_t)4 * CLS_PHASE_N * l;
+        double cone = (double)CLS_PHASE_CONE0 * ldexp(1.0, l), worst = 0;
+        int at = 0;
+        for (int i = 0; i < CLS_PHASE_N; ++i) {
+            double v[3];
+            ref_phase_cone_hg(g, cos(ref_table_theta(i)), cone, v);
+            double rel = fabs(v[0] / row[4 * i] - 1.0);
+            if (rel > worst) {
+                worst = rel;
+                at = i;
+            }
+            diff[4 * i] = (float)fabs(v[0] - row[4 * i]);
+        }
+        double moved = 0.5 * ref_table_integral(diff, 0);
+        print_message("  %s: level %d (cone %.2f deg): max relative %.3e at %.2f deg, "
+                      "light moved %.3e\n",
+                      label, l, cone * 180.0 / REF_PI, worst, ref_table_theta(at) * 180.0 / REF_PI,
+                      moved);
+        tu_chk_near(&c, "max relative error", (size_t)l, worst, 0.0, max_rel[l], 0.0);
+        tu_chk_near(&c, "light moved", (size_t)l, moved, 0.0, max_moved[l], 0.0);
+    }
+    free(diff);
+    tu_chk_finish(&c);
+}
+
+static void test_hg_formula_cone_average_vs_table(void **state)
+{
+    (void)state;
+    /* Measured (PoCL and host agree: this is double arithmetic on the float
+     * table): the error grows as cone^2, about 6.3 cone^2 (g 0.7) and
+     * 25 cone^2 (g 0.85) relative at the forward peak, so it is within 1 % for
+     * cones up to 2.1 degrees (g 0.7) and 1.1 degrees (g 0.85); at the widest
+     * cone (34 degrees) the formula's peak is 1.9 (g 0.7) and 3.9 (g 0.85)
+     * times the cap average and moves 10 % and 24 % of the light. */
+    const double rel07[CLS_PHASE_LEVELS] = {1.1e-4, 4.4e-4, 1.8e-3, 7.0e-3,
+                                            2.8e-2, 0.106, 0.371, 0.959};
+    const double mov07[CLS_PHASE_LEVELS] = {1.2e-5, 4.7e-5, 1.9e-4, 7.4e-4,
+                                            2.9e-3, 1.13e-2, 3.96e-2, 0.106};
+    const double rel085[CLS_PHASE_LEVELS] = {6.1e-4, 2.5e-3, 9.7e-3, 3.9e-2,
+                                             0.150, 0.546, 1.66, 3.14};
+    const double mov085[CLS_PHASE_LEVELS] = {5.9e-5, 2.4e-4, 9.5e-4, 3.8e-3,
+                                             1.46e-2, 5.2e-2, 0.145, 0.260};
+    check_hg_formula_levels(0.7, TU_TAB_HG07, rel07, mov07);
+    check_hg_formula_levels(0.85, TU_TAB_HG085, rel085, mov085);
+}
+
+static void test_phase_table_default_draine_normalised_and_smoothed(void **state)
+{
+    (void)state;
+    check_phase_table("phase table hg+draine 20 um", TU_TAB_DEFAULT, 180);
+}
+
+/* The built-in Lorenz-Mie table: normalised at every level, level 0 the table
+ * itself up to 170 degrees (beyond, the sun's 0.27 degree disc averages the
+ * glory's rings, spaced about 1 degree, by a few percent). */
+static void test_phase_table_builtin_mie_normalised_and_smoothed(void **state)
+{
+    (void)state;
+    check_phase_table("phase table built-in Mie", TU_TAB_MIE, 170);
+}
+
+static void test_phase_table_isotropic_is_one(void **state)
+{
+    (void)state;
+    const float *t = tu_phase_table(TU_TAB_ISO);
+    for (size_t k = 0; k < (size_t)CLS_PHASE_LEVELS * CLS_PHASE_N; ++k)
+        for (int ch = 0; ch < 3; ++ch)
+            if (fabsf(t[4 * k + ch] - 1.0f) > 1e-6f)
+                fail_msg("isotropic table[%zu].%d: got %.9g, expected 1", k, ch, t[4 * k + ch]);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_phase_table_hg_normalised_and_smoothed),
+        cmocka_unit_test(test_phase_table_default_draine_normalised_and_smoothed),
+        cmocka_unit_test(test_hg_formula_cone_average_vs_table),
+        cmocka_unit_test(test_phase_table_builtin_mie_normalised_and_smoothed),
+        cmocka_unit_test(test_phase_table_isotropic_is_one),
+    };
+    return cmocka_run_group_tests_name("kernels: phase tables", tests, tu_kernel_setup,
+                                       tu_kernel_teardown);
+}

@@ -1,0 +1,232 @@
+/* kernels/scatter.cl: one scattering pass (cls__scatter_pass_host, the cells
+ * of the binning grid) against the O(n^2) brute force over every ordered pair
+ * (ref_scatter_point), in both modes and Lsum forms, with the table and the HG
+ * formula, and for cells of the cutoff, half and a third of it.
+ *
+ * The reference recomputes the kernel's maths in double from the same float
+ * inputs and the same float phase table, so the only differences are float
+ * rounding in the kernel; tolerances are absolute plus relative and say why
+ * they have the size they have. A pair exactly at the cutoff or at eps may go
+ * either way in float: the reference finds those and accepts either outcome
+ * there - only there. */
+#include "testutil_kernels.h"
+#include "device/device.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct scatter_case {
+    int n;
+    float *pos, *lr, *c;
+    double h, rc;
+    cls_pass_params pp;
+} scatter_case;
+
+/* A jittered lattice of spacing h (14 x 14 x 15) plus two points coincident
+ * with lattice points (the kernel's d = 0 branch), random D, L, R and light. */
+static void make_scatter_case(scatter_case *sc)
+{
+    enum { NX = 14, NY = 14, NZ = 15 };
+    const double h = 0.1;
+    int n = NX * NY * NZ + 2;
+    sc->n = n;
+    sc->h = h;
+    sc->pos = tu_xcalloc((size_t)n, 16);
+    sc->lr = tu_xcalloc((size_t)n, 16);
+    sc->c = tu_xcalloc((size_t)n, 16);
+    tu_lcg r = {0x5eed2024};
+    int k = 0;
+    for (int z = 0; z < NZ; ++z)
+        for (int y = 0; y < NY; ++y)
+            for (int x = 0; x < NX; ++x, ++k) {
+                const int ijk[3] = {x, y, z}, dims[3] = {NX, NY, NZ};
+                for (int a = 0; a < 3; ++a)
+                    sc->pos[4 * k + a] = (float)((ijk[a] - 0.5 * (dims[a] - 1)) * h +
+                                                 tu_lcg_range(&r, -0.3, 0.3) * h);
+            }
+    for (int a = 0; a < 3; ++a) {
+        sc->pos[4 * k + a] = sc->pos[4 * 100 + a];
+        sc->pos[4 * (k + 1) + a] = sc->pos[4 * 1500 + a];
+    }
+    for (int i = 0; i < n; ++i) {
+        sc->pos[4 * i + 3] = (float)tu_lcg_range(&r, 0.3, 1.0);
+        double l[3];
+        tu_lcg_dir(&r, l);
+        for (int a = 0; a < 3; ++a)
+            sc->lr[4 * i + a] = (float)l[a];
+        sc->lr[4 * i + 3] = (float)tu_lcg_unit(&r);
+        for (int a = 0; a < 3; ++a)
+            sc->c[4 * i + a] = (float)tu_lcg_range(&r, 0.0, 2.0);
+        sc->c[4 * i + 3] = 0.0f;
+    }
+    sc->lr[4 * 7 + 3] = 1.0f; /* pure Mie */
+    sc->lr[4 * 8 + 3] = 0.0f; /* pure isotropic */
+    /* The cutoff is 4 spacings (~270 neighbours); sigma_e makes Ad < eps cut
+     * dense pairs before the cutoff, so both rules matter. */
+    sc->rc = 4.0 * h;
+    memset(&sc->pp, 0, sizeof sc->pp);
+    double a = cbrt(3.0 / (4.0 * REF_PI)) * h;
+    sc->pp.sigma_e = 12.0f;
+    sc->pp.eps = 0.05f;
+    sc->pp.cutoff2 = (float)(sc->rc * sc->rc);
+    sc->pp.volume = (float)(h * h * h);
+    sc->pp.a = (float)a;
+    sc->pp.a2 = (float)(a * a);
+    sc->pp.n = n;
+}
+
+static void free_scatter_case(scatter_case *sc)
+{
+    free(sc->pos);
+    free(sc->lr);
+    free(sc->c);
+}
+
+/* The reference of every destination: Co (3n), Lsum (4n), pair counts and the
+ * bounds of the float error (n). */
+typedef struct scatter_ref {
+    double *co, *ls;
+    ref_scatter_bounds *b;
+    size_t borderline;
+} scatter_ref;
+
+static void ref_scatter(const scatter_case *sc, const cls_pass_params *pp, const float *table,
+                        scatter_ref *r)
+{
+    const int n = sc->n;
+    const ref_pass in = {n, sc->pos, sc->lr, sc->c, table, pp};
+    r->co = tu_xcalloc((size_t)n * 3, sizeof(double));
+    r->ls = tu_xcalloc((size_t)n * 4, sizeof(double));
+    r->b = tu_xcalloc((size_t)n, sizeof *r->b);
+    r->borderline = 0;
+    for (int i = 0; i < n; ++i) {
+        ref_scatter_point(&in, i, r->co + 3 * i, r->ls + 4 * i, &r->b[i]);
+        r->borderline += r->b[i].borderline;
+    }
+}
+
+static void free_scatter_ref(scatter_ref *r)
+{
+    free(r->co);
+    free(r->ls);
+    free(r->b);
+}
+
+/* Compares one kernel pass with the reference.
+ *
+ * Tolerances: Co and Lsum.w are sums of ~300 positive float terms; each term
+ * carries a few ulps from exp/sqrt/acos/log2 and the table interpolation, and
+ * float accumulation adds up to ~sqrt(m) ulps of the sum typically - 1e-4
+ * relative is 100x that. The direction sums (Lsum.xyz) cancel, so their error
+ * is relative to the sum of the magnitudes of their terms: 1e-5 of that
+ * (again ~10-100x the expected float error). Pairs that a float rounding can
+ * tip across the cutoff or eps add their own magnitude to the tolerance. */
+static void compare_scatter(const char *label, const scatter_case *sc, const cls_pass_params *pp,
+                            const scatter_ref *r, const float *co4, const float *ls4,
+                            const uint32_t *pairs)
+{
+    tu_chk c;
+    tu_chk_init(&c, label);
+    static const char *const cn[3] = {"Co.r", "Co.g", "Co.b"};
+    static const char *const ln[4] = {"Lsum.x", "Lsum.y", "Lsum.z", "Lsum.w"};
+    const int orders = pp->mode == CLS_MODE_ORDERS;
+    uint64_t total = 0;
+    for (int i = 0; i < sc->n; ++i) {
+        const ref_scatter_bounds *b = &r->b[i];
+        for (int ch = 0; ch < 3; ++ch)
+            tu_chk_near(&c, cn[ch], (size_t)i, co4[4 * i + ch], r->co[3 * i + ch],
+                        1e-6 * b->co_mag[ch] + b->slack_co[ch] + b->cond_co[ch] + 1e-30, 1e-4);
+        for (int ch = 0; ch < 3; ++ch)
+            tu_chk_near(&c, ln[ch], (size_t)i, ls4[4 * i + ch], r->ls[4 * i + ch],
+                        1e-5 * b->ls_mag + b->slack_ls[ch] + b->cond_ls[ch] + 1e-30, 1e-4);
+        if (orders)
+            tu_chk_near(&c, ln[3], (size_t)i, ls4[4 * i + 3], r->ls[4 * i + 3],
+                        b->slack_ls[3] + b->cond_ls[3] + 1e-30, 1e-4);
+        else if (ls4[4 * i + 3] != 0.0f)
+            tu_chk_fail(&c,
+                        "Lsum.w[%d]: got %.9g, expected exactly 0 (thesis mode has no weight sum)",
+                        i, ls4[4 * i + 3]);
+        c.checked++;
+        if (pairs[i] < b->pairs_lo || pairs[i] > b->pairs_hi)
+            tu_chk_fail(&c, "pairs[%d]: got %u, expected %u (%u with the borderline pairs)", i,
+                        pairs[i], b->pairs_lo, b->pairs_hi);
+        total += pairs[i];
+    }
+    print_message("  %s: %.1f pairs a point, %zu borderline pair(s)\n", label,
+                  (double)total / sc->n, r->borderline);
+    tu_chk_finish(&c);
+}
+
+static void run_scatter_mode(int mode)
+{
+    scatter_case sc;
+    make_scatter_case(&sc);
+    const int n = sc.n;
+    float *co4 = tu_xcalloc((size_t)n, 16), *ls4 = tu_xcalloc((size_t)n, 16);
+    uint32_t *pairs = tu_xcalloc((size_t)n, 4);
+    static const struct {
+        int table, eval;
+        const char *name;
+    } tabs[3] = {{TU_TAB_HG07, CLS_PHASE_EVAL_TABLE, "hg 0.7"},
+                 {TU_TAB_DEFAULT, CLS_PHASE_EVAL_TABLE, "hg+draine 20 um"},
+                 {TU_TAB_HG07, CLS_PHASE_EVAL_HG, "hg 0.7 formula"}};
+    /* Cells of the cutoff (27 cells), of half and of a third of it: reach 3
+     * also exercises the skip of cells whose nearest point is beyond r_c. */
+    static const int reaches[3] = {1, 2, 3};
+    for (int t = 0; t < 3; ++t) {
+        const float *table = tu_phase_table(tabs[t].table);
+        for (int form = 0; form < 2; ++form) {
+            cls_pass_params pp = sc.pp;
+            pp.mode = mode;
+            pp.phase_eval = tabs[t].eval;
+            pp.hg_g = tabs[t].eval == CLS_PHASE_EVAL_HG ? 0.7f : 0.0f;
+            pp.lsum_form = form == 0 ? CLS_LSUMF_ARRIVING : CLS_LSUMF_PRINTED;
+            scatter_ref ref;
+            ref_scatter(&sc, &pp, table, &ref);
+            for (int k = 0; k < 3; ++k) {
+                pp.reach = reaches[k];
+                double cell = sc.rc / reaches[k];
+                memset(co4, 0xff, (size_t)n * 16); /* NaN: every output must be written */
+                memset(ls4, 0xff, (size_t)n * 16);
+                memset(pairs, 0xff, (size_t)n * 4);
+                double secs = 0;
+                tu_assert_ok(cls__scatter_pass_host(tu_context(), n, sc.pos, sc.lr, sc.c, &pp, cell,
+                                                    table, co4, ls4, pairs, &secs));
+                char label[160];
+                snprintf(label, sizeof label, "scatter %s, lsum %s, %s, cell r_c/%d (reach %d)",
+                         mode == CLS_MODE_ORDERS ? "orders" : "thesis",
+                         form == 0 ? "arriving" : "printed", tabs[t].name, reaches[k], reaches[k]);
+                compare_scatter(label, &sc, &pp, &ref, co4, ls4, pairs);
+            }
+            free_scatter_ref(&ref);
+        }
+    }
+    free(co4);
+    free(ls4);
+    free(pairs);
+    free_scatter_case(&sc);
+}
+
+static void test_scatter_pass_matches_brute_force_thesis(void **state)
+{
+    (void)state;
+    run_scatter_mode(CLS_MODE_THESIS);
+}
+
+static void test_scatter_pass_matches_brute_force_orders(void **state)
+{
+    (void)state;
+    run_scatter_mode(CLS_MODE_ORDERS);
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_scatter_pass_matches_brute_force_thesis),
+        cmocka_unit_test(test_scatter_pass_matches_brute_force_orders),
+    };
+    return cmocka_run_group_tests_name("kernels: scattering pass", tests, tu_kernel_setup,
+                                       tu_kernel_teardown);
+}
