@@ -12,7 +12,7 @@ endif()
 option(CLS_BUILD_TESTS "Build the CMocka tests" ON)
 option(CLS_BUILD_TOOLS "Build the tools (benchmark)" ON)
 option(CLS_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer (tools/sanitize.sh)" OFF)
-option(CLS_FUZZ "Build the libFuzzer target fuzz_gltf (clang only; tools/fuzz.sh)" OFF)
+option(CLS_FUZZ "Build the libFuzzer targets fuzz_gltf, fuzz_ply, fuzz_csv (clang only; tools/fuzz.sh)" OFF)
 
 # What the build links, each from a Debian 12 package that tools/install-deps.sh
 # installs: OpenCL headers and ICD loader (opencl-headers, ocl-icd-opencl-dev;
@@ -97,16 +97,27 @@ if(CLS_SANITIZE OR CLS_FUZZ)
   endif()
   target_compile_options(clscatter PUBLIC $<BUILD_INTERFACE:${CLS_SAN_FLAGS}>)
   target_link_options(clscatter PUBLIC $<BUILD_INTERFACE:${CLS_SAN_FLAGS}>)
-  # The fuzz target's body as a plain program: replays files given on the command line.
-  add_executable(fuzz_gltf_replay tools/fuzz_gltf.c)
-  target_compile_definitions(fuzz_gltf_replay PRIVATE CLS_FUZZ_REPLAY_MAIN=1)
-  target_link_libraries(fuzz_gltf_replay PRIVATE clscatter)
-  if(CLS_FUZZ)
-    add_executable(fuzz_gltf tools/fuzz_gltf.c)
-    target_compile_options(fuzz_gltf PRIVATE -fsanitize=fuzzer)
-    target_link_options(fuzz_gltf PRIVATE -fsanitize=fuzzer)
-    target_link_libraries(fuzz_gltf PRIVATE clscatter)
-  endif()
+  # The fuzz targets (tools/fuzz_TARGET.c: the glTF adapter, the PLY reader, the
+  # phase-table CSV parser), and each one's body as a plain program,
+  # fuzz_TARGET_replay, that replays files given on the command line. fuzz_csv
+  # calls the library's private parser (host/io/io.h).
+  foreach(target gltf ply csv)
+    set(exes fuzz_${target}_replay)
+    if(CLS_FUZZ)
+      list(APPEND exes fuzz_${target})
+    endif()
+    foreach(exe IN LISTS exes)
+      add_executable(${exe} tools/fuzz_${target}.c)
+      target_include_directories(${exe} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host
+        ${CMAKE_CURRENT_SOURCE_DIR}/kernels)
+      target_link_libraries(${exe} PRIVATE clscatter)
+    endforeach()
+    target_compile_definitions(fuzz_${target}_replay PRIVATE CLS_FUZZ_REPLAY_MAIN=1)
+    if(CLS_FUZZ)
+      target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+      target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer)
+    endif()
+  endforeach()
 endif()
 
 # The command-line tool: a client of the public header only, like any other.

@@ -2,6 +2,7 @@
  * and runs one command. All printing happens here, never in the library. */
 #include "clscatter.h"
 #include "options.h"
+#include "outputs.h"
 #include "stats.h"
 
 #include <math.h>
@@ -11,6 +12,7 @@
 #include <string.h>
 #include <strings.h>
 #include <time.h>
+#include <unistd.h>
 
 static int g_quiet;
 
@@ -26,13 +28,6 @@ CLI_PRINTF(1, 2) static void say(const char *fmt, ...)
     va_end(ap);
 }
 
-static void progress(void *user, const char *stage, int done, int total)
-{
-    (void)user;
-    if (!g_quiet)
-        fprintf(stderr, "\rclscatter: %s %d/%d%s", stage, done, total, done == total ? "\n" : "");
-}
-
 static double now(void)
 {
     struct timespec t;
@@ -40,13 +35,59 @@ static double now(void)
     return t.tv_sec + 1e-9 * t.tv_nsec;
 }
 
+/* "1h02m", "3m05s", "12.3s" */
+static const char *duration(double s, char *buf, size_t cap)
+{
+    if (s >= 3600)
+        snprintf(buf, cap, "%dh%02dm", (int)(s / 3600), (int)(s / 60) % 60);
+    else if (s >= 60)
+        snprintf(buf, cap, "%dm%02ds", (int)(s / 60), (int)s % 60);
+    else
+        snprintf(buf, cap, "%.1fs", s);
+    return buf;
+}
+
+/* Progress of a long stage with its elapsed time and an estimate of the time
+ * left: one updating line on a terminal, plain lines at most every 5 s (and
+ * the last) when stderr is a file or a pipe. */
+static void progress(void *user, const char *stage, int done, int total)
+{
+    (void)user;
+    static const char *g_stage;
+    static double t_start, t_printed;
+    if (g_quiet)
+        return;
+    double t = now();
+    if (stage != g_stage || done == 0) {
+        g_stage = stage;
+        t_start = t;
+        t_printed = 0;
+    }
+    int tty = isatty(STDERR_FILENO), last = done >= total;
+    if (done == 0 || (!tty && !last && t - t_printed < 5.0 && t_printed > 0))
+        return;
+    t_printed = t;
+    char el[32], eta[32] = "";
+    double spent = t - t_start;
+    if (done > 0 && !last)
+        duration(spent / done * (total - done), eta, sizeof eta);
+    fprintf(stderr, "%sclscatter: %s %d/%d, %s%s%s%s", tty ? "\r" : "", stage, done, total,
+            duration(spent, el, sizeof el), eta[0] ? ", about " : "", eta, eta[0] ? " left" : "");
+    fputs(tty && !last ? "\033[K" : "\n", stderr);
+}
+
 /* A failed library call: its message, under the flag the user typed for the
  * field it names; `file` (may be NULL) first. Returns the exit status 1. */
+/* The outputs of the command being run, so that messages name them as typed. */
+static const cli_outputs *g_outputs;
+
 static int fail_in(const cli_args *a, const char *file, cls_status s)
 {
     char buf[4096];
-    fprintf(stderr, "clscatter: error: %s%s%s\n", file ? file : "", file ? ": " : "",
-            cli_error_text(a, cls_status_string(s), buf, sizeof buf));
+    cli_error_text(a, cls_status_string(s), buf, sizeof buf);
+    if (g_outputs)
+        cli_outputs_unstage(g_outputs, buf, sizeof buf);
+    fprintf(stderr, "clscatter: error: %s%s%s\n", file ? file : "", file ? ": " : "", buf);
     return 1;
 }
 
@@ -61,10 +102,21 @@ static int cmd_mie(const cli_args *a)
         return cli_usage_error("-o %s: a phase table is written as .csv", a->out);
     say("computing the Lorenz-Mie phase function (%s)",
         a->mie.radius_um > 0 ? "one radius" : "gamma distribution");
+    cli_outputs out = {0};
+    cli_inputs in = {0};
+    cli_outputs_add(&out, "-o", a->out, 0);
+    g_outputs = &out;
+    int rc = cli_outputs_prepare(&out, &in);
+    if (rc)
+        return rc;
     cls_mie_result r;
-    cls_status s = cls_mie_table_write(&a->mie, a->out, &r);
-    if (s != CLS_OK)
+    cls_status s = cls_mie_table_write(&a->mie, cli_output_stage(&out, 0), &r);
+    if (s != CLS_OK) {
+        cli_outputs_abort(&out);
         return fail_status(a, s);
+    }
+    if (cli_outputs_commit(&out))
+        return 1;
     for (int c = 0; c < 3; ++c)
         say("%c %.0f nm: m = %.4f + %.3gi, g = %.5f, Q_ext = %.4f, albedo = %.8f", "RGB"[c],
             r.wavelength_nm[c], r.m_re[c], r.m_im[c], r.g[c], r.q_ext[c], r.albedo[c]);
@@ -105,10 +157,13 @@ typedef struct run {
     cls_render_stats rs;
     int have_solve;
     double t_points, t_write;
+    cli_outputs out;          /* -o first, then the others (cli/outputs.h) */
+    int out_stats, out_density; /* their indices in out, -1 when not asked for */
 } run;
 
 static void run_free(run *r)
 {
+    cli_outputs_abort(&r->out); /* nothing once committed */
     cls_image_destroy(r->img);
     cls_points_destroy(r->pts);
     cls_scene_destroy(r->scene);
@@ -135,7 +190,7 @@ static cls_status load_scene(const cli_args *a, run *r)
     if (!a->scene)
         return cls_scene_add_default_cloud(r->scene);
     say("loading %s", a->scene);
-    cls_gltf_options g = {a->select};
+    cls_gltf_options g = {.select = a->select, .max_memory = a->max_memory};
     s = cls_scene_load_gltf(r->scene, a->scene, &g);
     if (s == CLS_OK)
         print_warnings(r->scene);
@@ -216,11 +271,33 @@ static int solve_points(cli_args *a, run *r)
     return 0;
 }
 
+/* The outputs of render or solve, checked against the inputs before any work. */
+static int plan_outputs(const cli_args *a, run *r)
+{
+    cli_inputs in = {0};
+    cli_inputs_add(&in, "", a->scene);
+    cli_inputs_add(&in, "--points", a->points);
+    const cls_phase *ph[] = {&a->sopt.phase, &a->ropt.phase};
+    for (int k = 0; k < 2; ++k)
+        if (ph[k]->kind == CLS_PHASE_TABLE)
+            cli_inputs_add(&in, "--phase table:", ph[k]->path);
+    cli_outputs_add(&r->out, "-o", a->out, 0);
+    r->out_stats = a->stats ? r->out.n : -1;
+    cli_outputs_add(&r->out, "--stats", a->stats, 0);
+    r->out_density = a->export_density ? r->out.n : -1;
+    cli_outputs_add(&r->out, "--export-density", a->export_density, 1);
+    g_outputs = &r->out;
+    return cli_outputs_prepare(&r->out, &in);
+}
+
 /* What render and solve share: the points, the device and, unless the
  * points were saved or the path tracer needs none, the solve. */
-static int prepare(cli_args *a, run *r, int solve)
+static int prepare(cli_args *a, run *r, int solve, int render)
 {
     int rc = make_points(a, r);
+    /* what the render will refuse of these points, refused before the solve */
+    if (!rc && render && cls_render_check_options(r->pts, &a->ropt) != CLS_OK)
+        rc = fail_status(a, CLS_ERROR_INVALID_ARGUMENT);
     if (!rc)
         rc = open_context(a, r);
     if (!rc && solve)
@@ -230,9 +307,9 @@ static int prepare(cli_args *a, run *r, int solve)
 
 static int write_stats(const cli_args *a, const run *r, int render)
 {
-    if (!a->stats)
+    if (r->out_stats < 0)
         return 0;
-    return cli_write_stats(a->stats, r->have_solve ? &r->ss : NULL, render ? &r->rs : NULL,
+    return cli_write_stats(cli_output_stage(&r->out, r->out_stats), r->have_solve ? &r->ss : NULL, render ? &r->rs : NULL,
                            cls_context_device_name(r->ctx), r->t_points, r->t_write, r->pts,
                            r->scene);
 }
@@ -257,11 +334,10 @@ static int render_image(cli_args *a, run *r)
     if (a->ropt.phase.kind == CLS_PHASE_DEFAULT)
         a->ropt.phase = a->sopt.phase;
     cls_status s;
-    if (a->export_density) {
-        s = cls_export_density(r->ctx, r->pts, &a->ropt, a->export_density);
+    if (r->out_density >= 0) {
+        s = cls_export_density(r->ctx, r->pts, &a->ropt, cli_output_stage(&r->out, r->out_density));
         if (s != CLS_OK)
             return fail_status(a, s);
-        say("wrote %s and %s.json", a->export_density, a->export_density);
     }
     int w = a->ropt.width ? a->ropt.width : CLS_DEFAULT_WIDTH;
     int h = a->ropt.height ? a->ropt.height : CLS_DEFAULT_HEIGHT;
@@ -270,11 +346,12 @@ static int render_image(cli_args *a, run *r)
             a->ropt.spp ? a->ropt.spp : 64);
     else
         say("rendering %dx%d", w, h);
+    a->ropt.progress = progress;
     s = cls_render(r->ctx, r->pts, &a->ropt, &r->img, &r->rs);
     if (s != CLS_OK)
         return fail_status(a, s);
     double t0 = now();
-    s = cls_image_write(r->img, a->out, &a->wopt);
+    s = cls_image_write(r->img, cli_output_stage(&r->out, 0), &a->wopt);
     r->t_write = now() - t0;
     return s == CLS_OK ? 0 : fail_status(a, s);
 }
@@ -291,19 +368,26 @@ static int cmd_render(cli_args *a)
         a->ropt.medium = &a->sopt;
     /* What the render and the image writer will refuse, refused before the solve. */
     set_render_sun(a);
-    cls_status s = cls_render_check_options(&a->ropt);
+    cls_status s = cls_render_check_options(NULL, &a->ropt);
     if (s == CLS_OK)
         s = cls_image_write_check(a->out, &a->wopt);
     if (s != CLS_OK)
         return fail_status(a, s);
     run r;
     memset(&r, 0, sizeof r);
-    int rc = prepare(a, &r, !a->points && !pathtrace);
+    int rc = plan_outputs(a, &r);
+    if (!rc)
+        rc = prepare(a, &r, !a->points && !pathtrace, 1);
     if (!rc)
         rc = render_image(a, &r);
+    if (!rc)
+        rc = write_stats(a, &r, 1);
+    if (!rc)
+        rc = cli_outputs_commit(&r.out);
     if (!rc) {
         say("wrote %s", a->out);
-        rc = write_stats(a, &r, 1);
+        if (a->export_density)
+            say("wrote %s and %s.json", a->export_density, a->export_density);
     }
     run_free(&r);
     return rc;
@@ -316,18 +400,22 @@ static int cmd_solve(cli_args *a)
         return cli_usage_error("-o %s: solved points are written as .ply", a->out);
     run r;
     memset(&r, 0, sizeof r);
-    int rc = prepare(a, &r, 1);
+    int rc = plan_outputs(a, &r);
+    if (!rc)
+        rc = prepare(a, &r, 1, 0);
     if (!rc) {
         double t0 = now();
-        cls_status s = cls_points_write_ply(r.pts, a->out);
+        cls_status s = cls_points_write_ply(r.pts, cli_output_stage(&r.out, 0));
         r.t_write = now() - t0;
         if (s != CLS_OK)
             rc = fail_status(a, s);
     }
-    if (!rc) {
-        say("wrote %s", a->out);
+    if (!rc)
         rc = write_stats(a, &r, 0);
-    }
+    if (!rc)
+        rc = cli_outputs_commit(&r.out);
+    if (!rc)
+        say("wrote %s", a->out);
     run_free(&r);
     return rc;
 }

@@ -85,6 +85,12 @@ static void set_sigma_e(cli_args *a, const value *v)
 
 static void set_seed(cli_args *a, const value *v) { a->popt.seed = (uint32_t)v->i; }
 
+static void set_max_memory(cli_args *a, const value *v)
+{
+    /* bytes, rounded up; more than size_t holds is no limit */
+    a->max_memory = v->d >= (double)SIZE_MAX ? SIZE_MAX : (size_t)ceil(v->d);
+}
+
 static void set_passes(cli_args *a, const value *v)
 {
     a->sopt.passes = v->i == 0 ? CLS_PASSES_NONE : v->i; /* 0: direct light only */
@@ -152,6 +158,11 @@ static const option k_options[] = {
      .off = AT(select), .fields = "select",
      .help = "comma-separated mesh or node names that are cloud (default: the\n"
              "meshes named *cloud* or with extras clscatter.cloud, else all)"},
+    {.flag = "--max-memory", .metavar = "BYTES", .type = V_NONNEG, .cmds = RS, .group = G_SCENE,
+     .set = set_max_memory, .zero = Z_ZERO, .fields = "max_memory",
+     .help = "most memory the scene file may take to load (default 2 GiB =\n"
+             "2147483648; e.g. 8e9): estimated from its JSON, before any\n"
+             "geometry is decoded"},
     {.flag = "--spacing", .metavar = "H", .type = V_LEN, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.spacing), .off_rel = AT(popt.spacing_rel), .zero = Z_ZERO,
      .fields = "spacing,spacing_rel",
@@ -227,22 +238,22 @@ static const option k_options[] = {
      .help = "linear sun colour (default scene light or 1,1,1)"},
     /* the library checks colour x intensity, as sun.color */
     {.flag = "--sun-intensity", .metavar = "I", .type = V_DOUBLE, .cmds = CLI_RENDER,
-     .group = G_RENDER, .off = AT(sun_intensity), .fields = "sun.intensity,sun.color",
-     .help = "multiplies the sun colour (default 1)"},
+     .group = G_RENDER, .off = AT(sun_intensity), .zero = Z_ZERO,
+     .fields = "sun.intensity,sun.color", .help = "multiplies the sun colour, > 0 (default 1)"},
     {.flag = "--sky", .metavar = "R,G,B", .type = V_VEC3, .cmds = CLI_RENDER, .group = G_RENDER,
      .set = set_sky, .fields = "sky",
-     .help = "ambient sky radiance (default 0.10,0.13,0.18; 0,0,0 = none)"},
+     .help = "ambient sky radiance (default 0.035,0.05,0.08; 0,0,0 = none)"},
     {.flag = "--no-sky", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.no_sky), .fields = "no_sky", .help = "no ambient sky light"},
     {.flag = "--step", .metavar = "S", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.step), .zero = Z_ZERO, .fields = "step",
      .help = "march step in spacings (default 0.5)"},
     {.flag = "--mie-scale", .metavar = "M", .type = V_DOUBLE, .cmds = CLI_RENDER,
-     .group = G_RENDER, .off = AT(ropt.mie_scale), .fields = "mie_scale",
-     .help = "scale of the Mie terms (default 1)"},
+     .group = G_RENDER, .off = AT(ropt.mie_scale), .zero = Z_ZERO, .fields = "mie_scale",
+     .help = "scale of the Mie terms, > 0 (default 1; the EXR keeps each term's layer)"},
     {.flag = "--iso-scale", .metavar = "A", .type = V_DOUBLE, .cmds = CLI_RENDER,
-     .group = G_RENDER, .off = AT(ropt.iso_scale), .fields = "iso_scale",
-     .help = "A_iso, scale of the isotropic term (default 1)"},
+     .group = G_RENDER, .off = AT(ropt.iso_scale), .zero = Z_ZERO, .fields = "iso_scale",
+     .help = "A_iso, scale of the isotropic term, > 0 (default 1)"},
     {.flag = "--exposure", .metavar = "E", .type = V_DOUBLE, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(wopt.exposure), .zero = Z_ZERO, .fields = "exposure",
      .help = "PNG tone map 1 - exp(-E x) (default 8)"},
@@ -539,6 +550,7 @@ static int reads_as_default(const option *o, const value *v)
     switch (o->type) {
     case V_INT: return v->i == 0;
     case V_DOUBLE:
+    case V_NONNEG:
     case V_LEN: return v->d == 0;
     case V_VEC3:
         if (o->zero == Z_ANY)
@@ -725,5 +737,21 @@ const char *cli_error_text(const cli_args *a, const char *fallback, char *buf, s
         snprintf(buf, cap, "%s%s", flag, msg + best);
     else
         snprintf(buf, cap, "%s", msg);
+    /* a field named in parentheses later in the message ("... (max_memory)") */
+    for (size_t i = 0; i < N_OPTIONS; ++i) {
+        const char *f = k_options[i].fields;
+        if (!f)
+            continue;
+        for (; *f; f += strcspn(f, ",") + (f[strcspn(f, ",")] == ',')) {
+            char pat[80];
+            snprintf(pat, sizeof pat, "(%.*s)", (int)strcspn(f, ","), f);
+            char *at = strstr(buf, pat);
+            if (!at || strlen(buf) - strlen(pat) + strlen(k_options[i].flag) + 2 >= cap)
+                continue;
+            char tail[4096];
+            snprintf(tail, sizeof tail, "%s", at + strlen(pat));
+            snprintf(at, cap - (size_t)(at - buf), "(%s)%s", k_options[i].flag, tail);
+        }
+    }
     return buf;
 }

@@ -34,6 +34,7 @@ typedef struct cli_args {
     int have_sun_color;       /* --sun-color given, or the scene's sun */
     double sun_intensity;
     double noise_scale_rel;   /* --noise-scale Xr: resolved once the scene is known */
+    size_t max_memory;        /* --max-memory: cls_gltf_options.max_memory (0: its default) */
     /* Per table entry: the spelling the user typed (e.g. "-o"), NULL if not given. */
     const char *typed[CLI_MAX_OPTIONS];
 } cli_args;

@@ -111,16 +111,14 @@ static void write_render_stats(FILE *f, const cls_render_stats *rs)
             rs->rays_marched, rs->steps_per_pixel, rs->paths, rs->scatter_events);
 }
 
-/* Writes the stats JSON through a temporary file. */
+/* Writes the stats JSON to path (a staged name: cli/outputs.c renames it). */
 int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_render_stats *rs,
                     const char *device, double seconds_points, double seconds_write,
                     const cls_points *pts, const cls_scene *scene)
 {
     double spacing = pts ? cls_points_spacing(pts) : 0;
     size_t triangles = scene ? cls_scene_triangle_count(scene) : 0;
-    char tmp[4096];
-    snprintf(tmp, sizeof tmp, "%s.tmp%ld", path, (long)getpid());
-    FILE *f = fopen(tmp, "w");
+    FILE *f = fopen(path, "w");
     if (!f) {
         fprintf(stderr, "clscatter: error: --stats %s: cannot write: %s\n", path, strerror(errno));
         return 1;
@@ -134,8 +132,8 @@ int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_rende
     if (rs)
         write_render_stats(f, rs);
     fprintf(f, "  \"seconds_write\": %.6f\n}\n", seconds_write);
-    if (fclose(f) != 0 || rename(tmp, path) != 0) {
-        remove(tmp);
+    if (ferror(f) | (fclose(f) != 0)) {
+        remove(path);
         fprintf(stderr, "clscatter: error: --stats %s: cannot write\n", path);
         return 1;
     }

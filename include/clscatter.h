@@ -103,7 +103,8 @@ typedef struct cls_camera {
 typedef struct cls_sun {
     double direction[3];      /* direction the light travels (from the sun towards the scene) */
     double color[3];          /* linear RGB */
-    double intensity;         /* multiplies color */
+    double intensity;         /* multiplies color; 0 reads as 1 ("not given"), so a
+                                 front end refuses a typed 0, as clscatter does */
 } cls_sun;
 
 typedef struct cls_gltf_options {
@@ -114,6 +115,11 @@ typedef struct cls_gltf_options {
      * mesh of the file is marked either way, every mesh is cloud. Meshes left
      * out are not decoded (no triangles kept): cls_scene_left_out() lists them. */
     const char *select;
+    /* Bytes the load may take, 0 = 2 GiB. Estimated from the JSON before any
+     * geometry is decoded (the file, the buffers read, the decoded accessors,
+     * and 144 bytes a world triangle, instances counted); a file past it is
+     * refused with CLS_ERROR_OUT_OF_MEMORY and the estimate in the message. */
+    size_t max_memory;
 } cls_gltf_options;
 
 cls_status cls_scene_create(cls_scene **out);
@@ -377,6 +383,15 @@ enum {
  * needs no solve. */
 enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
 
+/* The most samples a ray may take across the cloud's grid (cls_render_options.step). */
+#define CLS_MAX_RAY_SAMPLES 100000
+/* The largest sun colour x intensity and sky radiance a render takes: light per
+ * unit sun reaches 1e20 in `thesis` (CLS_LIGHT_MAX), phase values 1e5, and
+ * their product with the sun must stay inside float range (3.4e38). */
+#define CLS_MAX_RADIANCE 1e12
+/* The most scattering passes a solve may be asked for (cls_solve_options.passes). */
+#define CLS_MAX_PASSES 100000
+
 /* The image size a render gets when cls_render_options leaves it 0. */
 #define CLS_DEFAULT_WIDTH 640
 #define CLS_DEFAULT_HEIGHT 480
@@ -387,11 +402,13 @@ typedef struct cls_render_options {
     cls_camera camera;
     int sun_set;              /* 1: use sun colour/intensity; 0: scene sun, else white */
     cls_sun sun;
-    double sky[3];            /* ambient sky radiance; all zero = (0.10, 0.13, 0.18)  */
+    double sky[3];            /* ambient sky radiance; all zero = (0.035, 0.05, 0.08) */
     int no_sky;               /* 1: no ambient term                                   */
-    double step;              /* march step in units of the point spacing; 0 = 0.5    */
-    double mie_scale;         /* 0 = 1 */
-    double iso_scale;         /* A_iso; 0 = 1 */
+    double step;              /* march step in units of the point spacing; 0 = 0.5; a
+                                 ray takes at most CLS_MAX_RAY_SAMPLES of them across
+                                 the cloud (a smaller step is refused)               */
+    double mie_scale;         /* 0 = 1; >= 0 (the EXR keeps each term in its layer) */
+    double iso_scale;         /* A_iso; 0 = 1; >= 0                                   */
     cls_phase phase;          /* must match the solve's for a consistent image        */
     int method;               /* CLS_METHOD_POINTS (default) or CLS_METHOD_PATHTRACE  */
     /* PATHTRACE: the image is the mean of samples spp_offset .. spp_offset+spp-1
@@ -407,6 +424,10 @@ typedef struct cls_render_options {
      * options as cls_solve would use them (NULL = its defaults). Solved points
      * use their solve's sigma_e and sun direction. */
     const cls_solve_options *medium;
+    /* PATHTRACE: called as samples complete (may be NULL): stage name, samples
+     * per pixel done, total. */
+    void (*progress)(void *user, const char *stage, int done, int total);
+    void *progress_user;
 } cls_render_options;
 
 typedef struct cls_render_stats {
@@ -426,10 +447,11 @@ typedef struct cls_render_stats {
 
 cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,
                       cls_image **out, cls_render_stats *stats);
-/* The checks cls_render makes of opt that need no points (size, method, step,
- * scales, sun colour, sky, a given camera, the path tracer's settings), so that
- * a caller can refuse a bad request before a long solve. */
-cls_status cls_render_check_options(const cls_render_options *opt);
+/* The checks cls_render makes of opt (size, method, step, scales, sun colour,
+ * sky, a given camera, the path tracer's settings) and, when pts is not NULL,
+ * of opt for these points (the march's samples a ray), so that a caller can
+ * refuse a bad request before a long solve: pts need not be solved yet. */
+cls_status cls_render_check_options(const cls_points *pts, const cls_render_options *opt);
 
 /* Writes the node grid that cls_render samples (the same options) as raw
  * little-endian float32, one value a node, x fastest then y then z: the
@@ -464,6 +486,16 @@ cls_status cls_image_write(const cls_image *img, const char *path,
 /* The checks cls_image_write makes of path and opt before it has an image
  * (extension, exposure, background); writes nothing. */
 cls_status cls_image_write_check(const char *path, const cls_image_write_options *opt);
+
+/* Every file the library writes goes to a temporary name in the same folder,
+ * ".cls-<pid>-<name>" (a long name is shortened to fit 255 bytes), and is
+ * renamed over its path when complete, so a failed run leaves no half-written
+ * file. cls_temp_path gives that name for path (malloc'd; free it), so that a
+ * program can remove it on a signal; cls_temp_remove_stale removes the
+ * temporary files of processes that no longer exist from path's folder (a run
+ * killed by SIGKILL) and returns how many it removed. */
+char *cls_temp_path(const char *path);
+int cls_temp_remove_stale(const char *path);
 
 #ifdef __cplusplus
 }

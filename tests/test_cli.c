@@ -219,7 +219,7 @@ static void test_cli_bad_input_fails_clearly_without_output(void **state)
     expect_failure(args, 2, "--passes", out);
     snprintf(args, sizeof args, "render -o '%s' --spacing 5r --quiet", out);
     expect_failure(args, 1, "--spacing", out);
-    expect_failure("render -o /nonexistent-dir/x.png " FAST, 1, "/nonexistent-dir/x.png", NULL);
+    expect_failure("render -o /nonexistent-dir/x.png " FAST, 2, "/nonexistent-dir/x.png", NULL);
     snprintf(args, sizeof args, "render -o '%s' --frobnicate 1", out);
     expect_failure(args, 2, "--frobnicate", out);
     snprintf(args, sizeof args, "render -o '%s.tiff' " FAST, out);
@@ -237,7 +237,7 @@ static void test_cli_help_lists_every_option(void **state)
     (void)state;
     static const char *const want[] = {
         /* scene and points */
-        "--select", "--spacing", "--quality", "--pair-budget", "--density", "--noise",
+        "--select", "--max-memory", "--spacing", "--quality", "--pair-budget", "--density", "--noise",
         "--noise-scale", "--edge", "--seed",
         /* scattering */
         "--sigma-e", "--eps", "--passes", "--tolerance", "--iteration", "--lsum",

@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #define PI 3.14159265358979323846
 
@@ -929,8 +930,8 @@ static void test_warnings(void **state)
     assert_int_equal(cls_scene_camera(s, NULL), 0);
     char first[4096];
     snprintf(first, sizeof first, "%s", cls_scene_warnings(s));
-    if (!strstr(first, cam) || !strstr(first, "camera 0 has no yfov") || !strstr(first, "camera ignored") ||
-        strchr(first, '\n'))
+    if (!strstr(first, cam) || !strstr(first, "cameras[0].perspective.yfov = 0") ||
+        !strstr(first, "the default camera is used") || strchr(first, '\n'))
         fail_msg("warnings: %s", first);
     /* a second file's warnings are added on a line of their own */
     tu_assert_ok(cls_scene_load_gltf(s, pts_path, NULL));
@@ -947,6 +948,293 @@ static void test_warnings(void **state)
     cls_scene_destroy(s);
 }
 
+/* ---------------------------------------------------------------- the scene's camera and sun */
+
+/* A tetrahedron (node 0) and node 1 = `node` (a JSON object), the scene's cameras and
+ * lights given; returns the path (static). */
+static const char *camera_light_file(const char *name, const char *cameras, const char *lights,
+                                     const char *node)
+{
+    bin_t bin = {{0}, 0};
+    size_t po, io;
+    one_tetra(&bin, &po, &io);
+    char body[8192];
+    snprintf(body, sizeof body,
+             HEAD "\"extensionsUsed\":[\"KHR_lights_punctual\"],"
+             "\"extensions\":{\"KHR_lights_punctual\":{\"lights\":[%s]}},\"cameras\":[%s],"
+             "\"scenes\":[{\"nodes\":[0,1,2]}],\"nodes\":[{\"mesh\":0},%s,"
+             "{\"camera\":1,\"extensions\":{\"KHR_lights_punctual\":{\"light\":1}}}],"
+             "\"meshes\":[" TRI_MESH("tri") "]," TRI_VIEWS_ACCESSORS,
+             lights, cameras, node, po, io);
+    return write_gltf(name, body, &bin, GLB);
+}
+
+#define TWO_SUNS "{\"type\":\"directional\"},{\"type\":\"directional\"}"
+#define TWO_CAMERAS                                                                         \
+    "{\"type\":\"perspective\",\"perspective\":{\"yfov\":0.5}},"                           \
+    "{\"type\":\"perspective\",\"perspective\":{\"yfov\":0.6}}"
+
+/* Loads path: it must load, with one warning, holding path and every needle. */
+static void expect_one_warning(const char *path, cls_scene *s, const char *n1, const char *n2)
+{
+    cls_status st = cls_scene_load_gltf(s, path, NULL);
+    if (st != CLS_OK)
+        fail_msg("%s: got %s (%s), expected it to load", path, cls_status_string(st), cls_last_error());
+    const char *w = cls_scene_warnings(s);
+    if (!strstr(w, path) || !strstr(w, n1) || (n2 && !strstr(w, n2)) || strchr(w, '\n'))
+        fail_msg("%s: expected one warning with '%s' and '%s', got: %s", path, n1, n2 ? n2 : "", w);
+    assert_int_equal(cls_scene_triangle_count(s), 4);
+}
+
+/* A camera the renderer cannot take, or one glTF forbids, is not used: the load
+ * warns, naming the element, and the scene has no camera (the renderer's default
+ * frames the cloud). Camera 1 (a good one, on node 2) comes after the bad one and
+ * is not used either: the first camera the scene reaches decides. */
+static void test_bad_camera_warns(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *name, *perspective, *node, *needle;
+    } cases[] = {
+        {"fov-pi", "\"yfov\":3.1415926535897931", "{\"camera\":0}",
+         "cameras[0].perspective.yfov = 3.14159 (180 degrees) is not in (0, 179) degrees"},
+        {"fov-3.14159", "\"yfov\":3.14159", "{\"camera\":0}", "cameras[0].perspective.yfov = 3.14159"},
+        {"fov-1e39", "\"yfov\":1e39", "{\"camera\":0}", "cameras[0].perspective.yfov = 1e+39"},
+        {"fov-string", "\"yfov\":\"wide\"", "{\"camera\":0}", "cameras[0].perspective.yfov is a string"},
+        {"fov-none", "\"znear\":1", "{\"camera\":0}", "cameras[0].perspective.yfov is missing"},
+        {"aspect", "\"yfov\":0.8,\"aspectRatio\":-1.5", "{\"camera\":0}",
+         "cameras[0].perspective.aspectRatio = -1.5 is not positive"},
+        {"znear", "\"yfov\":0.8,\"znear\":0", "{\"camera\":0}", "cameras[0].perspective.znear = 0 is not positive"},
+        {"zfar", "\"yfov\":0.8,\"znear\":10,\"zfar\":5", "{\"camera\":0}",
+         "cameras[0].perspective.zfar = 5 is not more than znear = 10"},
+        {"no-forward", "\"yfov\":0.8", "{\"camera\":0,\"scale\":[1,1,0]}",
+         "nodes[1]: the world transform gives cameras[0] no forward direction"},
+        {"no-up", "\"yfov\":0.8", "{\"camera\":0,\"scale\":[1,0,1]}",
+         "nodes[1]: the world transform gives cameras[0] no up direction"},
+        {"far-eye", "\"yfov\":0.8", "{\"camera\":0,\"translation\":[0,5,1e20]}",
+         "nodes[1]: cameras[0] at (0, 5, 1e+20) is too far from the origin to aim from"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        char cameras[512], name[64];
+        snprintf(cameras, sizeof cameras,
+                 "{\"type\":\"perspective\",\"perspective\":{%s}},"
+                 "{\"type\":\"perspective\",\"perspective\":{\"yfov\":0.5}}",
+                 cases[i].perspective);
+        snprintf(name, sizeof name, "cam-%s", cases[i].name);
+        const char *path = camera_light_file(name, cameras, TWO_SUNS, cases[i].node);
+        cls_scene *s = new_scene();
+        expect_one_warning(path, s, cases[i].needle, ": the default camera is used");
+        if (cls_scene_camera(s, NULL))
+            fail_msg("%s: the scene has a camera", cases[i].name);
+        assert_int_equal(cls_scene_sun(s, NULL), 1);  /* the light is fine */
+        cls_scene_destroy(s);
+    }
+    /* the same file with a good camera 0 uses it, without a word */
+    const char *path = camera_light_file("cam-good",
+                                         "{\"type\":\"perspective\",\"perspective\":{\"yfov\":3.1,"
+                                         "\"aspectRatio\":1.5,\"znear\":0.01,\"zfar\":100}},"
+                                         "{\"type\":\"perspective\",\"perspective\":{\"yfov\":0.5}}",
+                                         TWO_SUNS, "{\"camera\":0,\"translation\":[1e6,0,5]}");
+    cls_scene *s = new_scene();
+    tu_assert_ok(cls_scene_load_gltf(s, path, NULL));
+    assert_string_equal(cls_scene_warnings(s), "");
+    cls_camera c;
+    assert_int_equal(cls_scene_camera(s, &c), 1);
+    tu_assert_near(c.yfov_deg, 3.1 * 180 / PI, 1e-9, 0, "yfov", 0);
+    tu_assert_near(c.eye[0], 1e6, 0, 0, "eye", 0);
+    cls_scene_destroy(s);
+}
+
+/* A directional light with a negative colour or intensity, or one brighter than
+ * the renderer takes (colour x intensity past 1e6 in a channel), is not used: the
+ * load warns, naming the element, and the scene has no sun (the default one
+ * lights it). Light 1 (a good one, on node 2) is not used either. */
+static void test_bad_light_warns(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *name, *light, *needle;
+    } cases[] = {
+        {"neg-color", "\"color\":[-1,1,1]",
+         "extensions.KHR_lights_punctual.lights[0].color = (-1, 1, 1) is negative"},
+        {"neg-intensity", "\"intensity\":-2",
+         "extensions.KHR_lights_punctual.lights[0].intensity = -2 is negative"},
+        {"intensity-1e39", "\"intensity\":1e39",
+         "extensions.KHR_lights_punctual.lights[0]: intensity 1e+39 x color (1, 1, 1) is more than 1e+06"},
+        {"color-1e39", "\"color\":[1,1e39,1]",
+         "extensions.KHR_lights_punctual.lights[0]: intensity 1 x color (1, 1e+39, 1) is more than 1e+06"},
+        {"product", "\"color\":[1,1,2e4],\"intensity\":100",
+         "intensity 100 x color (1, 1, 20000) is more than 1e+06"},
+        {"intensity-string", "\"intensity\":\"bright\"",
+         "extensions.KHR_lights_punctual.lights[0].intensity is a string, not a number"},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        char lights[512], name[64];
+        snprintf(lights, sizeof lights, "{\"type\":\"directional\",%s},{\"type\":\"directional\"}",
+                 cases[i].light);
+        snprintf(name, sizeof name, "sun-%s", cases[i].name);
+        const char *path = camera_light_file(name, TWO_CAMERAS, lights, "{\"extensions\":{\"KHR_lights_punctual\":{\"light\":0}}}");
+        cls_scene *s = new_scene();
+        expect_one_warning(path, s, cases[i].needle, ": the default sun is used");
+        if (cls_scene_sun(s, NULL))
+            fail_msg("%s: the scene has a sun", cases[i].name);
+        assert_int_equal(cls_scene_camera(s, NULL), 1);  /* the camera is fine */
+        cls_scene_destroy(s);
+    }
+    /* the bound admits a physical sun: 1.2e5 lux, glTF's unit, read as a multiplier */
+    const char *path = camera_light_file("sun-lux", TWO_CAMERAS,
+                                         "{\"type\":\"directional\",\"color\":[1,0.95,0.9],\"intensity\":1.2e5},"
+                                         "{\"type\":\"directional\"}",
+                                         "{\"extensions\":{\"KHR_lights_punctual\":{\"light\":0}}}");
+    cls_scene *s = new_scene();
+    tu_assert_ok(cls_scene_load_gltf(s, path, NULL));
+    assert_string_equal(cls_scene_warnings(s), "");
+    cls_sun sun;
+    assert_int_equal(cls_scene_sun(s, &sun), 1);
+    tu_assert_near(sun.intensity, 1.2e5, 0, 0, "intensity", 0);
+    cls_scene_destroy(s);
+}
+
+/* ---------------------------------------------------------------- memory */
+
+/* Loads path with max_memory = limit; returns the status, the message in msg. */
+static cls_status load_limited(const char *path, size_t limit, cls_scene **out, char *msg, size_t cap)
+{
+    cls_scene *s = new_scene();
+    cls_gltf_options o = {.select = NULL, .max_memory = limit};
+    cls_status st = cls_scene_load_gltf(s, path, &o);
+    snprintf(msg, cap, "%s", st == CLS_OK ? "" : cls_last_error());
+    if (st != CLS_OK)
+        assert_int_equal(cls_scene_triangle_count(s), 0);
+    if (out)
+        *out = s;
+    else
+        cls_scene_destroy(s);
+    return st;
+}
+
+/* The .gltf (external .bin) of one tetrahedron instanced n times; returns its path
+ * (static) and the .bin's in bin_path. */
+static const char *instanced_file(const char *name, int n, char *bin_path, size_t cap)
+{
+    bin_t bin = {{0}, 0};
+    size_t po, io;
+    one_tetra(&bin, &po, &io);
+    static char body[12288];
+    int len = snprintf(body, sizeof body, HEAD "\"scenes\":[{\"nodes\":[");
+    for (int i = 0; i < n; i++)
+        len += snprintf(body + len, sizeof body - len, "%s%d", i ? "," : "", i);
+    len += snprintf(body + len, sizeof body - len, "]}],\"nodes\":[");
+    for (int i = 0; i < n; i++)
+        len += snprintf(body + len, sizeof body - len, "%s{\"mesh\":0,\"translation\":[%d,0,0]}", i ? "," : "",
+                        2 * i);
+    len += snprintf(body + len, sizeof body - len, "],\"meshes\":[" TRI_MESH("tet") "]," TRI_VIEWS_ACCESSORS,
+                    po, io);
+    assert_true((size_t)len < sizeof body);
+    char bname[64];
+    snprintf(bname, sizeof bname, "%s.bin", name);
+    snprintf(bin_path, cap, "%s", tu_tmp(bname));
+    return write_gltf(name, body, &bin, EXTERNAL);
+}
+
+/* The estimate comes from the JSON, before anything is decoded: 150 instances of
+ * a 4-triangle mesh (600 world triangles, about 90 KiB) are refused under a
+ * 64 KiB max_memory, with the estimate and what it is made of in the message,
+ * even with the .bin gone; under 1 MiB, or the default, the file loads. */
+static void test_memory_limit(void **state)
+{
+    (void)state;
+    char bin_path[4096], path[4096], msg[2048];
+    snprintf(path, sizeof path, "%s", instanced_file("instanced", 150, bin_path, sizeof bin_path));
+    assert_int_equal(remove(bin_path), 0);
+    assert_int_equal(load_limited(path, 64 << 10, NULL, msg, sizeof msg), CLS_ERROR_OUT_OF_MEMORY);
+    double kib = 0;
+    const char *at = strstr(msg, "needs about ");
+    if (!strstr(msg, path) || !at || sscanf(at, "needs about %lf KiB", &kib) != 1 || kib < 80 || kib > 110 ||
+        !strstr(msg, "(600 triangles from 150 instances of mesh 0 'tet')") ||
+        !strstr(msg, "over the limit of 64 KiB (max_memory)") || strchr(msg, '\n'))
+        fail_msg("message: %s", msg);
+    /* past the estimate, the decoding finds the .bin missing */
+    assert_int_equal(load_limited(path, 1 << 20, NULL, msg, sizeof msg), CLS_ERROR_GLTF);
+    if (!strstr(msg, "not found"))
+        fail_msg("message: %s", msg);
+    snprintf(path, sizeof path, "%s", instanced_file("instanced", 150, bin_path, sizeof bin_path));
+    cls_scene *s;
+    assert_int_equal(load_limited(path, 1 << 20, &s, msg, sizeof msg), CLS_OK);
+    assert_int_equal(cls_scene_triangle_count(s), 600);
+    assert_string_equal(cls_scene_warnings(s), "");
+    cls_scene_destroy(s);
+    assert_int_equal(load_limited(path, 0, NULL, msg, sizeof msg), CLS_OK);
+    assert_int_equal(load_limited(path, SIZE_MAX, NULL, msg, sizeof msg), CLS_OK);
+    /* the file alone past the limit: refused before it is read */
+    assert_int_equal(load_limited(path, 1000, NULL, msg, sizeof msg), CLS_ERROR_OUT_OF_MEMORY);
+    if (!strstr(msg, "the file alone is ") || !strstr(msg, "over the limit of 1000 bytes (max_memory)"))
+        fail_msg("message: %s", msg);
+}
+
+/* The buffers read count: a 6 MiB .bin (sparse on disk) behind one small mesh
+ * is refused under 4 MiB, loads under 16 MiB. */
+static void test_memory_limit_buffers(void **state)
+{
+    (void)state;
+    bin_t bin = {{0}, 0};
+    size_t po, io;
+    one_tetra(&bin, &po, &io);
+    const size_t big = 6 << 20;
+    char bin_path[4096], json[4096], path[4096], msg[2048];
+    snprintf(bin_path, sizeof bin_path, "%s", tu_tmp("bigbuf.bin"));
+    assert_int_equal(tu_write_file(bin_path, bin.b, bin.n), 0);
+    assert_int_equal(truncate(bin_path, (off_t)big), 0);
+    snprintf(json, sizeof json,
+             HEAD ONE_NODE "\"meshes\":[" TRI_MESH("tet") "]," TRI_VIEWS_ACCESSORS
+             ",\"buffers\":[{\"byteLength\":%zu,\"uri\":\"%s\"}]}",
+             po, io, big, strrchr(bin_path, '/') + 1);
+    snprintf(path, sizeof path, "%s", tu_tmp("bigbuf.gltf"));
+    assert_int_equal(tu_write_file(path, json, strlen(json)), 0);
+    assert_int_equal(load_limited(path, 4 << 20, NULL, msg, sizeof msg), CLS_ERROR_OUT_OF_MEMORY);
+    if (!strstr(msg, "needs about 6.0 MiB to load (4 triangles from 1 instance of mesh 0 'tet', and 6.0 MiB of "
+                     "file and buffer data), over the limit of 4 MiB (max_memory)"))
+        fail_msg("message: %s", msg);
+    assert_int_equal(load_limited(path, 16 << 20, NULL, msg, sizeof msg), CLS_OK);
+}
+
+/* The triangle limits still hold, and are found before anything is decoded: an
+ * index accessor without a bufferView (2^20 zeros: 349525 triangles) instanced
+ * 97 times is more than 2^25 world triangles; 97 such primitives in one mesh are
+ * more than 2^25 for the mesh. (Decoded, either would take gigabytes.) */
+static void test_triangle_limits(void **state)
+{
+    (void)state;
+    bin_t bin = {{0}, 0};
+    size_t po, io;
+    one_tetra(&bin, &po, &io);
+    static char body[12288];
+    char msg[2048];
+    const char *acc = "\"bufferViews\":[{\"buffer\":0,\"byteOffset\":%zu,\"byteLength\":48}],"
+                      "\"accessors\":[{\"bufferView\":0,\"componentType\":5126,\"count\":4,\"type\":\"VEC3\"},"
+                      "{\"componentType\":5125,\"count\":1048576,\"type\":\"SCALAR\"}]";
+    for (int one_mesh = 0; one_mesh < 2; one_mesh++) {
+        int len = snprintf(body, sizeof body, HEAD "\"scenes\":[{\"nodes\":[");
+        for (int i = 0; i < (one_mesh ? 1 : 97); i++)
+            len += snprintf(body + len, sizeof body - len, "%s%d", i ? "," : "", i);
+        len += snprintf(body + len, sizeof body - len, "]}],\"nodes\":[");
+        for (int i = 0; i < (one_mesh ? 1 : 97); i++)
+            len += snprintf(body + len, sizeof body - len, "%s{\"mesh\":0}", i ? "," : "");
+        len += snprintf(body + len, sizeof body - len, "],\"meshes\":[{\"primitives\":[");
+        for (int i = 0; i < (one_mesh ? 97 : 1); i++)
+            len += snprintf(body + len, sizeof body - len, "%s{\"attributes\":{\"POSITION\":0},\"indices\":1}",
+                            i ? "," : "");
+        len += snprintf(body + len, sizeof body - len, "]}],");
+        len += snprintf(body + len, sizeof body - len, acc, po);
+        assert_true((size_t)len < sizeof body);
+        const char *path = write_gltf(one_mesh ? "toomany-mesh" : "toomany", body, &bin, GLB);
+        assert_int_equal(load_limited(path, SIZE_MAX, NULL, msg, sizeof msg), CLS_ERROR_UNSUPPORTED);
+        if (!strstr(msg, one_mesh ? "mesh 0: more than 33554432 triangles"
+                                  : "more than 33554432 triangles (mesh instances included)"))
+            fail_msg("message: %s", msg);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -958,6 +1246,9 @@ int main(void)
         cmocka_unit_test(test_bad_indices),    cmocka_unit_test(test_no_volume),
         cmocka_unit_test(test_empty_meshes),   cmocka_unit_test(test_strict_values),
         cmocka_unit_test(test_glb_container),  cmocka_unit_test(test_warnings),
+        cmocka_unit_test(test_bad_camera_warns), cmocka_unit_test(test_bad_light_warns),
+        cmocka_unit_test(test_memory_limit),   cmocka_unit_test(test_memory_limit_buffers),
+        cmocka_unit_test(test_triangle_limits),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -17,7 +17,8 @@ static const char *const k_names[CLS_CHANNELS] = {
     "R",        "G",        "B",     "A",     "direct.R", "direct.G",  "direct.B",  "mie.R",
     "mie.G",    "mie.B",    "iso.R", "iso.G", "iso.B",    "ambient.R", "ambient.G", "ambient.B"};
 
-/* Temporary files a writer left in the test folder: ".test_io-NAME.tmpPID.EXT". */
+/* Temporary files a writer left in the test folder: ".cls-PID-test_io-NAME.EXT"
+ * (cls_temp_path). */
 static int count_temp_files(void)
 {
     DIR *d = opendir(CLS_TEST_TMPDIR);
@@ -25,7 +26,7 @@ static int count_temp_files(void)
         return 0;
     int n = 0;
     for (struct dirent *e; (e = readdir(d));)
-        if (strncmp(e->d_name, ".test_io-", 9) == 0 && strstr(e->d_name, ".tmp"))
+        if (strncmp(e->d_name, ".cls-", 5) == 0 && strstr(e->d_name, "-test_io-"))
             n++;
     closedir(d);
     return n;
@@ -307,13 +308,21 @@ static cls_points *make_points(size_t n)
 {
     cls_points *p;
     tu_assert_ok(cls__points_alloc(n, &p));
-    const float special[] = {-0.0f, 1e-40f /* denormal */, FLT_MAX, -FLT_MIN, 0.1f};
+    /* Values the reader accepts (light in [0, 1e20], R and D in [0, 1], unit l),
+     * with edge cases whose bits must survive. */
+    const float special[] = {-0.0f, 1e-40f /* denormal */, 1e20f /* CLS_LIGHT_MAX */, FLT_MIN,
+                             0.1f};
     float *arr3[] = {p->p, p->l, p->ci, p->co, p->cd};
     for (size_t i = 0; i < n; i++) {
         for (int a = 0; a < 5; a++)
             for (int c = 0; c < 3; c++)
-                arr3[a][3 * i + c] = rnd();
-        p->r[i] = rnd();
+                arr3[a][3 * i + c] = a == 0 ? rnd() : fabsf(rnd());
+        float *l = p->l + 3 * i;
+        l[1] -= 2.5f; /* never zero */
+        double len = sqrt((double)l[0] * l[0] + (double)l[1] * l[1] + (double)l[2] * l[2]);
+        for (int c = 0; c < 3; c++)
+            l[c] = (float)(l[c] / len);
+        p->r[i] = fabsf(rnd()) * 0.5f;
         p->d[i] = fabsf(rnd()) * 0.5f;
     }
     for (size_t k = 0; k < sizeof special / sizeof special[0] && k < n; k++)
@@ -325,9 +334,9 @@ static cls_points *make_points(size_t n)
     p->sigma_e = 12.5;
     p->iteration = CLS_ITER_THESIS;
     p->solved = 1;
-    p->sun_dir[0] = 0.5;
-    p->sun_dir[1] = -1.0 / 3.0;
-    p->sun_dir[2] = 0.3;
+    p->sun_dir[0] = 0.48; /* a unit vector, as the solve writes */
+    p->sun_dir[1] = -0.6;
+    p->sun_dir[2] = 0.64;
     return p;
 }
 

@@ -713,6 +713,90 @@ static void test_table_mono_and_errors(void **state)
     assert_non_null(strstr(cls_last_error(), "/nonexistent-dir/x.csv"));
 }
 
+/* Every finite option value is refused up front by the field it is about (so
+ * the CLI names the flag), never by the solver's own "Mie: ..." checks; the
+ * three cases of the issue "Every reader as strict as the glTF one" first
+ * (--radius 1e5, --reff 1e4, --mie-step 1e-300 used to say "Mie: ..."). */
+static void test_option_bounds_name_the_field(void **state)
+{
+    (void)state;
+    static const struct {
+        double r_eff_um, v_eff, radius_um, step_x, wl;
+        const char *field;
+    } cases[] = {
+        {0, 0, 1e5, 0, 0, "radius_um:"},
+        {1e4, 0, 0, 0, 0, "r_eff_um:"},
+        {0, 0, 0, 1e-300, 0, "step_x:"},
+        {0, 0, 1e-300, 0, 0, "radius_um:"},   /* x = 9e-300: the series is noise */
+        {0, 0, 1401, 0, 0, "radius_um:"},     /* x = 20007 at 440 nm */
+        {0, 0, 1e-4, 0, 0, "radius_um:"},     /* x = 9.2e-4 at 680 nm */
+        {1e300, 0, 0, 0, 0, "r_eff_um:"},
+        {1e-300, 0, 0, 0, 0, "r_eff_um:"},    /* used to be "scatters nothing" */
+        {330, 0, 0, 0, 0, "r_eff_um:"},       /* radii up to 1422 um: x 20300 */
+        {0, 1e-300, 0, 0, 0, "v_eff:"},       /* used to be "scatters nothing" */
+        {0, 5e-7, 0, 0, 0, "v_eff:"},
+        {0, 0, 0, 1e-5, 0, "step_x:"},        /* 6e7 steps */
+        {0.01, 0, 0, 0, 0, "r_eff_um:"},      /* 25 steps across: 2 radii */
+        {0.01, 0, 0, 0.01, 0, "step_x:"},
+        {2, 1e-5, 0, 0, 0, "v_eff:"},         /* 47 steps across at 680 nm */
+        {1e3, 0, 0, 0, 700, "r_eff_um:"},     /* at 440 nm (the blue default) */
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof *cases; ++i) {
+        cls_mie_options o = {0};
+        o.r_eff_um = cases[i].r_eff_um;
+        o.v_eff = cases[i].v_eff;
+        o.radius_um = cases[i].radius_um;
+        o.step_x = cases[i].step_x;
+        o.wavelength_nm[0] = cases[i].wl;
+        o.threads = 1;
+        cls__mie_table t;
+        cls_status s = cls__mie_table_compute(&o, &t, NULL);
+        const char *msg = cls_last_error();
+        if (s != CLS_ERROR_INVALID_ARGUMENT || strncmp(msg, cases[i].field, strlen(cases[i].field)))
+            fail_msg("case %zu: %s \"%s\", expected a message starting with %s", i,
+                     cls_status_string(s), msg, cases[i].field);
+        assert_null(strstr(msg, "Mie:"));
+        const char *bad = tu_tmp("mie_bounds.csv");
+        remove(bad);
+        assert_int_equal(cls_mie_table_write(&o, bad, NULL), CLS_ERROR_INVALID_ARGUMENT);
+        assert_false(tu_file_exists(bad));
+    }
+    /* just inside the bounds: solved (one radius each, or few radii) */
+    cls_mie_options o = {0};
+    cls__mie_table t;
+    cls_mie_result res;
+    o.radius_um = 1.1e-4; /* x = 1.02e-3 at 680 nm: Rayleigh, 4 pi p(0) = 1.5 */
+    tu_assert_ok(cls__mie_table_compute(&o, &t, &res));
+    for (int c = 0; c < 3; ++c)
+        tu_assert_near(t.val[c], 1.5, 0, 1e-5, "Rayleigh forward value", c);
+    cls__mie_table_free(&t);
+    memset(&o, 0, sizeof o);
+    o.r_eff_um = 2;
+    o.v_eff = 1e-5;
+    o.step_x = 1.0 / 512; /* 430 steps across */
+    tu_assert_ok(cls__mie_table_compute(&o, &t, &res));
+    cls__mie_table_free(&t);
+
+    /* the CLI puts the flag in the field's place */
+    static const char *const cli[][2] = {
+        {"--radius 1e5", "--radius: 100000 um"},
+        {"--reff 1e4", "--reff: 10000 um"},
+        {"--mie-step 1e-300", "--mie-step: 1e-300"},
+    };
+    for (size_t i = 0; i < 3; ++i) {
+        char cmd[8192], log[4200];
+        snprintf(log, sizeof log, "%s", tu_tmp("mie_bounds.log"));
+        snprintf(cmd, sizeof cmd, "'%s' mie -o '%s' --quiet %s", CLS_CLI_PATH,
+                 tu_tmp("mie_bounds_cli.csv"), cli[i][0]);
+        assert_int_equal(tu_run(cmd, log), 1);
+        char *out = tu_slurp(log, NULL);
+        assert_non_null(out);
+        if (!strstr(out, cli[i][1]) || strstr(out, "Mie:"))
+            fail_msg("clscatter mie %s said: %s", cli[i][0], out);
+        free(out);
+    }
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -727,6 +811,7 @@ int main(void)
         cmocka_unit_test(test_glory_mono),
         cmocka_unit_test(test_default_table),
         cmocka_unit_test(test_table_mono_and_errors),
+        cmocka_unit_test(test_option_bounds_name_the_field),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

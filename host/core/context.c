@@ -8,6 +8,8 @@
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 
 static const char *const kernel_names[CLS_K_COUNT] = {
@@ -38,6 +40,44 @@ static int contains_ci(const char *hay, const char *needle)
             return 1;
     }
     return n == 0;
+}
+
+/* PoCL, the CPU driver, offers no device when it cannot write its kernel
+ * cache: POCL_CACHE_DIR, else $XDG_CACHE_HOME/pocl or $HOME/.cache/pocl. When
+ * that folder (or the nearest one that exists above it) is not writable, say
+ * so; why stays empty otherwise. */
+static void pocl_cache_problem(char *why, size_t cap)
+{
+    const char *env = getenv("POCL_CACHE_DIR"), *xdg = getenv("XDG_CACHE_HOME"),
+               *home = getenv("HOME");
+    char dir[1024];
+    if (env && *env)
+        snprintf(dir, sizeof dir, "%s", env);
+    else if (xdg && *xdg)
+        snprintf(dir, sizeof dir, "%s/pocl", xdg);
+    else if (home && *home)
+        snprintf(dir, sizeof dir, "%s/.cache/pocl", home);
+    else
+        return;
+    char probe[1024];
+    snprintf(probe, sizeof probe, "%s", dir);
+    struct stat st;
+    while (stat(probe, &st) != 0) { /* the nearest existing folder decides */
+        char *slash = strrchr(probe, '/');
+        if (!slash || slash == probe) {
+            snprintf(probe, sizeof probe, "%s", slash == probe ? "/" : ".");
+            if (stat(probe, &st) != 0)
+                return;
+            break;
+        }
+        *slash = '\0';
+    }
+    if (!S_ISDIR(st.st_mode) || access(probe, W_OK | X_OK) != 0)
+        snprintf(why, cap,
+                 "; PoCL's kernel cache %s%s cannot be made (%s is %s): set POCL_CACHE_DIR "
+                 "to a writable folder",
+                 dir, env && *env ? " (POCL_CACHE_DIR)" : "", probe,
+                 S_ISDIR(st.st_mode) ? "not writable" : "not a folder");
 }
 
 /* "3" -> index 3; anything else -> -1 (a name). */
@@ -120,9 +160,13 @@ static cls_status pick_device(cls_context *ctx, const char *want_platform, const
     }
     if (want_platform && !matched_platform)
         return cls__fail(CLS_ERROR_NO_PLATFORM, "no OpenCL platform matches \"%s\"", want_platform);
-    if (!ctx->device)
-        return cls__fail(CLS_ERROR_NO_DEVICE, "no OpenCL device matches \"%s\" (devices: %s)",
-                         want_device ? want_device : "any", seen ? names : "none");
+    if (!ctx->device) {
+        char why[2400] = "";
+        if (!seen)
+            pocl_cache_problem(why, sizeof why);
+        return cls__fail(CLS_ERROR_NO_DEVICE, "no OpenCL device matches \"%s\" (devices: %s)%s",
+                         want_device ? want_device : "any", seen ? names : "none", why);
+    }
     return CLS_OK;
 }
 

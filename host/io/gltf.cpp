@@ -11,7 +11,10 @@
 // node.mesh 4294967296 becomes 0), which renders wrong geometry.
 //
 // Errors (one line, naming the file) for anything wrong in what is read; warnings
-// (kept in the scene, see cls_scene_warnings) for what is skipped on the way.
+// (kept in the scene, see cls_scene_warnings) for what is skipped on the way, and for
+// a camera or sun that cannot be used (the renderer's default stands in). Before any
+// geometry is decoded, a first walk of the node tree estimates from the JSON the
+// memory the load will take, and refuses a file past cls_gltf_options.max_memory.
 #include "io/io.h"
 
 #include <nlohmann/json.hpp>
@@ -47,6 +50,30 @@ const size_t kMaxTriangles = size_t(1) << 25;            // world triangles of o
 const size_t kMaxWarnings = 20;
 const int kMaxDepth = 1000;                              // node tree
 
+// Memory. A file is refused before any geometry is decoded when the estimate of what
+// loading it holds at its peak (the file, the buffers read, the decoded accessors and
+// mesh triangles, and every world triangle twice: the loader's copy and the scene's)
+// is more than cls_gltf_options.max_memory, by default kDefaultMaxMemory: about a tenth of a
+// 24 GB machine, leaving the rest to what follows the load (the points, the grids and,
+// on a CPU OpenCL device, the device buffers), and ~14M world triangles, 200 times
+// the largest mesh of the test assets.
+const uint64_t kDefaultMaxMemory = uint64_t(2) << 30;
+const double kSceneTriangleBytes = 9 * sizeof(double);  // a triangle of cls_scene (and of the loader)
+
+// The scene's camera and sun, as the renderer takes them (host/stages/render.c).
+const double kMaxFovDeg = 179;                           // yfov in (0, 179) degrees
+// A directional light's colour x intensity, per channel, at most, in the renderer's
+// units (1 = the default white sun). It keeps every radiance the float kernels make
+// finite (FLT_MAX is 3e38: phase-function peaks, scattering orders and --sun-intensity
+// have 32 orders of magnitude left), and still admits a physical sun in the lux that
+// glTF specifies (about 1.2e5 at noon), which the renderer reads as a plain multiplier.
+// Light units are to change: this is the one place that bounds the file's sun. It
+// stays below what a render takes, so that --sun-intensity has room above a file's sun.
+constexpr double kMaxSunRadiance = 1e6;
+#ifdef CLS_MAX_RADIANCE
+static_assert(kMaxSunRadiance <= CLS_MAX_RADIANCE, "a file's sun must be one a render takes");
+#endif
+
 // Thrown inside the adapter, turned into cls__fail at the C boundary.
 struct Fail {
     cls_status status;
@@ -56,6 +83,43 @@ struct Fail {
 [[noreturn]] void fail(std::string msg, cls_status s = CLS_ERROR_GLTF) { throw Fail{s, std::move(msg)}; }
 
 std::string str(uint64_t v) { return std::to_string(v); }
+
+// A value read from the file, for messages: 6 significant digits.
+std::string num(double v)
+{
+    char b[32];
+    std::snprintf(b, sizeof b, "%g", v);
+    return b;
+}
+
+std::string num3(const double v[3]) { return "(" + num(v[0]) + ", " + num(v[1]) + ", " + num(v[2]) + ")"; }
+
+// A size in bytes for messages: "4.4 GiB", "64 KiB", "100 bytes".
+std::string bytes_text(double b)
+{
+    static const char *const unit[] = {"KiB", "MiB", "GiB", "TiB", "PiB", "EiB"};
+    if (b < 1024)
+        return num(std::floor(b)) + " bytes";
+    int u = 0;
+    for (b /= 1024; b >= 1024 && u < 5; u++)
+        b /= 1024;
+    char t[48];
+    std::snprintf(t, sizeof t, "%.*f %s", b < 10 && b != std::floor(b) ? 1 : 0, b, unit[u]);
+    return t;
+}
+
+// A count for messages: "812", "32.8M".
+std::string count_text(double n)
+{
+    char t[48];
+    if (n < 1e4)
+        std::snprintf(t, sizeof t, "%.0f", n);
+    else if (n < 1e6)
+        std::snprintf(t, sizeof t, "%.1fk", n / 1e3);
+    else
+        std::snprintf(t, sizeof t, "%.1fM", n / 1e6);
+    return t;
+}
 
 // A name or value for a message: control characters replaced, long ones shortened.
 std::string clip(const std::string &s, size_t max = 60)
@@ -155,6 +219,18 @@ bool get_string(const json &o, const char *key, std::string *out, const std::str
     return true;
 }
 
+// An optional number property of the object at JSON path `path`; false when absent.
+bool get_number(const json &o, const char *key, double *out, const std::string &path)
+{
+    auto it = o.find(key);
+    if (it == o.end())
+        return false;
+    if (!it->is_number())
+        fail(path + "." + key + " is " + type_name(*it) + ", not a number");
+    *out = it->get<double>();
+    return true;
+}
+
 // An optional array of exactly n numbers; false when absent.
 bool get_numbers(const json &o, const char *key, size_t n, double *out, const std::string &what)
 {
@@ -202,6 +278,7 @@ ReadResult read_file(const std::string &path, uint64_t limit, std::vector<unsign
     if (!f)
         return ReadResult::cannot_read;
     out->clear();
+    out->reserve(size_t(limit));  // grown by doubling, a 3 GB buffer would peak at twice that
     unsigned char buf[65536];
     size_t got;
     while (out->size() < limit && (got = std::fread(buf, 1, std::min<uint64_t>(sizeof buf, limit - out->size()), f)) > 0)
@@ -584,8 +661,22 @@ struct Loader {
     std::string empty_reason;      // the first reason a selected mesh gave no triangles
     std::string zeros_note;        // a POSITION accessor without data, for the degenerate message
     int has_camera = 0, has_sun = 0;
+    bool camera_decided = false, sun_decided = false;  // the first one reached decides
     cls_camera camera{};
     cls_sun sun{};
+
+    // The memory estimate: a first walk of the node tree (estimating = true) that counts
+    // what the second will decode, from the JSON alone.
+    bool estimating = false;
+    struct MeshCount {
+        double tri = 0;       // triangles of one instance
+        uint64_t instances = 0;
+    };
+    std::map<uint64_t, MeshCount> est_mesh;
+    std::set<uint64_t> est_accessors, est_buffers;
+    double est_world_tri = 0;
+    double est_decoded = 0;   // decoded accessors and mesh-space triangles, bytes
+    double est_buffer = 0;    // buffers read into memory besides the file, bytes
 
     Loader(const json &root, const std::vector<unsigned char> &b, const Container &c, const std::string &dir,
            Warnings &w)
@@ -1048,6 +1139,155 @@ struct Loader {
         }
     }
 
+    // ---- the estimate: lenient, since what is malformed is decoded by nobody (the
+    // decoding pass says why), so it counts nothing
+
+    const json *at(const char *coll, uint64_t i) const
+    {
+        auto a = j.find(coll);
+        if (a == j.end() || !a->is_array() || i >= a->size() || !(*a)[i].is_object())
+            return nullptr;
+        return &(*a)[i];
+    }
+
+    static bool loose_uint(const json &o, const char *key, uint64_t *out)
+    {
+        try {
+            return get_uint(o, key, out, "");
+        } catch (const Fail &) {
+            return false;
+        }
+    }
+
+    // The bytes buffer bi takes when it is read (the GLB's BIN chunk: none, it is part of the file).
+    double est_buffer_bytes(uint64_t bi) const
+    {
+        const json *b = at("buffers", bi);
+        uint64_t len;
+        if (!b || !loose_uint(*b, "byteLength", &len))
+            return 0;
+        auto u = b->find("uri");
+        if (u == b->end() || !u->is_string())
+            return 0;
+        const std::string &uri = u->get_ref<const std::string &>();
+        if (uri.compare(0, 5, "data:") == 0) {
+            size_t comma = uri.find(',');
+            return comma == std::string::npos ? 0 : double(uri.size() - comma - 1) * 3 / 4;
+        }
+        try {
+            std::string name = percent_decode(uri, "");
+            struct stat sb;
+            if (name.empty() || name[0] == '/' || uri.find("://") != std::string::npos ||
+                stat((base.empty() ? name : base + "/" + name).c_str(), &sb) != 0 || !S_ISREG(sb.st_mode))
+                return 0;
+            return double(std::min<uint64_t>(len, uint64_t(sb.st_size)));
+        } catch (const Fail &) {
+            return 0;
+        }
+    }
+
+    // Whether bufferView bv holds n elements of esize bytes from byte off (at its
+    // byteStride, else packed) inside its buffer, which counts as read.
+    bool est_view(uint64_t bv, uint64_t off, uint64_t n, uint64_t esize)
+    {
+        const json *v = at("bufferViews", bv);
+        uint64_t bi, len, voff = 0, stride = 0, blen, end, span;
+        if (!v || !loose_uint(*v, "buffer", &bi) || !loose_uint(*v, "byteLength", &len) || !at("buffers", bi))
+            return false;
+        if (est_buffers.insert(bi).second)
+            est_buffer += est_buffer_bytes(bi);
+        loose_uint(*v, "byteOffset", &voff);
+        loose_uint(*v, "byteStride", &stride);
+        if (!loose_uint(*at("buffers", bi), "byteLength", &blen) || !ok_add(voff, len, &end) || end > blen)
+            return false;
+        if (!stride)
+            stride = esize;
+        return n == 0 || (ok_mul(n - 1, stride, &span) && ok_add(span, esize, &span) && ok_add(span, off, &span) &&
+                          span <= len);
+    }
+
+    // The elements decoding will hold of accessor ai (0 where it would refuse it);
+    // its decoded doubles count once.
+    uint64_t est_accessor(uint64_t ai, bool is_index)
+    {
+        const json *a = at("accessors", ai);
+        uint64_t n, ct, bv, off = 0;
+        if (!a || !loose_uint(*a, "count", &n) || !loose_uint(*a, "componentType", &ct) || !component_size(ct) ||
+            n > kMaxElements)
+            return 0;
+        const int ncomp = is_index ? 1 : 3;
+        const uint64_t esize = uint64_t(component_size(ct)) * uint64_t(ncomp);
+        loose_uint(*a, "byteOffset", &off);
+        bool ok = loose_uint(*a, "bufferView", &bv) ? est_view(bv, off, n, esize) : n <= kMaxZeroElements;
+        auto sp = a->find("sparse");
+        if (sp != a->end() && sp->is_object()) {  // only the buffers it reads
+            uint64_t sbv;
+            for (const char *part : {"indices", "values"}) {
+                auto p = sp->find(part);
+                if (p != sp->end() && p->is_object() && loose_uint(*p, "bufferView", &sbv))
+                    est_view(sbv, 0, 0, 1);
+            }
+        }
+        if (!ok)
+            return 0;
+        if (est_accessors.insert(ai * 2 + is_index).second)
+            est_decoded += double(n) * ncomp * sizeof(double);
+        return n;
+    }
+
+    // Triangles of one instance of mesh mi, as mesh_triangles will make them.
+    double est_mesh_triangles(uint64_t mi)
+    {
+        const json *m = at("meshes", mi);
+        auto prims = m ? m->find("primitives") : j.end();
+        double tri = 0;
+        for (size_t pi = 0; m && prims != m->end() && prims->is_array() && pi < prims->size(); pi++) {
+            const json &p = (*prims)[pi];
+            uint64_t mode = 4, pos, idx;
+            if (!p.is_object())
+                break;
+            loose_uint(p, "mode", &mode);
+            auto attr = p.find("attributes");
+            if (mode < 4 || mode > 6 || attr == p.end() || !attr->is_object() || !loose_uint(*attr, "POSITION", &pos))
+                continue;
+            uint64_t ni = est_accessor(pos, false);
+            if (ni && loose_uint(p, "indices", &idx))
+                ni = est_accessor(idx, true);
+            tri += mode == 4 ? double(ni / 3) : ni >= 3 ? double(ni - 2) : 0;
+        }
+        est_decoded += tri * kSceneTriangleBytes;  // the mesh-space triangles, kept per mesh
+        return tri;
+    }
+
+    // The memory the estimate comes to: file and buffers, decoded data, and each world
+    // triangle twice (the loader's copy and the scene's).
+    double est_total(double file_bytes) const
+    {
+        return file_bytes + est_buffer + est_decoded + est_world_tri * 2 * kSceneTriangleBytes;
+    }
+
+    // What the memory goes to, for the message: "32.8M triangles from 1600 instances of mesh 0".
+    std::string est_what(double file_bytes) const
+    {
+        const std::pair<const uint64_t, MeshCount> *top = nullptr;
+        for (const auto &m : est_mesh)
+            if (!top || m.second.tri * double(m.second.instances) > top->second.tri * double(top->second.instances))
+                top = &m;
+        std::string r;
+        if (top && est_world_tri > 0) {
+            const double top_tri = top->second.tri * double(top->second.instances);
+            const std::string from = str(top->second.instances) +
+                                     (top->second.instances == 1 ? " instance of " : " instances of ") +
+                                     mesh_label(top->first);
+            r = count_text(est_world_tri) + " triangles" +
+                (top_tri >= est_world_tri ? " from " + from : ", " + count_text(top_tri) + " of them from " + from);
+        }
+        const double data = file_bytes + est_buffer;
+        if (data >= 0.1 * est_total(file_bytes) || r.empty())
+            r += (r.empty() ? "" : ", and ") + bytes_text(data) + " of file and buffer data";
+        return r;
+    }
+
     // Adds mesh mi placed by world matrix w (from node `what`) when the selection takes it.
     void instance(uint64_t mi, const Mat &w, const std::string &node_name, bool selected, const std::string &what,
                   const json *node = nullptr)
@@ -1073,6 +1313,17 @@ struct Loader {
         }
         matched = true;
         instances++;
+        if (estimating) {
+            auto it = est_mesh.find(mi);
+            if (it == est_mesh.end()) {
+                MeshCount c;
+                c.tri = est_mesh_triangles(mi);
+                it = est_mesh.emplace(mi, c).first;
+            }
+            it->second.instances++;
+            est_world_tri += it->second.tri;
+            return;
+        }
         const std::vector<double> &t = mesh_triangles(mi, what);
         if (t.size() / 9 > kMaxTriangles - total_tri)
             fail("more than " + str(kMaxTriangles) + " triangles (mesh instances included)", CLS_ERROR_UNSUPPORTED);
@@ -1091,41 +1342,82 @@ struct Loader {
             out.push_back(std::move(inst));
     }
 
-    void camera_of(const json &n, const Mat &w, const std::string &what)
+    // The camera of node ni (world matrix w), when it is the first perspective camera
+    // the scene reaches. That one decides: unusable (a value the renderer cannot take,
+    // or one glTF forbids), it is dropped with a warning naming the element, and the
+    // renderer's default camera stays.
+    void camera_of(const json &n, const Mat &w, const std::string &what, uint64_t ni)
     {
         uint64_t ci;
+        if (camera_decided)
+            return;
         try {
-            if (!get_uint(n, "camera", &ci, what) || has_camera)
+            if (!get_uint(n, "camera", &ci, what))
                 return;
             const json &c = elem("cameras", "camera", ci, what);
+            const std::string cw = "cameras[" + str(ci) + "]", pw = cw + ".perspective";
             std::string type;
-            get_string(c, "type", &type, "camera " + str(ci));
+            get_string(c, "type", &type, cw);
             if (type != "perspective")
                 return;
-            const json *p = get_object(c, "perspective", "camera " + str(ci));
-            double f[3], up[3];
-            double yfov = p && p->contains("yfov") && (*p)["yfov"].is_number() ? (*p)["yfov"].get<double>() : 0;
-            if (!(yfov > 0 && yfov < M_PI))
-                fail(what + ": camera " + str(ci) + " has no yfov in (0, pi)");
-            if (!direction(w, 0, 0, -1, f) || !direction(w, 0, 1, 0, up) || !std::isfinite(w[12] + w[13] + w[14]))
-                fail(what + ": camera " + str(ci) + " has a degenerate transform");
+            camera_decided = true;
+            const json *p = get_object(c, "perspective", cw);
+            if (!p)
+                fail(pw + " is missing");
+            double yfov, aspect, znear = 0, zfar;
+            if (!get_number(*p, "yfov", &yfov, pw))
+                fail(pw + ".yfov is missing");
+            const double deg = yfov * 180.0 / M_PI;
+            if (!(deg > 0 && deg < kMaxFovDeg))
+                fail(pw + ".yfov = " + num(yfov) + " (" + num(deg) + " degrees) is not in (0, " + num(kMaxFovDeg) +
+                     ") degrees");
+            if (get_number(*p, "aspectRatio", &aspect, pw) && !(aspect > 0))
+                fail(pw + ".aspectRatio = " + num(aspect) + " is not positive");
+            const bool has_near = get_number(*p, "znear", &znear, pw);
+            if (has_near && !(znear > 0))
+                fail(pw + ".znear = " + num(znear) + " is not positive");
+            if (get_number(*p, "zfar", &zfar, pw) && !(zfar > znear))
+                fail(pw + ".zfar = " + num(zfar) + (has_near ? " is not more than znear = " + num(znear) : " is not positive"));
+            const std::string nw = "nodes[" + str(ni) + "]";
+            const double eye[3] = {w[12], w[13], w[14]};
+            double f[3], up[3], aim[3];
+            if (!std::isfinite(eye[0]) || !std::isfinite(eye[1]) || !std::isfinite(eye[2]))
+                fail(nw + ": the world transform puts " + cw + " at a non-finite position");
+            if (!direction(w, 0, 0, -1, f))
+                fail(nw + ": the world transform gives " + cw + " no forward direction (its -Z)");
+            if (!direction(w, 0, 1, 0, up) || std::fabs(f[0] * up[0] + f[1] * up[1] + f[2] * up[2]) > 1 - 1e-9)
+                fail(nw + ": the world transform gives " + cw + " no up direction (its +Y) apart from forward");
+            // The renderer aims along target - eye: far from the origin, eye + forward rounds.
+            double dot = 0, len = 0;
+            for (int k = 0; k < 3; k++) {
+                aim[k] = (eye[k] + f[k]) - eye[k];
+                dot += aim[k] * f[k];
+                len += aim[k] * aim[k];
+            }
+            if (!(dot > (1 - 1e-9) * std::sqrt(len)))
+                fail(nw + ": " + cw + " at " + num3(eye) + " is too far from the origin to aim from");
             has_camera = 1;
             for (int k = 0; k < 3; k++) {
-                camera.eye[k] = w[12 + k];
-                camera.target[k] = w[12 + k] + f[k];
+                camera.eye[k] = eye[k];
+                camera.target[k] = eye[k] + f[k];
                 camera.up[k] = up[k];
             }
-            camera.yfov_deg = yfov * 180.0 / M_PI;
-        } catch (const Fail &f) {  // the cloud is fine without the file's camera
-            W.add(f.msg + "; camera ignored");
+            camera.yfov_deg = deg;
+        } catch (const Fail &e) {  // the cloud is fine without the file's camera
+            camera_decided = true;
+            W.add(e.msg + ": the default camera is used");
         }
     }
 
-    void light_of(const json &n, const Mat &w, const std::string &what)
+    // The sun of node ni (world matrix w), when it holds the first directional
+    // KHR_lights_punctual light the scene reaches. That one decides, as the camera.
+    void light_of(const json &n, const Mat &w, const std::string &what, uint64_t ni)
     {
+        if (sun_decided)
+            return;
         try {
             const json *ext = get_object(n, "extensions", what), *lp;
-            if (has_sun || !ext || !(lp = get_object(*ext, "KHR_lights_punctual", what + ": extensions")))
+            if (!ext || !(lp = get_object(*ext, "KHR_lights_punctual", what + ": extensions")))
                 return;
             uint64_t li;
             if (!get_uint(*lp, "light", &li, what + ": KHR_lights_punctual"))
@@ -1137,28 +1429,37 @@ struct Loader {
                 fail(what + ": KHR_lights_punctual light " + str(li) + " out of range (" +
                      str(lights ? lights->size() : 0) + " lights)");
             const json &l = (*lights)[li];
-            const std::string lw = "light " + str(li);
+            const std::string lw = "extensions.KHR_lights_punctual.lights[" + str(li) + "]";
             std::string type;
             get_string(l, "type", &type, lw);
             if (type != "directional")
                 return;
+            sun_decided = true;
             double d[3], color[3] = {1, 1, 1}, intensity = 1;
             get_numbers(l, "color", 3, color, lw);
-            if (l.contains("intensity")) {
-                if (!l["intensity"].is_number() || !(l["intensity"].get<double>() >= 0))
-                    fail(lw + ": intensity is not a non-negative number");
-                intensity = l["intensity"].get<double>();
-            }
+            if (!(color[0] >= 0 && color[1] >= 0 && color[2] >= 0))
+                fail(lw + ".color = " + num3(color) + " is negative");
+            if (get_number(l, "intensity", &intensity, lw) && !(intensity >= 0))
+                fail(lw + ".intensity = " + num(intensity) + " is negative");
+            for (int k = 0; k < 3; k++)
+                if (!(color[k] * intensity <= kMaxSunRadiance))
+                    fail(lw + ": intensity " + num(intensity) + " x color " + num3(color) + " is more than " +
+                         num(kMaxSunRadiance) + ", the brightest sun the renderer takes");
             if (!direction(w, 0, 0, -1, d))
-                fail(what + ": directional " + lw + " has a degenerate transform");
+                fail("nodes[" + str(ni) + "]: the world transform gives directional " + lw + " no direction (its -Z)");
             has_sun = 1;
             for (int k = 0; k < 3; k++) {
                 sun.direction[k] = d[k];
                 sun.color[k] = color[k];
             }
             sun.intensity = intensity;
-        } catch (const Fail &f) {  // the default sun will do
-            W.add(f.msg + "; light ignored");
+            if (intensity == 0) {  // a sun switched off: cls_sun reads intensity 0 as 1
+                sun.color[0] = sun.color[1] = sun.color[2] = 0;
+                sun.intensity = 1;
+            }
+        } catch (const Fail &e) {  // the default sun will do
+            sun_decided = true;
+            W.add(e.msg + ": the default sun is used");
         }
     }
 
@@ -1177,8 +1478,10 @@ struct Loader {
         get_string(n, "name", &name, what);
         const Mat w = mul(parent, node_matrix(n, what));
         selected = selected || select.count(name);
-        camera_of(n, w, what);
-        light_of(n, w, what);
+        if (!estimating) {
+            camera_of(n, w, what, ni);
+            light_of(n, w, what, ni);
+        }
         uint64_t mi;
         if (get_uint(n, "mesh", &mi, what))
             instance(mi, w, name, selected, what, &n);
@@ -1332,8 +1635,13 @@ std::string one_line(const std::string &s)
     return r.size() > 600 ? r.substr(0, 600) + "..." : r;
 }
 
-cls_status load(cls_scene *scene, const std::string &path, const char *select)
+cls_status load(cls_scene *scene, const std::string &path, const char *select, size_t max_memory)
 {
+    const double limit = max_memory ? double(max_memory) : double(kDefaultMaxMemory);
+    const std::string over = ", over the limit of " + bytes_text(limit) + " (max_memory)";
+    struct stat sb;
+    if (stat(path.c_str(), &sb) == 0 && S_ISREG(sb.st_mode) && double(sb.st_size) > limit)
+        fail("the file alone is " + bytes_text(double(sb.st_size)) + over, CLS_ERROR_OUT_OF_MEMORY);
     std::vector<unsigned char> bytes;
     switch (read_file(path, uint64_t(1) << 32, &bytes)) {
     case ReadResult::ok: break;
@@ -1365,6 +1673,30 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select)
     }
     if (L.select.empty())
         L.find_marks();
+    // The estimate first, from the JSON: refused files decode nothing. A walk that
+    // fails stops where the decoding walk would fail, which reports it.
+    {
+        const Warnings before = W;
+        L.estimating = true;
+        try {
+            L.run();
+        } catch (const Fail &) {
+        }
+        L.estimating = false;
+        W = before;
+        L.matched = false;
+        L.instances = 0;
+        L.left_out.clear();
+    }
+    for (const auto &m : L.est_mesh)
+        if (m.second.tri > double(kMaxTriangles))
+            fail(L.mesh_label(m.first) + ": more than " + str(kMaxTriangles) + " triangles", CLS_ERROR_UNSUPPORTED);
+    if (L.est_world_tri > double(kMaxTriangles))
+        fail("more than " + str(kMaxTriangles) + " triangles (mesh instances included)", CLS_ERROR_UNSUPPORTED);
+    const double need = L.est_total(double(bytes.size()));
+    if (need > limit)
+        fail("needs about " + bytes_text(need) + " to load (" + L.est_what(double(bytes.size())) + ")" + over,
+             CLS_ERROR_OUT_OF_MEMORY);
     L.run();
     if (!L.select.empty() && !L.matched)
         fail(std::string("selection \"") + select + "\" matches no mesh or node with a mesh; available: " +
@@ -1406,14 +1738,12 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select)
     return CLS_OK;
 }
 
-}  // namespace
-
-extern "C" cls_status cls__gltf_load(cls_scene *scene, const char *path, const char *select)
+cls_status load_guarded(cls_scene *scene, const char *path, const char *select, size_t max_memory)
 {
     if (!scene || !path)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_scene_load_gltf: scene or path is NULL");
     try {
-        return load(scene, path, select);
+        return load(scene, path, select, max_memory);
     } catch (const Fail &f) {
         return cls__fail(f.status, "%s", one_line(std::string(path) + ": " + f.msg).c_str());
     } catch (const std::bad_alloc &) {
@@ -1425,9 +1755,14 @@ extern "C" cls_status cls__gltf_load(cls_scene *scene, const char *path, const c
     }
 }
 
+}  // namespace
+
+extern "C" cls_status cls__gltf_load(cls_scene *scene, const char *path, const char *select)
+{
+    return load_guarded(scene, path, select, 0);
+}
+
 extern "C" cls_status cls_scene_load_gltf(cls_scene *scene, const char *path, const cls_gltf_options *opt)
 {
-    if (!scene || !path)
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_scene_load_gltf: scene or path is NULL");
-    return cls__gltf_load(scene, path, opt ? opt->select : NULL);
+    return load_guarded(scene, path, opt ? opt->select : NULL, opt ? opt->max_memory : 0);
 }

@@ -65,6 +65,16 @@ cls_status cls_image_write(const cls_image *img, const char *path,
                              path, px % (size_t)img->width, px / (size_t)img->width,
                              (int)(i % CLS_CHANNELS));
         }
+    /* Half floats end at 65504: a brighter value would be written as infinity. */
+    for (size_t i = 0; opt && opt->half && !strcmp(format, "exr") && i < nval; i++)
+        if (fabsf(img->px[i]) > 65504.0f) {
+            size_t px = i / CLS_CHANNELS;
+            return cls__fail(CLS_ERROR_IMAGE,
+                             "%s: pixel (%zu,%zu) channel %d is %g, past the largest half float "
+                             "(65504): write a float EXR (half = 0) or a dimmer sun",
+                             path, px % (size_t)img->width, px / (size_t)img->width,
+                             (int)(i % CLS_CHANNELS), img->px[i]);
+        }
 
     char *tmp = cls__temp_path(path);
     if (!tmp)

@@ -1,19 +1,37 @@
 /* Point sets as PLY: the library's own binary little-endian layout (all fields,
  * solve metadata in comments), and plain point clouds from other tools. The reader
- * treats every byte as hostile: any inconsistency is an error naming the file. */
+ * treats every byte as hostile: any inconsistency is an error naming the file, and
+ * every value must lie where the solver could have put it (docs/input-files.md,
+ * "PLY point files", lists each check). */
 #define _POSIX_C_SOURCE 200809L
 #include "io/io.h"
+#include "cls_shared.h" /* CLS_KEY_AXIS, CLS_LIGHT_MAX */
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
-
-
+/* The range of a spacing the float kernels can use (h^3 inside float range), as
+ * cls_points_from_arrays. */
+#define PLY_SPACING_MIN 1e-11
+#define PLY_SPACING_MAX 1e11
+/* The origin's distance from 0 in spacings: at 1e10, a double still resolves a
+ * position near the origin to 2e-6 of a spacing (the render adds camera offsets
+ * to it in double). */
+#define PLY_ORIGIN_SPACINGS 1e10
+/* The largest optical thickness sigma_e x the cloud's size: 1e6 is opaque many
+ * times over (exp(-745) already underflows a double), and with the spacing of at
+ * least 1e-11 it keeps sigma_e below 1e17, so that sigma_e times light of up to
+ * CLS_LIGHT_MAX stays inside float range in the kernels' sums. */
+#define PLY_TAU_MAX 1e6
+/* How far |l| may stray from 1: the solver normalises l in float (error ~1e-7). */
+#define PLY_UNIT_TOL 1e-3
 enum { F_X, F_Y, F_Z, F_LX, F_LY, F_LZ, F_CI_R, F_CI_G, F_CI_B, F_CO_R, F_CO_G, F_CO_B,
        F_CD_R, F_CD_G, F_CD_B, F_R, F_D, F_COUNT };
 /* Property names in the order the writer stores them. */
@@ -116,11 +134,48 @@ typedef struct ply_header {
     int any_element, in_vertex, have_vertex, is_cls;
     size_t n, stride;
     int nprop, ptype[MAX_PROPS], pfield[MAX_PROPS]; /* pfield: F_* or -1 (ignored) */
+    const char *pname[MAX_PROPS];                    /* the file's name of a field */
     int have_field[F_COUNT];
     int have_origin, have_spacing, iteration, solved;
     double origin[3], spacing, sigma_e, sun_dir[3];
     char phase_spec[1100];
 } ply_header;
+
+/* What a non-regular file is, for messages. */
+static const char *file_kind(mode_t m)
+{
+    return S_ISDIR(m)    ? " (a directory)"
+           : S_ISFIFO(m) ? " (a FIFO)"
+           : S_ISCHR(m) || S_ISBLK(m) ? " (a device)"
+           : S_ISSOCK(m) ? " (a socket)"
+                         : "";
+}
+
+/* Opens path for reading, refusing anything but a regular file before a byte is
+ * read: O_NONBLOCK keeps open() from waiting for a FIFO's writer, and the
+ * regular-file check keeps reads off FIFOs and devices (/dev/zero never ends). */
+static cls_status open_regular(const char *path, FILE **out, struct stat *st)
+{
+    *out = NULL;
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0)
+        return cls__fail(CLS_ERROR_IO, "%s: cannot open: %s", path, strerror(errno));
+    int got = fstat(fd, st) == 0;
+    if (!got || !S_ISREG(st->st_mode)) {
+        const char *kind = got ? file_kind(st->st_mode) : "";
+        close(fd);
+        return cls__fail(CLS_ERROR_IO, "%s: not a regular file%s", path, kind);
+    }
+    int fl = fcntl(fd, F_GETFL);
+    FILE *f = fl == -1 || fcntl(fd, F_SETFL, fl & ~O_NONBLOCK) == -1 ? NULL : fdopen(fd, "rb");
+    if (!f) {
+        int e = errno;
+        close(fd);
+        return cls__fail(CLS_ERROR_IO, "%s: cannot open: %s", path, strerror(e));
+    }
+    *out = f;
+    return CLS_OK;
+}
 
 /* One header line without its newline (nor a trailing '\r'). Returns the length,
  * -1 at end of file, -2 when too long or binary (a NUL byte). */
@@ -230,6 +285,19 @@ static cls_status parse_comment(ply_header *h, const char *s, const char *path)
             if (cls_phase_parse(a, &ph) != CLS_OK)
                 return cls__fail(CLS_ERROR_IO, "%s: malformed 'comment phase': %s", path,
                                  cls_last_error());
+            /* Kept whole or not at all: a cut path could name another file. */
+            if (strlen(a) >= sizeof h->phase_spec ||
+                (ph.kind == CLS_PHASE_TABLE &&
+                 strlen(ph.path) >= sizeof ((cls_points *)0)->phase_path))
+                return cls__fail(CLS_ERROR_UNSUPPORTED, "%s: 'comment phase' is too long", path);
+            /* The render reads the table: a FIFO or a device there would block or
+             * never end. A missing table is reported when it is read (a render
+             * with another --phase does not read it). */
+            struct stat ts;
+            if (ph.kind == CLS_PHASE_TABLE && stat(ph.path, &ts) == 0 && !S_ISREG(ts.st_mode))
+                return cls__fail(CLS_ERROR_IO,
+                                 "%s: 'comment phase table:%s': %s: not a regular file%s", path,
+                                 ph.path, ph.path, file_kind(ts.st_mode));
             snprintf(h->phase_spec, sizeof h->phase_spec, "%s", a);
         }
     } else if ((a = word(s, "solved"))) {
@@ -281,6 +349,7 @@ static cls_status parse_property(ply_header *h, char **tok, int nt, const char *
         h->have_field[f] = 1;
     h->ptype[h->nprop] = t;
     h->pfield[h->nprop] = f;
+    h->pname[h->nprop] = f == F_D && strcmp(tok[2], "d") ? "density" : f >= 0 ? k_field[f] : "";
     h->nprop++;
     h->stride += (size_t)k_type[t].size;
     return CLS_OK;
@@ -464,6 +533,7 @@ static cls_status read_data(FILE *f, const ply_header *h, cls_points *pts, doubl
     float *base[F_COUNT];
     size_t stride[F_COUNT];
     field_layout(pts, base, stride);
+    const int have_l = h->have_field[F_LX] || h->have_field[F_LY] || h->have_field[F_LZ];
     const size_t chunk = h->format == FMT_ASCII ? 1 : ((size_t)1 << 20) / h->stride + 1;
     unsigned char *buf = h->format == FMT_ASCII ? NULL : malloc(chunk * h->stride);
     if (h->format != FMT_ASCII && !buf)
@@ -495,11 +565,23 @@ static cls_status read_data(FILE *f, const ply_header *h, cls_points *pts, doubl
                 if (fd < 0)
                     continue;
                 float fv = (float)v;
-                if (!isfinite(v) || (!(fd <= F_Z && xyz) && !isfinite(fv)) ||
-                    (fd == F_D && fv < 0)) {
-                    s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "%s: vertex %zu property %s = %g %s",
-                                  path, i, k_field[fd], v,
-                                  fd == F_D && fv < 0 ? "is negative" : "is not a finite float");
+                if (!isfinite(v) || (!(fd <= F_Z && xyz) && !isfinite(fv))) {
+                    s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                                  "%s: vertex %zu: %s = %g is not a finite float", path, i,
+                                  h->pname[k], v);
+                    break;
+                }
+                /* Light per unit sun is never negative and the solver caps it at
+                 * CLS_LIGHT_MAX; the ratio R and the density are fractions. */
+                const char *range = NULL;
+                if (fd >= F_CI_R && fd <= F_CD_B && !(fv >= 0 && fv <= CLS_LIGHT_MAX))
+                    range = "[0, 1e20] (light per unit sun)";
+                else if ((fd == F_R || fd == F_D) && !(fv >= 0 && fv <= 1))
+                    range = "[0, 1]";
+                if (range) {
+                    s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                                  "%s: vertex %zu: %s = %g must lie in %s", path, i,
+                                  h->pname[k], v, range);
                     break;
                 }
                 if (fd <= F_Z && xyz)
@@ -507,10 +589,75 @@ static cls_status read_data(FILE *f, const ply_header *h, cls_points *pts, doubl
                 else
                     base[fd][stride[fd] * i] = fv;
             }
+            /* The direction of the scattered light matters where R > 0 (the Mie
+             * share of it): there it must be a unit vector. */
+            const float *l = pts->l + 3 * i;
+            double len = sqrt((double)l[0] * l[0] + (double)l[1] * l[1] + (double)l[2] * l[2]);
+            if (s == CLS_OK && have_l && pts->r[i] > 0 && !(fabs(len - 1) <= PLY_UNIT_TOL))
+                s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                              "%s: vertex %zu: l = (%g, %g, %g) has length %g: where r > 0 it "
+                              "must be a unit vector (the scattered light's direction)",
+                              path, i, l[0], l[1], l[2], len);
         }
     }
     free(buf);
     return s;
+}
+
+/* What the solve and the render need of the whole set: a spacing the kernels can
+ * use, an origin a double resolves, a render grid inside the cell-key range, an
+ * extinction that keeps the light sums finite, and for solved points the solve's
+ * extinction and sun. */
+static cls_status check_set(const ply_header *h, const cls_points *pts, int solved,
+                            const char *path)
+{
+    const double sp = h->spacing;
+    if (!(sp >= PLY_SPACING_MIN && sp <= PLY_SPACING_MAX))
+        return cls__fail(CLS_ERROR_UNSUPPORTED,
+                         "%s: %s %g lies outside 1e-11..1e11 scene units (scale the points)",
+                         path, h->have_spacing ? "'comment spacing'" : "the estimated spacing",
+                         sp);
+    for (int c = 0; c < 3; c++)
+        if (!(fabs(h->origin[c]) <= PLY_ORIGIN_SPACINGS * sp))
+            return cls__fail(CLS_ERROR_UNSUPPORTED,
+                             "%s: %s (%g, %g, %g) lies more than 1e10 spacings (%g) from 0, "
+                             "where positions lose their precision: move the cloud nearer 0",
+                             path, h->have_origin ? "'comment origin'" : "the points' centre",
+                             h->origin[0], h->origin[1], h->origin[2], sp);
+    double lo[3], hi[3], size = sp;
+    cls__points_bounds(pts, lo, hi);
+    for (int c = 0; c < 3; c++) {
+        /* The render grid (cls__resample): nodes one spacing apart from lo - h to
+         * hi + 1.0001 h, fewer than CLS_KEY_AXIS an axis; the solve's cells are
+         * at least 2.5 spacings, so its grid is smaller. */
+        double cells = floor(((hi[c] + sp * 1.0001) - (lo[c] - sp)) / sp) + 1;
+        if (!(cells < CLS_KEY_AXIS))
+            return cls__fail(CLS_ERROR_UNSUPPORTED,
+                             "%s: the points span %g along %c, %.3g cells of the spacing %g: a "
+                             "render grid has at most %d cells an axis (%s, or split the cloud)",
+                             path, hi[c] - lo[c], 'x' + c, cells, sp, CLS_KEY_AXIS - 1,
+                             h->have_spacing ? "give a larger 'comment spacing'"
+                                             : "add a 'comment spacing' line with a larger one");
+        size = fmax(size, hi[c] - lo[c]);
+    }
+    if (solved && !(h->sigma_e > 0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: 'comment sigma_e' = %g: solved points need the solve's "
+                         "extinction, > 0",
+                         path, h->sigma_e);
+    if (h->sigma_e * size > PLY_TAU_MAX)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: 'comment sigma_e' = %g over the cloud's size %g is an optical "
+                         "thickness of %.3g: at most 1e6",
+                         path, h->sigma_e, size, h->sigma_e * size);
+    const double *u = h->sun_dir;
+    double len = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    if (solved && !(fabs(len - 1) <= PLY_UNIT_TOL))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: 'comment sun_dir' (%g, %g, %g) has length %g: solved points need "
+                         "the unit direction the sunlight travels",
+                         path, u[0], u[1], u[2], len);
+    return CLS_OK;
 }
 
 cls_status cls_points_read_ply(const char *path, cls_points **out)
@@ -520,14 +667,11 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
     *out = NULL;
     if (!path || !*path)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_read_ply: path is NULL or empty");
-    FILE *f = fopen(path, "rb");
-    if (!f)
-        return cls__fail(CLS_ERROR_IO, "%s: cannot open: %s", path, strerror(errno));
+    FILE *f;
     struct stat st;
-    if (fstat(fileno(f), &st) != 0 || !S_ISREG(st.st_mode)) {
-        fclose(f);
-        return cls__fail(CLS_ERROR_IO, "%s: not a regular file", path);
-    }
+    cls_status so = open_regular(path, &f, &st);
+    if (so != CLS_OK)
+        return so;
     ply_header h = {0};
     cls_status s = parse_header(f, &h, path);
     cls_points *pts = NULL;
@@ -582,6 +726,13 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
         if (h.spacing < 0)
             s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
     }
+    /* A "solved" flag is only meaningful with the light fields present. */
+    int solved = h.solved;
+    for (int k = F_CI_R; k <= F_CD_B; k++)
+        if (!h.have_field[k])
+            solved = 0;
+    if (s == CLS_OK)
+        s = check_set(&h, pts, solved, path);
     if (s != CLS_OK) {
         cls_points_destroy(pts);
         return s;
@@ -596,11 +747,9 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
             cls__points_set_phase(pts, &ph);
     }
     pts->iteration = h.iteration;
-    /* A "solved" flag is only meaningful with the light fields present. */
-    pts->solved = h.solved;
-    for (int k = F_CI_R; k <= F_CD_B; k++)
-        if (!h.have_field[k])
-            pts->solved = 0;
+    pts->solved = solved;
+    /* Where the points came from, for the render's "not solved" message. */
+    snprintf(pts->source, sizeof pts->source, "%s", path);
     *out = pts;
     return CLS_OK;
 }

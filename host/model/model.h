@@ -57,6 +57,7 @@ struct cls_points {
     char phase_path[1024];
     /* how the spacing was chosen (cls_points_get_stats); empty for PLY and arrays */
     char spacing_rule[320];
+    char source[1024];        /* the PLY file the points were read from; empty otherwise */
     double quality, plan_sigma_e, planned_points;
     size_t nmesh;
     cls__points_mesh *mesh;

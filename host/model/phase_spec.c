@@ -44,6 +44,13 @@ cls_status cls_phase_parse(const char *spec, cls_phase *out)
         return CLS_OK;
     }
     if (!strncmp(spec, "table:", 6) && spec[6]) {
+        /* kept whole in a solved point set (phase_path) and in the context's
+         * table cache key: a longer path would be cut there, silently */
+        size_t len = strlen(spec + 6);
+        if (len >= sizeof ((cls_points *)0)->phase_path)
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                             "phase table:%.40s...: a path of %zu characters; at most %zu", spec + 6,
+                             len, sizeof ((cls_points *)0)->phase_path - 1);
         out->kind = CLS_PHASE_TABLE;
         out->path = spec + 6;
         return CLS_OK;

@@ -102,8 +102,8 @@
  * degree) and the glory (0.05 from 170, 0.01 from 178). The values are the Mie
  * values as computed, not renormalised to the grid: the written file's
  * piecewise-linear integral is 1 + 1.3e-5..1.9e-5. The column header is the
- * first line (host/phase.c takes a header only on line 1 or 2), '#' lines
- * naming the parameters follow it.
+ * first line (host/io/phase_csv.c takes one header line, before the rows), '#'
+ * lines naming the parameters follow it.
  */
 #include "physics/mie.h"
 
@@ -121,7 +121,31 @@
 #include <unistd.h>
 
 #define PI 3.14159265358979323846
+/* The size parameters the solver holds for. Above MIE_X_MAX Wiscombe's term
+ * criterion (and his tests) end; each radius sums about x + 4 x^(1/3) terms at
+ * every angle. Below MIE_X_MIN the series loses precision: a_1 ~ x^3 comes out
+ * of differences of O(1) terms, and Q_sca against Rayleigh's 8/3 x^4 |L|^2
+ * (m = 1.333) is off by 7e-8 at x = 1e-3, 1.6e-5 at 1e-5, 1e-3 at 1e-6 and
+ * meaningless from 1e-8 (and a distribution of such droplets scatters nothing
+ * in double precision). Checked up front, by option, in check_table_options. */
 #define MIE_X_MAX 20000.0
+#define MIE_X_MIN 1e-3
+/* At most this many steps of step_x across a channel's radii (the graded
+ * steps sum up to 16x fewer radii): the default distribution sums 7503 radii
+ * in ~5 s of one core, so 5e7 is hours of solver time. */
+#define MIE_MAX_RADII 5e7
+/* At least this many steps of step_x across a gamma distribution's radii (in
+ * size parameter, at the longest wavelength): fewer sample it with a handful
+ * of radii. Measured (r_eff 0.05 um at 680 nm, v_eff 0.1; or r_eff 2 um,
+ * v_eff 1e-5 at 550 nm) against a sum at 1/16 the step: 138 steps (32 radii)
+ * leave 1e-3 in g and Q_ext, 74 steps 2.5 % at 180 degrees, 62 steps 20 % in
+ * Q_ext, 20 steps 90 % at 180 degrees; the default table has ~25000. */
+#define MIE_MIN_STEPS 128.0
+/* v_eff below this: the weights exp((a2 - 2) ln r - r / b - peak), a2 ~ 1 /
+ * v_eff, are differences of terms of size |ln r| / v_eff that lose ~1e-16 /
+ * v_eff to rounding (1e-9 here), and the radii lie within 0.3 % of r_eff: one
+ * radius (radius_um) is the same table. */
+#define MIE_VEFF_MIN 1e-6
 /* The gamma distribution is cut where n(r) r^2 is exp(-MIE_TAIL) of its peak. */
 #ifndef MIE_TAIL
 #define MIE_TAIL 20.0
@@ -689,7 +713,7 @@ cls_status cls__mie_dist_phase(const cls__mie_dist *d, size_t nmu, const double 
         gamma_bounds(J.a2, J.b, &rlo, &rhi);
         double rp = J.a2 * J.b;
         J.lpeak = J.a2 * log(rp) - rp / J.b - 2.0 * log(rp);
-        if (J.k * (rhi - rlo) / step > 5e7)
+        if (J.k * (rhi - rlo) / step > MIE_MAX_RADII)
             return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                              "Mie: radius step %g (in size parameter) is too small for radii "
                              "%g..%g um",
@@ -841,7 +865,12 @@ void cls__mie_table_free(cls__mie_table *t)
 
 static const double default_wl[3] = {680.0, 550.0, 440.0};
 
-/* The options' ranges, by field name (0 = the default in each). */
+/* The options' ranges, by field name (0 = the default in each), so that the
+ * CLI names the flag: every finite value is either refused here or solvable,
+ * and none reaches the solver's own "Mie: ..." checks. The bounds are the
+ * solver's (MIE_X_MIN, MIE_X_MAX, MIE_MAX_RADII, MIE_MIN_STEPS, MIE_VEFF_MIN
+ * above), applied to the radii each option leads to at the table's shortest
+ * and longest wavelengths. */
 static cls_status check_table_options(const cls_mie_options *o)
 {
     if (o->r_eff_um != 0.0 && !(o->r_eff_um > 0.0 && isfinite(o->r_eff_um)))
@@ -855,6 +884,7 @@ static cls_status check_table_options(const cls_mie_options *o)
     if (o->step_x != 0.0 && !(o->step_x > 0.0 && o->step_x <= 10.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "step_x: %g must lie in (0, 10] (size parameter)", o->step_x);
+    double wl_lo = 0.0, wl_hi = 0.0;
     for (int c = 0; c < 3; ++c) {
         double wl = o->wavelength_nm[c];
         if (wl != 0.0 && !(wl >= 400.0 && wl <= 700.0))
@@ -862,6 +892,82 @@ static cls_status check_table_options(const cls_mie_options *o)
                              "wavelength_nm: %g nm must lie in 400..700 nm (the embedded water "
                              "index, Hale & Querry 1973)",
                              wl);
+        if (wl == 0.0)
+            wl = default_wl[c];
+        if (c == 0 || wl < wl_lo)
+            wl_lo = wl;
+        if (c == 0 || wl > wl_hi)
+            wl_hi = wl;
+    }
+    /* wavenumbers (1/um): the largest sets the largest size parameter */
+    const double k_hi = 2.0 * PI / (wl_lo * 1e-3), k_lo = 2.0 * PI / (wl_hi * 1e-3);
+    if (o->radius_um != 0.0) { /* one radius: r_eff_um, v_eff and step_x are not used */
+        double r = o->radius_um;
+        if (!(k_hi * r <= MIE_X_MAX))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                             "radius_um: %g um gives size parameter %.4g at %g nm; the solver "
+                             "holds to %g (Wiscombe's term count, ~x terms at every angle): at "
+                             "most %.4g um here",
+                             r, k_hi * r, wl_lo, MIE_X_MAX, MIE_X_MAX / k_hi);
+        if (!(k_lo * r >= MIE_X_MIN))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                             "radius_um: %g um gives size parameter %.3g at %g nm, below %g where "
+                             "the series loses its precision: at least %.3g um here",
+                             r, k_lo * r, wl_hi, MIE_X_MIN, MIE_X_MIN / k_lo);
+        return CLS_OK;
+    }
+    const double reff = o->r_eff_um == 0.0 ? CLS_MIE_DEFAULT_REFF_UM : o->r_eff_um;
+    const double veff = o->v_eff == 0.0 ? CLS_MIE_DEFAULT_VEFF : o->v_eff;
+    const double step = o->step_x == 0.0 ? CLS_MIE_DEFAULT_STEP_X : o->step_x;
+    if (!(veff >= MIE_VEFF_MIN))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "v_eff: %g is below %g, where the gamma weights (exponents ~ ln r / "
+                         "v_eff) lose their digits to rounding; for one radius use radius_um",
+                         veff, MIE_VEFF_MIN);
+    if (!(k_lo * reff >= MIE_X_MIN))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "r_eff_um: %g um gives size parameter %.3g at %g nm, below %g where the "
+                         "series loses its precision: at least %.3g um here",
+                         reff, k_lo * reff, wl_hi, MIE_X_MIN, MIE_X_MIN / k_lo);
+    /* the largest radius exceeds r_eff; checked before gamma_bounds, which
+     * would overflow for radii near the top of the double range */
+    if (!(k_hi * reff <= MIE_X_MAX))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "r_eff_um: %g um gives size parameter %.4g at %g nm; the solver holds "
+                         "to %g (Wiscombe's term count, ~x terms at every angle)",
+                         reff, k_hi * reff, wl_lo, MIE_X_MAX);
+    double a2 = (1.0 - 3.0 * veff) / veff + 2.0, b = reff * veff, rlo, rhi;
+    gamma_bounds(a2, b, &rlo, &rhi);
+    /* gamma_nodes ends one step (at most MIE_STEP_GROWTH step_x) past rhi */
+    if (!(k_hi * rhi + MIE_STEP_GROWTH * step <= MIE_X_MAX))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "r_eff_um: %g um (v_eff %g) takes radii up to %.4g um, size parameter "
+                         "%.4g at %g nm; the solver holds to %g (Wiscombe's term count, ~x "
+                         "terms at every angle)",
+                         reff, veff, rhi, k_hi * rhi + MIE_STEP_GROWTH * step, wl_lo, MIE_X_MAX);
+    /* the radii can only be too many when step_x is given: the default step
+     * sums at most MIE_X_MAX / (1/64) = 1.3e6 */
+    double steps_hi = k_hi * (rhi - rlo) / step, steps_lo = k_lo * (rhi - rlo) / step;
+    if (!(steps_hi <= MIE_MAX_RADII))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "step_x: %g would take %.3g steps a channel across radii %.4g..%.4g "
+                         "um, more than %g (hours of solver time: the default 1/64 sums 7503 "
+                         "radii for the default droplets in ~5 s)",
+                         step, steps_hi, rlo, rhi, MIE_MAX_RADII);
+    if (!(steps_lo >= MIE_MIN_STEPS)) {
+        /* name what was given: step_x (a lower one always helps), else the one
+         * of r_eff_um and v_eff that narrows the span more (it goes as
+         * r_eff sqrt(v_eff) for narrow distributions) */
+        const char *field = o->step_x != 0.0 ? "step_x"
+                            : reff / CLS_MIE_DEFAULT_REFF_UM <= sqrt(veff / CLS_MIE_DEFAULT_VEFF)
+                                ? "r_eff_um"
+                                : "v_eff";
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: the droplets (r_eff_um %g, v_eff %g: radii %.4g..%.4g um) span "
+                         "only %.3g radius steps of %g in size parameter at %g nm, fewer than "
+                         "the %g that sample them to ~1e-3: use a smaller step_x, or one radius "
+                         "(radius_um)",
+                         field, reff, veff, rlo, rhi, steps_lo, step, wl_hi, MIE_MIN_STEPS);
     }
     return CLS_OK;
 }

@@ -165,15 +165,22 @@ cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__b
     size_t batch = PT_LAUNCH_PATHS / (pixels ? pixels : 1);
     batch = batch < 1 ? 1 : batch > PT_BATCH_MAX ? PT_BATCH_MAX : batch;
     int launches = 0;
+    if (o->progress)
+        o->progress(o->progress_user, "path tracing", 0, spp);
     for (int done = 0; s == CLS_OK && done < spp; done += (int)pp.samples) {
         pp.sample0 = (cls_uint)(o->spp_offset + done);
         pp.samples = (cls_uint)((size_t)(spp - done) < batch ? (size_t)(spp - done) : batch);
         s = cls__enqueue_pathtrace(ctx, vol, &bd, table, &bc, mp, &pp, &bs, &be);
-        if (s == CLS_OK && ++launches % 16 == 0)
+        if (s == CLS_OK && ++launches % 16 == 0) {
             s = cls__finish(ctx); /* do not queue without bound */
+            if (s == CLS_OK && o->progress)
+                o->progress(o->progress_user, "path tracing", done + (int)pp.samples, spp);
+        }
     }
     if (s == CLS_OK)
         s = cls__finish(ctx);
+    if (s == CLS_OK && o->progress)
+        o->progress(o->progress_user, "path tracing", spp, spp);
     rs->seconds_march = cls__now() - t0;
     t0 = cls__now();
     sum = malloc(sum_bytes);

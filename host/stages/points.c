@@ -332,6 +332,7 @@ static void chamfer(const lattice *L, const unsigned char *inside, float *dist)
 /* An optically thin cloud still needs a shape: at least this many points
  * across its largest extent (a blob of 4 points renders as a blurred box). */
 #define CLS_EXTENT_POINTS 32.0
+#define CLS_QUALITY_MIN (2.0 / CLS_EXTENT_POINTS)
 /* The pair budget: pairs a scattering pass may visit, about 5 s a pass on two
  * CPU cores (PoCL, ~2e7 pairs/s) and a fraction of a second on a GPU. Where it
  * binds, the thinnest part still keeps CLS_POINTS_MIN_ACROSS points across. */
@@ -533,10 +534,25 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "edge_rel: %g must be >= 0", opt->edge_rel);
     if (!(edge >= 0.0) || !isfinite(edge))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "edge: %g must be >= 0", edge);
+    /* No point lies deeper than half the largest extent below the surface: a
+     * wider soft edge leaves every point faint and the cloud all but gone. */
+    if (edge > 0.5 * size)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: %g is wider than half the cloud (%g): no point would reach its "
+                         "full density",
+                         opt->edge_rel > 0 ? "edge_rel" : "edge",
+                         opt->edge_rel > 0 ? opt->edge_rel : edge, 0.5 * size);
+    /* The extent rule caps the automatic spacing at size / (CLS_EXTENT_POINTS x
+     * quality): below CLS_QUALITY_MIN that leaves fewer than 2 points across the
+     * cloud (and at 1e-300 a spacing larger than the cloud, which would be
+     * blamed on the spacing). */
     double quality = opt->quality == 0.0 ? 1.0 : opt->quality;
-    if (!(quality > 0.0 && quality <= 1000.0))
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "quality: %g must lie in (0, 1000]",
-                         opt->quality);
+    if (!(quality >= CLS_QUALITY_MIN && quality <= 1000.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "quality: %g must lie in [%g, 1000] (below %g the automatic spacing, "
+                         "at most the extent / (%g x quality), leaves fewer than 2 points across "
+                         "the cloud)",
+                         opt->quality, CLS_QUALITY_MIN, CLS_QUALITY_MIN, CLS_EXTENT_POINTS);
     /* The extinction the solve will use (physics/medium.c, the same default). */
     double sigma;
     cls_status ss = cls__extinction(opt->sigma_e, opt->sigma_e_rel, size, &sigma);

@@ -97,6 +97,11 @@ static cls_status light_of(const cls_render_options *o, double sun_rgb[3], doubl
                              "sun.color: (%g, %g, %g) times the intensity must be finite and "
                              "non-negative",
                              sun_rgb[0], sun_rgb[1], sun_rgb[2]);
+        if (!(fmax(sun_rgb[0], fmax(sun_rgb[1], sun_rgb[2])) <= CLS_MAX_RADIANCE))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                             "sun.color: (%g, %g, %g) times the intensity exceeds %g, past "
+                             "which the image overflows",
+                             sun_rgb[0], sun_rgb[1], sun_rgb[2], CLS_MAX_RADIANCE);
     }
     const double sky_default[3] = {0.035, 0.05, 0.08};
     memcpy(sky, sky_default, sizeof sky_default);
@@ -106,10 +111,32 @@ static cls_status light_of(const cls_render_options *o, double sun_rgb[3], doubl
         memcpy(sky, o->sky, sizeof o->sky);
     if (!(sky[0] >= 0 && sky[1] >= 0 && sky[2] >= 0) || !cls__finite3(sky))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "sky: must be finite and non-negative");
+    if (!(fmax(sky[0], fmax(sky[1], sky[2])) <= CLS_MAX_RADIANCE))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "sky: (%g, %g, %g) exceeds %g, past which the image overflows", sky[0],
+                         sky[1], sky[2], CLS_MAX_RADIANCE);
     return CLS_OK;
 }
 
-cls_status cls_render_check_options(const cls_render_options *opt)
+/* The march's work a ray: the grid's diagonal over the step. */
+static cls_status check_ray_samples(const cls_points *pts, const cls_render_options *o)
+{
+    double lo[3], hi[3], diag2 = 0;
+    cls__points_bounds(pts, lo, hi);
+    for (int c = 0; c < 3; ++c)
+        diag2 += (hi[c] - lo[c] + 2 * pts->spacing) * (hi[c] - lo[c] + 2 * pts->spacing);
+    double step = (o->step == 0.0 ? 0.5 : o->step) * pts->spacing;
+    double samples = sqrt(diag2) / step;
+    if (o->method == CLS_METHOD_POINTS && !(samples <= CLS_MAX_RAY_SAMPLES))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "step: %g spacings makes %.3g samples a ray across the cloud (at most "
+                         "%d): use a step of at least %.3g",
+                         o->step, samples, CLS_MAX_RAY_SAMPLES,
+                         sqrt(diag2) / CLS_MAX_RAY_SAMPLES / pts->spacing);
+    return CLS_OK;
+}
+
+cls_status cls_render_check_options(const cls_points *pts, const cls_render_options *opt)
 {
     static const cls_render_options defaults;
     const cls_render_options *o = opt ? opt : &defaults;
@@ -142,6 +169,8 @@ cls_status cls_render_check_options(const cls_render_options *opt)
     cls_status s = light_of(o, sun_rgb, sky);
     if (s == CLS_OK && o->camera_set)
         s = check_camera(&o->camera);
+    if (s == CLS_OK && pts && pts->n > 0)
+        s = check_ray_samples(pts, o);
     return s;
 }
 
@@ -155,12 +184,19 @@ static cls_status check_request(const cls_context *ctx, const cls_points *pts,
     cls_render_options checked = *o;
     if (export)
         checked.method = CLS_METHOD_POINTS;
-    cls_status s = cls_render_check_options(&checked);
+    cls_status s = cls_render_check_options(pts, &checked);
     if (s != CLS_OK)
         return s;
     *w = o->width ? o->width : CLS_DEFAULT_WIDTH;
     *h = o->height ? o->height : CLS_DEFAULT_HEIGHT;
     /* The path tracer and the export need only the positions and densities. */
+    if (!pts->solved && o->method == CLS_METHOD_POINTS && !export && pts->source[0])
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "cls_render: %s: the points have not been solved (the file holds no "
+                         "solved light): render them with --method pathtrace "
+                         "(CLS_METHOD_PATHTRACE), or write solved points with "
+                         "`clscatter solve SCENE -o POINTS.ply` (cls_solve)",
+                         pts->source);
     if (!pts->solved && o->method == CLS_METHOD_POINTS && !export)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_render: the points have not been solved");
     if (pts->n == 0)

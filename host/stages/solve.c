@@ -57,16 +57,17 @@ static cls_status plan_passes(solve_run *r)
     if (o->cells_per_cutoff < 0 || o->cells_per_cutoff > 8)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cells_per_cutoff: %d must lie in 0..8",
                          o->cells_per_cutoff);
-    if (o->passes < CLS_PASSES_NONE)
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "passes: %d must be >= 0", o->passes);
+    if (o->passes < CLS_PASSES_NONE || o->passes > CLS_MAX_PASSES)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "passes: %d must lie in 0..%d", o->passes,
+                         CLS_MAX_PASSES);
     if (r->pts->n == 0)
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "cls_solve: the point set is empty");
     if (r->pts->n > (size_t)INT32_MAX / 4)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_solve: %zu points are too many",
                          r->pts->n);
-    if (o->max_passes < 0 || o->max_passes > 100000)
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "max_passes: %d must lie in 0..100000",
-                         o->max_passes);
+    if (o->max_passes < 0 || o->max_passes > CLS_MAX_PASSES)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "max_passes: %d must lie in 0..%d",
+                         o->max_passes, CLS_MAX_PASSES);
     r->tol = o->tolerance == 0.0 ? CLS_DEFAULT_TOLERANCE : o->tolerance;
     if (!(r->tol > 0.0 && r->tol < 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "tolerance: %g must lie in (0, 1)",
@@ -222,6 +223,8 @@ static cls_status run_passes(solve_run *r)
     double added = 0;
     int stopped = 0;
     cls_status s = CLS_OK;
+    if (o->progress && r->passes > 0)
+        o->progress(o->progress_user, "scattering pass", 0, r->passes);
     for (int k = 0; k < r->passes && s == CLS_OK && !stopped; ++k) {
         int orders = r->pp.mode == CLS_MODE_ORDERS;
         cls__buf *src = orders ? &b->c[k & 1] : &b->ciq;
