@@ -214,6 +214,9 @@ static void test_fifth_column(void **state)
     REFUSED("five2.csv", "0,1,1,1\n180,1,1,1,\n", ":2:", "more than 4 columns");
     REFUSED("header2.csv", "theta_deg,r,g,b\ntheta,r,g,b\n0,1,1,1\n180,1,1,1\n", ":2:",
             "a second header line");
+    /* a row without its angle is not a header */
+    REFUSED("no_angle.csv", ",1,1,1\n0,1,1,1\n180,1,1,1\n", ":1: not a row");
+    REFUSED("half_header.csv", "theta,1,g,b\n0,1,1,1\n180,1,1,1\n", ":1: not a row");
 }
 
 /* ---------------------------------------------------------------- long lines */

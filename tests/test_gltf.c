@@ -515,7 +515,7 @@ static void test_default_cloud_rule(void **state)
         tu_assert_ok(cls_scene_load_gltf(s, path, &o));
         assert_int_equal(s->nmesh, 1);
         assert_string_equal(s->mesh[0].name, "ground");
-        assert_string_equal(cls_scene_left_out(s), "cloud\tnot in --select");
+        assert_string_equal(cls_scene_left_out(s), "cloud\tnot in the selection (select)");
         cls_scene_destroy(s);
     }
 

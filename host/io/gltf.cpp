@@ -1297,7 +1297,7 @@ struct Loader {
         get_string(mesh, "name", &mname, mesh_label(mi));
         const std::string shown = !mname.empty() ? mname : !node_name.empty() ? node_name : "mesh" + str(mi);
         if (!select.empty() && !selected && !select.count(mname)) {
-            left_out.emplace_back(shown, "not in --select");
+            left_out.emplace_back(shown, "not in the selection (select)");
             return;
         }
         if (select.empty()) {  // the default rule: only what is cloud (nothing decoded otherwise)

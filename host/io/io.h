@@ -24,6 +24,10 @@ cls_status cls__image_write_oiio(const cls_image *img, const char *path, const c
 cls_status cls__image_read_oiio_for_test(const char *path, int *w, int *h, int *nch,
                                          char names[][32], int max_names, float **pixels);
 
+/* " (a FIFO)", " (a directory)", " (a device)", " (a socket)" for a stat mode
+ * that is not a regular file ("" otherwise), for messages (io/files.c). */
+const char *cls__file_kind(unsigned mode);
+
 /* Phase tables (io/phase_csv.c): theta_deg, r, g, b rows. */
 typedef struct cls__phase_csv {
     size_t n;

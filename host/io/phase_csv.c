@@ -11,8 +11,8 @@
  * The format, and what is refused (docs/input-files.md, "Phase tables (CSV)"):
  *  - '#' lines (comments) and blank lines anywhere, a UTF-8 byte-order mark at
  *    the start, "\r\n" line ends;
- *  - at most one header line, before the first row: 4 comma-separated fields,
- *    the first not a number (theta_deg,r,g,b);
+ *  - at most one header line, before the first row: 4 comma-separated names,
+ *    none empty and none a number (theta_deg,r,g,b);
  *  - rows of exactly 4 numbers separated by commas (spaces or tabs around them
  *    allowed): theta_deg in [0, 180], strictly increasing, from 0 to 180, and
  *    three finite values >= 0; nothing else on the line;
@@ -48,16 +48,6 @@ void cls__phase_free_csv(cls__phase_csv *t)
     memset(t, 0, sizeof *t);
 }
 
-/* What a non-regular file is, for messages. */
-static const char *file_kind(mode_t m)
-{
-    return S_ISDIR(m)    ? " (a directory)"
-           : S_ISFIFO(m) ? " (a FIFO)"
-           : S_ISCHR(m) || S_ISBLK(m) ? " (a device)"
-           : S_ISSOCK(m) ? " (a socket)"
-                         : "";
-}
-
 static int is_blank(char c) { return c == ' ' || c == '\t'; }
 
 /* A field for messages: at most cap - 4 characters, then "...". */
@@ -75,9 +65,10 @@ static void clip(const char *s, size_t len, char *out, size_t cap)
  * commas: fields, the count on the line (5 = more than 4); numeric, how many
  * leading fields are a number with nothing but blanks around it; v, those
  * numbers; bad_field (1-based; 0 = none), bad_at and bad_len, the first field
- * that is not. */
+ * that is not; numbers and empty, the counts of such fields among the first 4. */
 typedef struct row_parse {
     int fields, numeric;
+    int numbers, empty; /* fields (of the first 4) that are a number, that are empty */
     double v[4];
     int bad_field;
     const char *bad_at;
@@ -113,6 +104,8 @@ static void parse_row(const char *p, const char *end, row_parse *r)
                 if (ok)
                     r->v[r->fields - 1] = x;
             }
+            r->numbers += ok;
+            r->empty += len == 0;
             if (ok && all_numeric)
                 r->numeric++;
             else if (all_numeric) {
@@ -191,7 +184,7 @@ static cls_status parse(const char *text, size_t len, const char *name, cls__pha
         row_parse r;
         parse_row(q, le, &r);
         if (r.numeric == 0 && t->n == 0 && !header_line) {
-            if (r.fields != 4) {
+            if (r.fields != 4 || r.numbers || r.empty) {
                 s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                               "%s:%zu: not a row of 4 comma-separated numbers, nor a header of 4 "
                               "comma-separated names (theta_deg,r,g,b)",
@@ -351,7 +344,7 @@ cls_status cls__phase_read_csv(const char *path, cls__phase_csv *t)
     if (!S_ISREG(st.st_mode)) {
         close(fd);
         return cls__fail(CLS_ERROR_IO, "%s: not a regular file%s: a phase table is a CSV file",
-                         path, file_kind(st.st_mode));
+                         path, cls__file_kind(st.st_mode));
     }
     if ((unsigned long long)st.st_size > CSV_MAX_BYTES) {
         close(fd);

@@ -141,16 +141,6 @@ typedef struct ply_header {
     char phase_spec[1100];
 } ply_header;
 
-/* What a non-regular file is, for messages. */
-static const char *file_kind(mode_t m)
-{
-    return S_ISDIR(m)    ? " (a directory)"
-           : S_ISFIFO(m) ? " (a FIFO)"
-           : S_ISCHR(m) || S_ISBLK(m) ? " (a device)"
-           : S_ISSOCK(m) ? " (a socket)"
-                         : "";
-}
-
 /* Opens path for reading, refusing anything but a regular file before a byte is
  * read: O_NONBLOCK keeps open() from waiting for a FIFO's writer, and the
  * regular-file check keeps reads off FIFOs and devices (/dev/zero never ends). */
@@ -162,7 +152,7 @@ static cls_status open_regular(const char *path, FILE **out, struct stat *st)
         return cls__fail(CLS_ERROR_IO, "%s: cannot open: %s", path, strerror(errno));
     int got = fstat(fd, st) == 0;
     if (!got || !S_ISREG(st->st_mode)) {
-        const char *kind = got ? file_kind(st->st_mode) : "";
+        const char *kind = got ? cls__file_kind(st->st_mode) : "";
         close(fd);
         return cls__fail(CLS_ERROR_IO, "%s: not a regular file%s", path, kind);
     }
@@ -297,7 +287,7 @@ static cls_status parse_comment(ply_header *h, const char *s, const char *path)
             if (ph.kind == CLS_PHASE_TABLE && stat(ph.path, &ts) == 0 && !S_ISREG(ts.st_mode))
                 return cls__fail(CLS_ERROR_IO,
                                  "%s: 'comment phase table:%s': %s: not a regular file%s", path,
-                                 ph.path, ph.path, file_kind(ts.st_mode));
+                                 ph.path, ph.path, cls__file_kind(ts.st_mode));
             snprintf(h->phase_spec, sizeof h->phase_spec, "%s", a);
         }
     } else if ((a = word(s, "solved"))) {

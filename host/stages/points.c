@@ -626,7 +626,7 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
             goto fail;
         }
         h = opt->spacing_rel * size;
-        snprintf(rule, sizeof rule, "given: --spacing %gr of the extent %g", opt->spacing_rel, size);
+        snprintf(rule, sizeof rule, "given: spacing %gr of the extent %g", opt->spacing_rel, size);
     } else if (opt->spacing != 0.0) {
         if (!(opt->spacing > 0) || !isfinite(opt->spacing)) {
             s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing: %g must be a positive length",
@@ -634,7 +634,7 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
             goto fail;
         }
         h = opt->spacing;
-        snprintf(rule, sizeof rule, "given: --spacing %g", opt->spacing);
+        snprintf(rule, sizeof rule, "given: spacing %g", opt->spacing);
     } else {
         /* One lattice for the scene: the finest spacing any mesh needs. (A
          * spacing per mesh would need a volume per point in the passes and
