@@ -21,10 +21,15 @@
 static char *g_doomed[MAX_DOOMED];
 static volatile sig_atomic_t g_ndoomed;
 
+static char *g_stage_dirs[CLI_MAX_FILES];
+static volatile sig_atomic_t g_nstage_dirs;
+
 static void on_signal(int sig)
 {
     for (int i = 0; i < g_ndoomed; ++i)
         unlink(g_doomed[i]);
+    for (int i = 0; i < g_nstage_dirs; ++i)
+        rmdir(g_stage_dirs[i]);
     signal(sig, SIG_DFL);
     raise(sig);
 }
@@ -132,6 +137,26 @@ static int check_folder(const char *flag, const char *path)
     return 0;
 }
 
+/* This run's staging folder beside path, ".cls-<pid>-stage" (cls_temp_path's
+ * form, so that cls_temp_remove_stale removes it once this run is gone),
+ * made on first use; NULL when it cannot be made. */
+static char *stage_dir(const char *path)
+{
+    const char *slash = strrchr(path, '/');
+    char dir[PATH_MAX + 64];
+    snprintf(dir, sizeof dir, "%.*s%s.cls-%ld-stage", slash ? (int)(slash - path + 1) : 0, path,
+             "", (long)getpid());
+    for (int i = 0; i < g_nstage_dirs; ++i)
+        if (!strcmp(g_stage_dirs[i], dir))
+            return g_stage_dirs[i];
+    if (g_nstage_dirs >= CLI_MAX_FILES || (mkdir(dir, 0700) != 0 && errno != EEXIST))
+        return NULL;
+    char *d = strdup(dir);
+    if (d)
+        g_stage_dirs[g_nstage_dirs++] = d;
+    return d;
+}
+
 int cli_outputs_prepare(cli_outputs *o, const cli_inputs *in)
 {
     identity ids[CLI_MAX_FILES * 2];
@@ -174,9 +199,19 @@ int cli_outputs_prepare(cli_outputs *o, const cli_inputs *in)
     for (int i = 0; i < o->n; ++i) {
         cli_output *out = &o->out[i];
         cls_temp_remove_stale(out->path);
-        out->stage = cls_temp_path(out->path);
+        /* The staged file keeps the output's own name (the density export's
+         * JSON names its raw file), in a folder of this run beside it. */
+        char *dir = stage_dir(out->path);
+        if (!dir)
+            return cli_usage_error("%s %s: cannot make a staging folder beside it: %s",
+                                   out->flag, out->path, strerror(errno));
+        const char *slash = strrchr(out->path, '/');
+        const char *base = slash ? slash + 1 : out->path;
+        size_t n = strlen(dir) + strlen(base) + 2;
+        out->stage = malloc(n);
         if (!out->stage)
             return cli_usage_error("%s %s: out of memory", out->flag, out->path);
+        snprintf(out->stage, n, "%s/%s", dir, base);
         doom(out->stage);
         if (out->with_json) {
             char sj[PATH_MAX + 8];
@@ -195,6 +230,12 @@ int cli_outputs_prepare(cli_outputs *o, const cli_inputs *in)
 }
 
 const char *cli_output_stage(const cli_outputs *o, int i) { return o->out[i].stage; }
+
+static void remove_stage_dirs(void)
+{
+    for (int i = 0; i < g_nstage_dirs; ++i)
+        rmdir(g_stage_dirs[i]);
+}
 
 /* Renames from -> to; 0, or 1 after the message. */
 static int move(const char *flag, const char *from, const char *to)
@@ -238,6 +279,7 @@ void cli_outputs_abort(cli_outputs *o)
         free(out->stage);
         out->stage = NULL;
     }
+    remove_stage_dirs();
 }
 
 void cli_outputs_unstage(const cli_outputs *o, char *text, size_t cap)

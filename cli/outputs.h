@@ -2,8 +2,9 @@
  * any work, written under staged names, and renamed into place together at the
  * end, so that a run writes all of its outputs or none, never names an input,
  * and leaves nothing behind when it fails or is interrupted (SIGINT, SIGTERM,
- * SIGHUP). A run killed by SIGKILL leaves its staged files; the next run that
- * writes into the same folder removes them (cls_temp_remove_stale). */
+ * SIGHUP). Staged files keep their names, in a folder ".cls-<pid>-stage" beside
+ * the output. A run killed by SIGKILL leaves them; the next run that writes
+ * into the same folder removes them (cls_temp_remove_stale). */
 #ifndef CLSCATTER_CLI_OUTPUTS_H
 #define CLSCATTER_CLI_OUTPUTS_H
 
@@ -14,7 +15,7 @@
 typedef struct cli_output {
     const char *flag;         /* as the user typed it: "-o", "--stats", ... */
     const char *path;         /* where it must end up */
-    char *stage;              /* where it is written first (cls_temp_path) */
+    char *stage;              /* where it is written first: .cls-<pid>-stage/NAME */
     int with_json;            /* also path.json (the density export) */
 } cli_output;
 

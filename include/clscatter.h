@@ -492,8 +492,9 @@ cls_status cls_image_write_check(const char *path, const cls_image_write_options
  * renamed over its path when complete, so a failed run leaves no half-written
  * file. cls_temp_path gives that name for path (malloc'd; free it), so that a
  * program can remove it on a signal; cls_temp_remove_stale removes the
- * temporary files of processes that no longer exist from path's folder (a run
- * killed by SIGKILL) and returns how many it removed. */
+ * temporary files (and ".cls-<pid>-..." folders of such files) of processes
+ * that no longer exist from path's folder (a run killed by SIGKILL) and
+ * returns how many it removed. */
 char *cls_temp_path(const char *path);
 int cls_temp_remove_stale(const char *path);
 

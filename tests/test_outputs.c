@@ -169,6 +169,26 @@ static void test_long_output_name(void **state)
     assert_string_equal(listing(d, list, sizeof list), want);
 }
 
+/* Staged outputs keep their names: the density export's JSON names its raw
+ * file as it ends up, and nothing else is left beside them. */
+static void test_staged_export_names_its_file(void **state)
+{
+    (void)state;
+    const char *d = fresh_dir("outputs-export");
+    char args[16384], list[4096], json[8300];
+    snprintf(args, sizeof args,
+             "render -o '%1$s/x.exr' --export-density '%1$s/grid.raw' --stats '%1$s/s.json' " FAST,
+             d);
+    assert_int_equal(cli(args, NULL), 0);
+    assert_string_equal(listing(d, list, sizeof list), "grid.raw grid.raw.json s.json x.exr ");
+    snprintf(json, sizeof json, "%s/grid.raw.json", d);
+    char *text = tu_slurp(json, NULL);
+    assert_non_null(text);
+    if (!strstr(text, "\"file\": \"grid.raw\""))
+        fail_msg("%s does not name grid.raw: %.200s", json, text);
+    free(text);
+}
+
 static double now(void)
 {
     struct timespec t;
@@ -260,6 +280,7 @@ int main(void)
         cmocka_unit_test(test_no_output_names_an_input),
         cmocka_unit_test(test_output_folders_checked_first_all_or_none),
         cmocka_unit_test(test_long_output_name),
+        cmocka_unit_test(test_staged_export_names_its_file),
         cmocka_unit_test(test_interrupted_runs_leave_old_output),
         cmocka_unit_test(test_stale_temporary_files_removed),
     };

@@ -75,31 +75,27 @@ static uint8_t *slurp(const char *path, size_t *len)
     return buf;
 }
 
+/* One file's bytes through the target's body (CLS_ERROR_IO: unreadable). */
+static cls_status run_file(const char *path)
+{
+    size_t len = 0;
+    uint8_t *data = slurp(path, &len);
+    if (!data) {
+        fprintf(stderr, "%s: cannot read\n", path);
+        return CLS_ERROR_IO;
+    }
+    cls_status s = run_bytes(data, len, path);
+    free(data);
+    return s;
+}
+
+#include "fuzz_replay.h"
+
 int main(int argc, char **argv)
 {
-    if (argc < 2) {
-        fprintf(stderr, "usage: %s FILE.csv...\n"
-                        "Parses each file's bytes as a phase table, as the fuzz target does;\n"
-                        "prints one line a file. Exit 0 unless a check or a sanitizer stops\n"
-                        "it (1 when a file cannot be read).\n",
-                argv[0]);
-        return 2;
-    }
-    int rc = 0;
-    for (int i = 1; i < argc; i++) {
-        size_t len = 0;
-        uint8_t *data = slurp(argv[i], &len);
-        if (!data) {
-            fprintf(stderr, "%s: cannot read\n", argv[i]);
-            rc = 1;
-            continue;
-        }
-        cls_status s = run_bytes(data, len, argv[i]);
-        printf("%s: %s%s%s\n", argv[i], cls_status_string(s), s == CLS_OK ? "" : ": ",
-               s == CLS_OK ? "" : cls_last_error());
-        free(data);
-    }
-    return rc;
+    return fuzz_replay_main(argc, argv,
+                            "Parses each file's bytes as a phase table, as the fuzz target does",
+                            run_file);
 }
 
 #endif

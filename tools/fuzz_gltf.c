@@ -95,22 +95,14 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 }
 
 #else /* CLS_FUZZ_REPLAY_MAIN */
+#include "fuzz_replay.h"
 
 int main(int argc, char **argv)
 {
-    if (argc < 2) {
-        fprintf(stderr, "usage: %s FILE.gltf|FILE.glb...\n"
-                        "Loads each file and fills it with points, as the fuzz target does;\n"
-                        "prints one line a file. Exit 0 unless a sanitizer stops it.\n",
-                argv[0]);
-        return 2;
-    }
-    for (int i = 1; i < argc; i++) {
-        cls_status s = run_path(argv[i]);
-        printf("%s: %s%s%s\n", argv[i], cls_status_string(s), s == CLS_OK ? "" : ": ",
-               s == CLS_OK ? "" : cls_last_error());
-    }
-    return 0;
+    return fuzz_replay_main(argc, argv,
+                            "Loads each .gltf or .glb and fills it with points, as the fuzz "
+                            "target does",
+                            run_path);
 }
 
 #endif

@@ -134,24 +134,15 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 }
 
 #else /* CLS_FUZZ_REPLAY_MAIN */
+#include "fuzz_replay.h"
 
 int main(int argc, char **argv)
 {
-    if (argc < 2) {
-        fprintf(stderr, "usage: %s FILE.ply...\n"
-                        "Reads each file, and writes and reads back what reads, as the fuzz\n"
-                        "target does; prints one line a file. Exit 0 unless a check or a\n"
-                        "sanitizer stops it.\n",
-                argv[0]);
-        return 2;
-    }
     make_dir();
-    for (int i = 1; i < argc; i++) {
-        cls_status s = run_path(argv[i]);
-        printf("%s: %s%s%s\n", argv[i], cls_status_string(s), s == CLS_OK ? "" : ": ",
-               s == CLS_OK ? "" : cls_last_error());
-    }
-    return 0;
+    return fuzz_replay_main(argc, argv,
+                            "Reads each .ply, and writes and reads back what reads, as the fuzz "
+                            "target does",
+                            run_path);
 }
 
 #endif

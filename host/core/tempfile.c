@@ -72,6 +72,27 @@ static long temp_pid(const char *name)
     return end != name + 5 && *end == '-' && pid > 0 ? pid : 0;
 }
 
+/* Removes the regular files of folder dir and then dir (one level: a staging
+ * folder holds files only); returns how many it removed. */
+static int remove_folder(const char *dir)
+{
+    DIR *d = opendir(dir);
+    if (!d)
+        return 0;
+    int removed = 0;
+    struct dirent *e;
+    while ((e = readdir(d))) {
+        char full[8192];
+        snprintf(full, sizeof full, "%s/%s", dir, e->d_name);
+        struct stat st;
+        if (e->d_name[0] != '.' || (strcmp(e->d_name, ".") && strcmp(e->d_name, "..")))
+            if (lstat(full, &st) == 0 && S_ISREG(st.st_mode) && unlink(full) == 0)
+                ++removed;
+    }
+    closedir(d);
+    return removed + (rmdir(dir) == 0);
+}
+
 int cls_temp_remove_stale(const char *path)
 {
     if (!path || !*path)
@@ -95,8 +116,12 @@ int cls_temp_remove_stale(const char *path)
         char full[4096 + 256];
         snprintf(full, sizeof full, "%s%s", dir, e->d_name);
         struct stat st;
-        if (lstat(full, &st) == 0 && S_ISREG(st.st_mode) && unlink(full) == 0)
+        if (lstat(full, &st) != 0)
+            continue;
+        if (S_ISREG(st.st_mode) && unlink(full) == 0)
             ++removed;
+        else if (S_ISDIR(st.st_mode)) /* a staging folder: its files, then itself */
+            removed += remove_folder(full);
     }
     closedir(d);
     return removed;

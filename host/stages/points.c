@@ -489,25 +489,28 @@ static cls__points_mesh *mesh_entry(cls_points *pts, const char *name)
     return e;
 }
 
-cls_status cls_points_create(const cls_scene *scene, const cls_points_options *opt,
-                             cls_points **out)
+/* What a fill was asked for, checked, with its defaults resolved. */
+typedef struct fill_plan {
+    const cls_points_options *opt;
+    double lo[3], hi[3], ctr[3], size;
+    double dens, noise, nscale, edge, quality, sigma;
+    size_t max_points, budget;
+} fill_plan;
+
+/* The scene's extent and the options, checked. */
+static cls_status plan_fill(const cls_scene *scene, const cls_points_options *opt, fill_plan *f)
 {
-    cls__clear_error();
-    if (!scene || !out)
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_create: NULL argument");
-    *out = NULL;
-    cls_points_options zero = {0};
-    if (!opt)
-        opt = &zero;
+    memset(f, 0, sizeof *f);
+    f->opt = opt;
     if (scene->ntri == 0)
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "the scene has no cloud triangles");
-    double lo[3], hi[3], ctr[3], size = 0;
-    cls_scene_bounds(scene, lo, hi);
+    cls_scene_bounds(scene, f->lo, f->hi);
     for (int c = 0; c < 3; ++c) {
-        ctr[c] = lo[c] + 0.5 * (hi[c] - lo[c]); /* lo + hi can overflow */
-        if (hi[c] - lo[c] > size)
-            size = hi[c] - lo[c];
+        f->ctr[c] = f->lo[c] + 0.5 * (f->hi[c] - f->lo[c]); /* lo + hi can overflow */
+        if (f->hi[c] - f->lo[c] > f->size)
+            f->size = f->hi[c] - f->lo[c];
     }
+    const double size = f->size;
     if (!(size > 0) || !isfinite(size))
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "the cloud meshes have no extent (all vertices "
                                                 "coincide)");
@@ -518,285 +521,315 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
                          "the cloud is %g units across: sizes from 1e-9 to 1e12 scene units are "
                          "supported (scale the scene)",
                          size);
-    double dens = opt->density == 0.0 ? 1.0 : opt->density;
-    if (!(dens > 0.0 && dens <= 1.0))
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "density: %g must lie in (0, 1]", dens);
-    double noise = opt->noise > 0 ? opt->noise : 0.0;
-    if (!(noise <= 1.0))
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "noise: %g must lie in [0, 1]", noise);
+    f->dens = opt->density == 0.0 ? 1.0 : opt->density;
+    if (!(f->dens > 0.0 && f->dens <= 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "density: %g must lie in (0, 1]", f->dens);
+    f->noise = opt->noise > 0 ? opt->noise : 0.0;
+    if (!(f->noise <= 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "noise: %g must lie in [0, 1]", f->noise);
     if (!(opt->noise_scale >= 0.0) || !isfinite(opt->noise_scale))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "noise_scale: %g must be a positive length (0 = a third of the size)",
                          opt->noise_scale);
-    double nscale = opt->noise_scale > 0 ? opt->noise_scale : size / 3.0;
-    double edge = opt->edge_rel > 0 ? opt->edge_rel * size : opt->edge;
+    f->nscale = opt->noise_scale > 0 ? opt->noise_scale : size / 3.0;
+    f->edge = opt->edge_rel > 0 ? opt->edge_rel * size : opt->edge;
     if (!(opt->edge_rel >= 0.0) || !isfinite(opt->edge_rel))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "edge_rel: %g must be >= 0", opt->edge_rel);
-    if (!(edge >= 0.0) || !isfinite(edge))
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "edge: %g must be >= 0", edge);
+    if (!(f->edge >= 0.0) || !isfinite(f->edge))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "edge: %g must be >= 0", f->edge);
     /* No point lies deeper than half the largest extent below the surface: a
      * wider soft edge leaves every point faint and the cloud all but gone. */
-    if (edge > 0.5 * size)
+    if (f->edge > 0.5 * size)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "%s: %g is wider than half the cloud (%g): no point would reach its "
                          "full density",
                          opt->edge_rel > 0 ? "edge_rel" : "edge",
-                         opt->edge_rel > 0 ? opt->edge_rel : edge, 0.5 * size);
+                         opt->edge_rel > 0 ? opt->edge_rel : f->edge, 0.5 * size);
     /* The extent rule caps the automatic spacing at size / (CLS_EXTENT_POINTS x
      * quality): below CLS_QUALITY_MIN that leaves fewer than 2 points across the
      * cloud (and at 1e-300 a spacing larger than the cloud, which would be
      * blamed on the spacing). */
-    double quality = opt->quality == 0.0 ? 1.0 : opt->quality;
-    if (!(quality >= CLS_QUALITY_MIN && quality <= 1000.0))
+    f->quality = opt->quality == 0.0 ? 1.0 : opt->quality;
+    if (!(f->quality >= CLS_QUALITY_MIN && f->quality <= 1000.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "quality: %g must lie in [%g, 1000] (below %g the automatic spacing, "
                          "at most the extent / (%g x quality), leaves fewer than 2 points across "
                          "the cloud)",
                          opt->quality, CLS_QUALITY_MIN, CLS_QUALITY_MIN, CLS_EXTENT_POINTS);
     /* The extinction the solve will use (physics/medium.c, the same default). */
-    double sigma;
-    cls_status ss = cls__extinction(opt->sigma_e, opt->sigma_e_rel, size, &sigma);
-    if (ss != CLS_OK)
-        return ss;
+    cls_status s = cls__extinction(opt->sigma_e, opt->sigma_e_rel, size, &f->sigma);
+    if (s != CLS_OK)
+        return s;
     if (opt->pair_budget != 0.0 && !(opt->pair_budget >= 1e3 && opt->pair_budget <= 1e15))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "pair_budget: %g must lie in [1e3, 1e15]",
                          opt->pair_budget);
-    size_t max_points = opt->max_points ? opt->max_points : (size_t)16 << 20;
-    size_t budget = opt->point_budget ? opt->point_budget : (size_t)1 << 20;
-    if (budget > max_points)
-        budget = max_points;
+    f->max_points = opt->max_points ? opt->max_points : (size_t)16 << 20;
+    f->budget = opt->point_budget ? opt->point_budget : (size_t)1 << 20;
+    if (f->budget > f->max_points)
+        f->budget = f->max_points;
+    return CLS_OK;
+}
 
-    /* The meshes: thickness and volume of each (the default cloud's puffs are
-     * separate meshes under one name; the table groups them by name). */
-    size_t nparts = scene->nmesh ? scene->nmesh : 1;
-    tri_set *parts = malloc(nparts * sizeof *parts);
-    double *thick = malloc(nparts * sizeof *thick), *pvol = malloc(nparts * sizeof *pvol);
-    size_t *ppoints = calloc(nparts, sizeof *ppoints);
-    cls__points_mesh *table = calloc(nparts, sizeof *table);
-    unsigned char *votes = NULL, *inside = NULL;
-    float *dist = NULL;
-    cls_points tmp_names; /* only its mesh table, for mesh_entry() */
-    memset(&tmp_names, 0, sizeof tmp_names);
-    tmp_names.mesh = table;
-    cls_status s = CLS_OK;
-    if (!parts || !thick || !pvol || !ppoints || !table) {
-        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
-        goto fail;
-    }
+/* The meshes of a fill: each part's triangles, thickness, volume and points,
+ * and the table of named meshes (cls__points_mesh) they add up to. */
+typedef struct fill_meshes {
+    size_t nparts;
+    tri_set *parts;
+    double *thick, *pvol, volume;
+    size_t *ppoints;
+    cls_points names; /* only its mesh table, for mesh_entry() */
+} fill_meshes;
+
+static void free_meshes(fill_meshes *fm)
+{
+    free(fm->parts);
+    free(fm->thick);
+    free(fm->pvol);
+    free(fm->ppoints);
+    free(fm->names.mesh);
+}
+
+static const char *part_name(const cls_scene *scene, size_t m)
+{
+    return scene->nmesh && scene->mesh[m].name ? scene->mesh[m].name : "mesh";
+}
+
+/* The meshes: thickness and volume of each (the default cloud's puffs are
+ * separate meshes under one name; the table groups them by name), and the
+ * spacing each named mesh needs with the rule that sets it (with a given
+ * spacing, the mean free path's only). */
+static cls_status measure_meshes(const cls_scene *scene, const fill_plan *f, fill_meshes *fm)
+{
+    memset(fm, 0, sizeof *fm);
+    const cls_points_options *opt = f->opt;
+    size_t nparts = fm->nparts = scene->nmesh ? scene->nmesh : 1;
+    fm->parts = malloc(nparts * sizeof *fm->parts);
+    fm->thick = malloc(nparts * sizeof *fm->thick);
+    fm->pvol = malloc(nparts * sizeof *fm->pvol);
+    fm->ppoints = calloc(nparts, sizeof *fm->ppoints);
+    fm->names.mesh = calloc(nparts, sizeof *fm->names.mesh);
+    if (!fm->parts || !fm->thick || !fm->pvol || !fm->ppoints || !fm->names.mesh)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
     for (size_t m = 0; m < nparts; ++m) {
         if (scene->nmesh)
-            parts[m] = (tri_set){scene->tri + 9 * scene->mesh[m].first_tri, scene->mesh[m].tri_count};
+            fm->parts[m] = (tri_set){scene->tri + 9 * scene->mesh[m].first_tri,
+                                     scene->mesh[m].tri_count};
         else
-            parts[m] = (tri_set){scene->tri, scene->ntri};
+            fm->parts[m] = (tri_set){scene->tri, scene->ntri};
         /* a given spacing needs no thickness (the fuzzer's and the asset runs' time) */
-        thick[m] = mesh_thickness(&parts[m], &pvol[m], opt->spacing == 0.0 && opt->spacing_rel == 0.0);
+        fm->thick[m] = mesh_thickness(&fm->parts[m], &fm->pvol[m],
+                                      opt->spacing == 0.0 && opt->spacing_rel == 0.0);
     }
-    double mfp = 1.0 / (sigma * dens);
-    double h;
-    char rule[sizeof tmp_names.spacing_rule];
-    double volume = 0;
+    double mfp = 1.0 / (f->sigma * f->dens);
     for (size_t m = 0; m < nparts; ++m)
-        volume += pvol[m];
-    if (!(volume > 0))
-        volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
-    /* Each named mesh: the spacing it needs and the rule that sets it (with a
-     * given spacing, the mean free path's only). */
+        fm->volume += fm->pvol[m];
+    if (!(fm->volume > 0))
+        fm->volume = (f->hi[0] - f->lo[0]) * (f->hi[1] - f->lo[1]) * (f->hi[2] - f->lo[2]);
     for (size_t m = 0; m < nparts; ++m) {
-        cls__points_mesh *e = mesh_entry(&tmp_names, scene->nmesh && scene->mesh[m].name
-                                                         ? scene->mesh[m].name : "mesh");
-        double need = CLS_SPACING_PER_MFP * mfp / quality;
+        cls__points_mesh *e = mesh_entry(&fm->names, part_name(scene, m));
+        double need = CLS_SPACING_PER_MFP * mfp / f->quality;
         const char *why = "mean free path";
-        if (thick[m] > 0 && thick[m] / (CLS_POINTS_ACROSS * quality) < need) {
-            need = thick[m] / (CLS_POINTS_ACROSS * quality);
+        if (fm->thick[m] > 0 && fm->thick[m] / (CLS_POINTS_ACROSS * f->quality) < need) {
+            need = fm->thick[m] / (CLS_POINTS_ACROSS * f->quality);
             why = "thinnest part";
         }
         if (e->triangles == 0 || need < e->spacing_needed) {
             e->spacing_needed = need;
             e->rule = why;
         }
-        if (thick[m] > 0 && (e->thickness == 0 || thick[m] < e->thickness))
-            e->thickness = thick[m];
-        e->triangles += parts[m].ntri;
-        e->volume += pvol[m];
+        if (fm->thick[m] > 0 && (e->thickness == 0 || fm->thick[m] < e->thickness))
+            e->thickness = fm->thick[m];
+        e->triangles += fm->parts[m].ntri;
+        e->volume += fm->pvol[m];
     }
-    if (opt->spacing_rel != 0.0) {
-        if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel)) {
-            s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing_rel: %g must be > 0",
-                          opt->spacing_rel);
-            goto fail;
-        }
-        h = opt->spacing_rel * size;
-        snprintf(rule, sizeof rule, "given: spacing %gr of the extent %g", opt->spacing_rel, size);
-    } else if (opt->spacing != 0.0) {
-        if (!(opt->spacing > 0) || !isfinite(opt->spacing)) {
-            s = cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing: %g must be a positive length",
-                          opt->spacing);
-            goto fail;
-        }
-        h = opt->spacing;
-        snprintf(rule, sizeof rule, "given: spacing %g", opt->spacing);
-    } else {
-        /* One lattice for the scene: the finest spacing any mesh needs. (A
-         * spacing per mesh would need a volume per point in the passes and
-         * one binning grid per spacing.) */
-        const cls__points_mesh *fine = NULL;
-        for (size_t m = 0; m < tmp_names.nmesh; ++m)
-            if (!fine || table[m].spacing_needed < fine->spacing_needed)
-                fine = &table[m];
-        h = fine->spacing_needed;
-        if (!strcmp(fine->rule, "thinnest part"))
-            snprintf(rule, sizeof rule,
-                     "thinnest part of mesh '%s': %.4g thick / %.1f points across / quality %g",
-                     fine->name, fine->thickness, CLS_POINTS_ACROSS, quality);
-        else
-            snprintf(rule, sizeof rule,
-                     "mean free path: %.2f x 1/(sigma_e %.4g x D %.3g) / quality %g", CLS_SPACING_PER_MFP,
-                     sigma, dens, quality);
-        /* An optically thin cloud would get a spacing as large as itself. */
-        double cap = size / (CLS_EXTENT_POINTS * quality);
-        if (h > cap) {
-            h = cap;
-            snprintf(rule, sizeof rule, "extent: %.4g across / %.1f points across / quality %g",
-                     size, CLS_EXTENT_POINTS, quality);
-        }
-        /* The pair budget, at the solve's default eps (0.05) and base density. */
-        double pair_budget = opt->pair_budget > 0 ? opt->pair_budget : CLS_PAIR_BUDGET;
-        double rc = -log(0.05) / (sigma * dens), pairs = pairs_estimate(volume, h, rc);
-        if (pairs > pair_budget) {
-            double want = h, thin = 0;
-            for (size_t m = 0; m < nparts; ++m)
-                if (thick[m] > 0 && (thin == 0 || thick[m] < thin))
-                    thin = thick[m];
-            double hb = h * pow(pairs / pair_budget, 1.0 / 6.0);
-            if (thin > 0)
-                hb = fmin(hb, fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality)));
-            if (hb > want) {
-                h = hb;
-                snprintf(rule, sizeof rule,
-                         "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
-                         "%.3g pairs); thinnest part %.4g keeps >= %.1f points across / quality %g",
-                         pairs_estimate(volume, h, rc), want, pairs, thin, CLS_POINTS_MIN_ACROSS,
-                         quality);
-            }
-        }
-        if (volume / (h * h * h) > (double)budget) {
-            double want = h;
-            h = cbrt(volume / (double)budget);
-            snprintf(rule, sizeof rule,
-                     "point budget: %zu points in a volume of %.4g (the finer rules asked for %.4g)",
-                     budget, volume, want);
-        }
-    }
-    if (h > size) {
-        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                      "spacing: %g is larger than the cloud (%g across)", h, size);
-        goto fail;
-    }
+    return CLS_OK;
+}
 
-    lattice L;
-    L.h = h;
+/* The automatic spacing: the finest any mesh needs, capped by the extent
+ * rule, then coarsened to the pair budget and the point budget. */
+static double automatic_spacing(const fill_plan *f, const fill_meshes *fm, char *rule, size_t cap)
+{
+    const double quality = f->quality, size = f->size, volume = fm->volume;
+    /* One lattice for the scene: the finest spacing any mesh needs. (A
+     * spacing per mesh would need a volume per point in the passes and
+     * one binning grid per spacing.) */
+    const cls__points_mesh *fine = NULL;
+    for (size_t m = 0; m < fm->names.nmesh; ++m)
+        if (!fine || fm->names.mesh[m].spacing_needed < fine->spacing_needed)
+            fine = &fm->names.mesh[m];
+    double h = fine->spacing_needed;
+    if (!strcmp(fine->rule, "thinnest part"))
+        snprintf(rule, cap,
+                 "thinnest part of mesh '%s': %.4g thick / %.1f points across / quality %g",
+                 fine->name, fine->thickness, CLS_POINTS_ACROSS, quality);
+    else
+        snprintf(rule, cap, "mean free path: %.2f x 1/(sigma_e %.4g x D %.3g) / quality %g",
+                 CLS_SPACING_PER_MFP, f->sigma, f->dens, quality);
+    /* An optically thin cloud would get a spacing as large as itself. */
+    double extent_cap = size / (CLS_EXTENT_POINTS * quality);
+    if (h > extent_cap) {
+        h = extent_cap;
+        snprintf(rule, cap, "extent: %.4g across / %.1f points across / quality %g", size,
+                 CLS_EXTENT_POINTS, quality);
+    }
+    /* The pair budget, at the solve's default eps (0.05) and base density. */
+    double pair_budget = f->opt->pair_budget > 0 ? f->opt->pair_budget : CLS_PAIR_BUDGET;
+    double rc = -log(0.05) / (f->sigma * f->dens), pairs = pairs_estimate(volume, h, rc);
+    if (pairs > pair_budget) {
+        double want = h, thin = 0;
+        for (size_t m = 0; m < fm->nparts; ++m)
+            if (fm->thick[m] > 0 && (thin == 0 || fm->thick[m] < thin))
+                thin = fm->thick[m];
+        double hb = h * pow(pairs / pair_budget, 1.0 / 6.0);
+        if (thin > 0)
+            hb = fmin(hb, fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality)));
+        if (hb > want) {
+            h = hb;
+            snprintf(rule, cap,
+                     "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
+                     "%.3g pairs); thinnest part %.4g keeps >= %.1f points across / quality %g",
+                     pairs_estimate(volume, h, rc), want, pairs, thin, CLS_POINTS_MIN_ACROSS,
+                     quality);
+        }
+    }
+    if (volume / (h * h * h) > (double)f->budget) {
+        double want = h;
+        h = cbrt(volume / (double)f->budget);
+        snprintf(rule, cap,
+                 "point budget: %zu points in a volume of %.4g (the finer rules asked for %.4g)",
+                 f->budget, volume, want);
+    }
+    return h;
+}
+
+/* The spacing: given (absolute or relative) or automatic, with its rule. */
+static cls_status choose_spacing(const fill_plan *f, const fill_meshes *fm, double *h, char *rule,
+                                 size_t cap)
+{
+    const cls_points_options *opt = f->opt;
+    if (opt->spacing_rel != 0.0) {
+        if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing_rel: %g must be > 0",
+                             opt->spacing_rel);
+        *h = opt->spacing_rel * f->size;
+        snprintf(rule, cap, "given: spacing %gr of the extent %g", opt->spacing_rel, f->size);
+    } else if (opt->spacing != 0.0) {
+        if (!(opt->spacing > 0) || !isfinite(opt->spacing))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing: %g must be a positive length",
+                             opt->spacing);
+        *h = opt->spacing;
+        snprintf(rule, cap, "given: spacing %g", opt->spacing);
+    } else {
+        *h = automatic_spacing(f, fm, rule, cap);
+    }
+    if (*h > f->size)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "spacing: %g is larger than the cloud (%g across)", *h, f->size);
+    return CLS_OK;
+}
+
+/* The lattice of spacing h over the cloud's box, centred on it. */
+static cls_status make_lattice(const fill_plan *f, double h, lattice *L, size_t *total)
+{
+    L->h = h;
     double nodes = 1;
     /* A small irrational offset keeps lattice columns off mesh vertices and
      * axis-aligned faces, where crossings would be ambiguous. */
     const double jitter = 0.01734 * h;
     for (int c = 0; c < 3; ++c) {
-        double ext = hi[c] - lo[c];
+        double ext = f->hi[c] - f->lo[c];
         double n = ceil(ext / h) + 1;
         nodes *= n;
-        L.n[c] = (int)fmin(n, 2e9);
-        L.x0[c] = -0.5 * (n - 1) * h + jitter * (c + 1);
+        L->n[c] = (int)fmin(n, 2e9);
+        L->x0[c] = -0.5 * (n - 1) * h + jitter * (c + 1);
     }
-    if (nodes > 16.0 * (double)max_points || nodes > 2e9) {
-        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                      "spacing: %g gives a lattice of %.3g nodes for a cloud %g across "
-                      "(at most %zu points are allowed)",
-                      h, nodes, size, max_points);
-        goto fail;
-    }
-    size_t total = (size_t)nodes;
-    votes = malloc(total);
-    inside = calloc(total, 1);
-    if (!votes || !inside) {
-        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory", total);
-        goto fail;
-    }
-    /* Each mesh is filled on its own (within its bounding box) and the union
-     * taken; a point belongs to the first mesh that holds it. */
-    size_t n = 0;
-    for (size_t m = 0; m < nparts && s == CLS_OK; ++m) {
-        const tri_set *ts = &parts[m];
+    if (nodes > 16.0 * (double)f->max_points || nodes > 2e9)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "spacing: %g gives a lattice of %.3g nodes for a cloud %g across "
+                         "(at most %zu points are allowed)",
+                         h, nodes, f->size, f->max_points);
+    *total = (size_t)nodes;
+    return CLS_OK;
+}
+
+/* Marks the lattice nodes inside the meshes: each mesh is filled on its own
+ * (within its bounding box) and the union taken; a point belongs to the first
+ * mesh that holds it. *n gets the points. */
+static cls_status fill_lattice(const fill_plan *f, fill_meshes *fm, const lattice *L,
+                               size_t total, unsigned char *inside, size_t *n)
+{
+    unsigned char *votes = malloc(total);
+    if (!votes)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory",
+                         total);
+    const double h = L->h;
+    cls_status s = CLS_OK;
+    *n = 0;
+    for (size_t m = 0; m < fm->nparts && s == CLS_OK; ++m) {
+        const tri_set *ts = &fm->parts[m];
         if (ts->ntri == 0)
             continue;
         int box[6] = {INT32_MAX, -1, INT32_MAX, -1, INT32_MAX, -1};
         for (size_t q = 0; q < 3 * ts->ntri; ++q)
             for (int c = 0; c < 3; ++c) {
-                double u = (ts->tri[3 * q + c] - ctr[c] - L.x0[c]) / h;
-                int i0 = (int)fmax(floor(u) - 1, 0), i1 = (int)fmin(ceil(u) + 1, L.n[c] - 1);
+                double u = (ts->tri[3 * q + c] - f->ctr[c] - L->x0[c]) / h;
+                int i0 = (int)fmax(floor(u) - 1, 0), i1 = (int)fmin(ceil(u) + 1, L->n[c] - 1);
                 if (i0 < box[2 * c]) box[2 * c] = i0;
                 if (i1 > box[2 * c + 1]) box[2 * c + 1] = i1;
             }
         memset(votes, 0, total);
         for (int a = 0; a < 3 && s == CLS_OK; ++a)
-            s = vote_axis(ts, ctr, &L, a, votes);
+            s = vote_axis(ts, f->ctr, L, a, votes);
         if (s != CLS_OK)
             break;
-        settle_disputed(ts, ctr, &L, votes, box);
+        settle_disputed(ts, f->ctr, L, votes, box);
         for (int k = box[4]; k <= box[5]; ++k)
             for (int j = box[2]; j <= box[3]; ++j)
                 for (int i = box[0]; i <= box[1]; ++i) {
-                    size_t id = lat_index(&L, i, j, k);
+                    size_t id = lat_index(L, i, j, k);
                     if (votes[id] && !inside[id]) {
                         inside[id] = 1;
-                        ppoints[m]++;
-                        n++;
+                        fm->ppoints[m]++;
+                        (*n)++;
                     }
                 }
     }
     free(votes);
-    votes = NULL;
     if (s != CLS_OK)
-        goto fail;
-    if (n == 0) {
-        s = cls__fail(CLS_ERROR_EMPTY_SCENE,
-                      "no lattice point lies inside the cloud meshes at spacing %g (a "
-                      "flat, open or degenerate mesh, or a spacing too coarse)",
-                      h);
-        goto fail;
-    }
-    if (n > max_points) {
-        s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                      "spacing: %g gives %zu points, more than the limit of %zu", h, n,
-                      max_points);
-        goto fail;
-    }
-    if (edge > 0) {
-        dist = malloc(total * sizeof *dist);
-        if (!dist) {
-            s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "soft edges: out of host memory");
-            goto fail;
-        }
-        chamfer(&L, inside, dist);
-    }
-    cls_points *pts;
-    s = cls__points_alloc(n, &pts);
-    if (s != CLS_OK)
-        goto fail;
-    memcpy(pts->origin, ctr, sizeof ctr);
-    pts->spacing = h;
+        return s;
+    if (*n == 0)
+        return cls__fail(CLS_ERROR_EMPTY_SCENE,
+                         "no lattice point lies inside the cloud meshes at spacing %g (a "
+                         "flat, open or degenerate mesh, or a spacing too coarse)",
+                         h);
+    if (*n > f->max_points)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "spacing: %g gives %zu points, more than the limit of %zu", h, *n,
+                         f->max_points);
+    return CLS_OK;
+}
+
+/* The inside nodes become points: density = base x fBm noise x a smoothstep
+ * of the distance to the surface (dist, NULL without a soft edge). */
+static void place_points(const fill_plan *f, const lattice *L, const unsigned char *inside,
+                         const float *dist, cls_points *pts)
+{
+    const double h = L->h;
     size_t m = 0;
-    for (int k = 0; k < L.n[2]; ++k)
-        for (int j = 0; j < L.n[1]; ++j)
-            for (int i = 0; i < L.n[0]; ++i) {
-                size_t id = lat_index(&L, i, j, k);
+    for (int k = 0; k < L->n[2]; ++k)
+        for (int j = 0; j < L->n[1]; ++j)
+            for (int i = 0; i < L->n[0]; ++i) {
+                size_t id = lat_index(L, i, j, k);
                 if (!inside[id])
                     continue;
-                double x = L.x0[0] + i * h, y = L.x0[1] + j * h, z = L.x0[2] + k * h;
-                double d = dens;
-                if (noise > 0)
-                    d *= (1.0 - noise) + noise * fbm01(x / nscale, y / nscale, z / nscale, opt->seed);
+                double x = L->x0[0] + i * h, y = L->x0[1] + j * h, z = L->x0[2] + k * h;
+                double d = f->dens;
+                if (f->noise > 0)
+                    d *= (1.0 - f->noise) + f->noise * fbm01(x / f->nscale, y / f->nscale,
+                                                             z / f->nscale, f->opt->seed);
                 if (dist) {
                     /* the surface lies about half a spacing beyond the last node */
-                    double t = (dist[id] - 0.5) * h / edge;
+                    double t = (dist[id] - 0.5) * h / f->edge;
                     t = t < 0 ? 0 : t > 1 ? 1 : t;
                     d *= t * t * (3 - 2 * t);
                 }
@@ -807,25 +840,62 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
                 pts->r[m] = 1.0f;
                 m++;
             }
-    /* The mesh table: points per name. */
-    for (size_t q = 0; q < nparts; ++q)
-        mesh_entry(&tmp_names, scene->nmesh && scene->mesh[q].name ? scene->mesh[q].name : "mesh")
-            ->points += ppoints[q];
-    pts->mesh = table;
-    pts->nmesh = tmp_names.nmesh;
-    table = NULL;
-    memcpy(pts->spacing_rule, rule, sizeof rule);
-    pts->quality = quality;
-    pts->plan_sigma_e = sigma;
-    pts->planned_points = volume / (h * h * h);
-    *out = pts;
-fail:
-    free(parts);
-    free(thick);
-    free(pvol);
-    free(ppoints);
-    free(table);
-    free(votes);
+}
+
+cls_status cls_points_create(const cls_scene *scene, const cls_points_options *opt,
+                             cls_points **out)
+{
+    cls__clear_error();
+    if (!scene || !out)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_create: NULL argument");
+    *out = NULL;
+    static const cls_points_options defaults;
+    fill_plan f;
+    cls_status s = plan_fill(scene, opt ? opt : &defaults, &f);
+    if (s != CLS_OK)
+        return s;
+    fill_meshes fm;
+    s = measure_meshes(scene, &f, &fm);
+    double h = 0;
+    char rule[sizeof fm.names.spacing_rule];
+    if (s == CLS_OK)
+        s = choose_spacing(&f, &fm, &h, rule, sizeof rule);
+    lattice L;
+    size_t total = 0, n = 0;
+    if (s == CLS_OK)
+        s = make_lattice(&f, h, &L, &total);
+    unsigned char *inside = NULL;
+    float *dist = NULL;
+    if (s == CLS_OK && !(inside = calloc(total, 1)))
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory", total);
+    if (s == CLS_OK)
+        s = fill_lattice(&f, &fm, &L, total, inside, &n);
+    if (s == CLS_OK && f.edge > 0) {
+        if ((dist = malloc(total * sizeof *dist)))
+            chamfer(&L, inside, dist);
+        else
+            s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "soft edges: out of host memory");
+    }
+    cls_points *pts = NULL;
+    if (s == CLS_OK)
+        s = cls__points_alloc(n, &pts);
+    if (s == CLS_OK) {
+        memcpy(pts->origin, f.ctr, sizeof f.ctr);
+        pts->spacing = h;
+        place_points(&f, &L, inside, dist, pts);
+        /* The mesh table: points per name. */
+        for (size_t q = 0; q < fm.nparts; ++q)
+            mesh_entry(&fm.names, part_name(scene, q))->points += fm.ppoints[q];
+        pts->mesh = fm.names.mesh;
+        pts->nmesh = fm.names.nmesh;
+        fm.names.mesh = NULL;
+        memcpy(pts->spacing_rule, rule, sizeof rule);
+        pts->quality = f.quality;
+        pts->plan_sigma_e = f.sigma;
+        pts->planned_points = fm.volume / (h * h * h);
+        *out = pts;
+    }
+    free_meshes(&fm);
     free(inside);
     free(dist);
     return s;
