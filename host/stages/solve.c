@@ -209,6 +209,18 @@ static cls_status bin_points(solve_run *r)
     return s;
 }
 
+/* The passes an automatic solve will run, seen after `done` of them: each
+ * order keeps a steady fraction of the light, so the added fraction falls
+ * geometrically, at the ratio of the last two, to the tolerance. The cap when
+ * nothing can be told yet. */
+static int expected_passes(const solve_run *r, int done, double before, double added)
+{
+    if (!r->automatic || done < 2 || !(added > 0) || !(before > added))
+        return r->passes;
+    double more = ceil(log(r->tol / added) / log(added / before));
+    return more < 1 ? done + 1 : (int)fmin(done + more, r->passes);
+}
+
 /* The passes. `orders` ping-pongs the scattered light by pass parity: pass
  * k scatters c[k & 1] (the previous order) into c[(k + 1) & 1]. `thesis`
  * scatters all of Ci every pass into c[1]. Automatic `orders` stops when a
@@ -237,6 +249,7 @@ static cls_status run_passes(solve_run *r)
         double sum_add = 0, sum_all = 0;
         if (s == CLS_OK)
             s = cls__update_sums(ctx, r->n, &b->sums, &sum_add, &sum_all); /* also waits */
+        double before = added;
         added = sum_all > 0 ? sum_add / sum_all : 0;
         if (k < CLS_PASS_STATS)
             st->added_fraction[k] = added;
@@ -244,7 +257,8 @@ static cls_status run_passes(solve_run *r)
         if (r->automatic && s == CLS_OK && added < r->tol)
             stopped = 1;
         if (s == CLS_OK && o->progress)
-            o->progress(o->progress_user, "scattering pass", k + 1, stopped ? k + 1 : r->passes);
+            o->progress(o->progress_user, "scattering pass", k + 1,
+                        stopped ? k + 1 : expected_passes(r, k + 1, before, added));
     }
     if (!r->automatic)
         snprintf(st->stop_reason, sizeof st->stop_reason,
