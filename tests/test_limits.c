@@ -74,6 +74,26 @@ static void test_light_that_would_overflow(void **state)
     expect_refused_early("--sun-color 1e30,1,1", 1, "--sun-color");
 }
 
+/* A half-float EXR cannot hold a value past 65504: refused at the write, with
+ * no file, rather than written as infinity. */
+static void test_half_float_overflow_refused(void **state)
+{
+    (void)state;
+    char out[4096], args[4096], *text;
+    snprintf(out, sizeof out, "%s", tu_tmp("half.exr"));
+    remove(out);
+    snprintf(args, sizeof args, "render -o '%s' --half --sun-intensity 1e9 " FAST " --quiet", out);
+    int rc = cli(args, &text);
+    if (rc != 1 || !strstr(text, "past the largest half float") || tu_file_exists(out))
+        fail_msg("exit %d, \"%s\": expected a refusal and no file", rc, text);
+    free(text);
+    /* the same light in a float EXR is written */
+    snprintf(args, sizeof args, "render -o '%s' --sun-intensity 1e9 " FAST " --quiet", out);
+    assert_int_equal(cli(args, &text), 0);
+    free(text);
+    assert_true(tu_file_exists(out));
+}
+
 /* A path tracer run on a pipe: plain progress lines with the elapsed time and
  * the samples done, the last complete. */
 static void test_progress_lines(void **state)
@@ -122,6 +142,7 @@ int main(void)
         cmocka_unit_test(test_soft_edge_wider_than_the_cloud),
         cmocka_unit_test(test_work_bounds),
         cmocka_unit_test(test_light_that_would_overflow),
+        cmocka_unit_test(test_half_float_overflow_refused),
         cmocka_unit_test(test_progress_lines),
         cmocka_unit_test(test_unwritable_kernel_cache_named),
     };

@@ -73,7 +73,7 @@ static void test_no_output_names_an_input(void **state)
 {
     (void)state;
     const char *d = fresh_dir("outputs-inputs");
-    char args[16384], log[8300], list[4096];
+    char args[16384], log[8300];
     snprintf(log, sizeof log, "%s.log", d);
     /* a saved point set as input, then outputs that name it, one way or another */
     snprintf(args, sizeof args, "solve -o '%s/p.ply' --spacing 0.1r --passes 1 --quiet", d);
@@ -98,9 +98,10 @@ static void test_no_output_names_an_input(void **state)
         snprintf(args, sizeof args, cases[i], d);
         int rc = cli(args, log);
         char *msg = tu_slurp(log, NULL);
-        if (i < 4 && (rc != 2 || !msg || !strstr(msg, "no input is ever written over")))
-            fail_msg("case %zu: exit %d, \"%s\": expected a refusal naming the input", i, rc,
-                     msg ? msg : "");
+        const char *want = i < 4 ? "no input is ever written over" : "are the same file";
+        if (rc != 2 || !msg || !strstr(msg, want))
+            fail_msg("case %zu: exit %d, \"%s\": expected a refusal: \"%s\"", i, rc,
+                     msg ? msg : "", want);
         free(msg);
     }
     char *after = tu_slurp(ply, NULL);
@@ -117,7 +118,6 @@ static void test_no_output_names_an_input(void **state)
     snprintf(args, sizeof args, "render -o '%1$s/y.exr' --export-density '%1$s/y' --stats "
                                 "'%1$s/y.json' " FAST, d);
     assert_int_equal(cli(args, NULL), 2);
-    (void)list;
 }
 
 /* A missing or unwritable folder for any output is refused before the work:

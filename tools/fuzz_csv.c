@@ -12,6 +12,7 @@
  * body on files given on the command line. */
 #define _POSIX_C_SOURCE 200809L
 #include "io/io.h"
+#include "fuzz_common.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -88,8 +89,6 @@ static cls_status run_file(const char *path)
     free(data);
     return s;
 }
-
-#include "fuzz_replay.h"
 
 int main(int argc, char **argv)
 {

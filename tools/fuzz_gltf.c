@@ -14,6 +14,7 @@
  * files given on the command line, in place, so that .gltf files find their .bin. */
 #define _POSIX_C_SOURCE 200809L
 #include <clscatter.h>
+#include "fuzz_common.h"
 
 #include <stdint.h>
 #include <stdio.h>
@@ -84,18 +85,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     else if (force && strcmp(force, "gltf") == 0)
         glb = 0;
     const char *path = glb ? g_glb : g_gltf;
-    FILE *f = fopen(path, "wb");
-    if (!f || (size && fwrite(data, 1, size, f) != size) || fclose(f) != 0) {
-        perror("fuzz_gltf: writing the input");
-        abort();
-    }
-    run_path(path);
-    unlink(path);
+    fuzz_run_input(path, data, size, run_path);
     return 0;
 }
 
 #else /* CLS_FUZZ_REPLAY_MAIN */
-#include "fuzz_replay.h"
 
 int main(int argc, char **argv)
 {

@@ -14,6 +14,7 @@
  * body on files given on the command line. */
 #define _POSIX_C_SOURCE 200809L
 #include <clscatter.h>
+#include "fuzz_common.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -123,18 +124,11 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    FILE *f = fopen(g_in, "wb");
-    if (!f || (size && fwrite(data, 1, size, f) != size) || fclose(f) != 0) {
-        perror("fuzz_ply: writing the input");
-        abort();
-    }
-    run_path(g_in);
-    unlink(g_in);
+    fuzz_run_input(g_in, data, size, run_path);
     return 0;
 }
 
 #else /* CLS_FUZZ_REPLAY_MAIN */
-#include "fuzz_replay.h"
 
 int main(int argc, char **argv)
 {

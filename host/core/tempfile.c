@@ -84,10 +84,9 @@ static int remove_folder(const char *dir)
     while ((e = readdir(d))) {
         char full[8192];
         snprintf(full, sizeof full, "%s/%s", dir, e->d_name);
-        struct stat st;
-        if (e->d_name[0] != '.' || (strcmp(e->d_name, ".") && strcmp(e->d_name, "..")))
-            if (lstat(full, &st) == 0 && S_ISREG(st.st_mode) && unlink(full) == 0)
-                ++removed;
+        struct stat st; /* regular files only: never "." or ".." */
+        if (lstat(full, &st) == 0 && S_ISREG(st.st_mode) && unlink(full) == 0)
+            ++removed;
     }
     closedir(d);
     return removed + (rmdir(dir) == 0);

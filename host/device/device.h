@@ -86,8 +86,6 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
 cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
                                const cls__buf *lsum, cls__buf *lr, cls__buf *lacc, int n, int mode,
                                cls__buf *sums);
-/* The update's work-group size and count for n points. */
-cls_status cls__update_groups(cls_context *ctx, int n, size_t *local, size_t *groups);
 /* Reads and adds the partial sums: the luminance the pass added and the
  * total after it, over all points. Waits for the queue. */
 cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total);

@@ -27,7 +27,8 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
     return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(scatter_pass)");
 }
 
-cls_status cls__update_groups(cls_context *ctx, int n, size_t *local, size_t *groups)
+/* The update's work-group size and count for n points. */
+static cls_status update_groups(cls_context *ctx, int n, size_t *local, size_t *groups)
 {
     size_t lim = 0;
     clGetKernelWorkGroupInfo(ctx->k[CLS_K_PASS_UPDATE], ctx->device, CL_KERNEL_WORK_GROUP_SIZE,
@@ -44,7 +45,7 @@ cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *c
                                cls__buf *sums)
 {
     size_t local, groups;
-    cls__update_groups(ctx, n, &local, &groups);
+    update_groups(ctx, n, &local, &groups);
     cls_status s = CLS_OK;
     if (!sums->mem)
         s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
@@ -59,7 +60,7 @@ cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *c
 cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total)
 {
     size_t local, groups;
-    cls__update_groups(ctx, n, &local, &groups);
+    update_groups(ctx, n, &local, &groups);
     *added = *total = 0;
     float *h = malloc((groups ? groups : 1) * 8);
     if (!h)

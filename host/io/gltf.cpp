@@ -1757,11 +1757,6 @@ cls_status load_guarded(cls_scene *scene, const char *path, const char *select, 
 
 }  // namespace
 
-extern "C" cls_status cls__gltf_load(cls_scene *scene, const char *path, const char *select)
-{
-    return load_guarded(scene, path, select, 0);
-}
-
 extern "C" cls_status cls_scene_load_gltf(cls_scene *scene, const char *path, const cls_gltf_options *opt)
 {
     return load_guarded(scene, path, opt ? opt->select : NULL, opt ? opt->max_memory : 0);

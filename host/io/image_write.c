@@ -56,25 +56,25 @@ cls_status cls_image_write(const cls_image *img, const char *path,
         opt = &defaults;
 
     /* The renderer must never produce NaN/Inf; this is the last guard before it
-     * silently spreads through a compositor. Checked before touching the disk. */
+     * silently spreads through a compositor. Half floats end at 65504: a
+     * brighter value would be written as infinity. Checked before touching the
+     * disk, in one pass. */
     const size_t nval = (size_t)img->width * (size_t)img->height * CLS_CHANNELS;
-    for (size_t i = 0; i < nval; i++)
-        if (!isfinite(img->px[i])) {
-            size_t px = i / CLS_CHANNELS;
+    const float limit = opt->half && !strcmp(format, "exr") ? 65504.0f : INFINITY;
+    for (size_t i = 0; i < nval; i++) {
+        if (isfinite(img->px[i]) && fabsf(img->px[i]) <= limit)
+            continue;
+        size_t px = i / CLS_CHANNELS;
+        if (!isfinite(img->px[i]))
             return cls__fail(CLS_ERROR_IMAGE, "%s: non-finite pixel at (%zu,%zu) channel %d",
                              path, px % (size_t)img->width, px / (size_t)img->width,
                              (int)(i % CLS_CHANNELS));
-        }
-    /* Half floats end at 65504: a brighter value would be written as infinity. */
-    for (size_t i = 0; opt && opt->half && !strcmp(format, "exr") && i < nval; i++)
-        if (fabsf(img->px[i]) > 65504.0f) {
-            size_t px = i / CLS_CHANNELS;
-            return cls__fail(CLS_ERROR_IMAGE,
-                             "%s: pixel (%zu,%zu) channel %d is %g, past the largest half float "
-                             "(65504): write a float EXR (half = 0) or a dimmer sun",
-                             path, px % (size_t)img->width, px / (size_t)img->width,
-                             (int)(i % CLS_CHANNELS), img->px[i]);
-        }
+        return cls__fail(CLS_ERROR_IMAGE,
+                         "%s: pixel (%zu,%zu) channel %d is %g, past the largest half float "
+                         "(65504): write a float EXR (half = 0) or a dimmer sun",
+                         path, px % (size_t)img->width, px / (size_t)img->width,
+                         (int)(i % CLS_CHANNELS), img->px[i]);
+    }
 
     char *tmp = cls__temp_path(path);
     if (!tmp)

@@ -10,9 +10,7 @@
 extern "C" {
 #endif
 
-/* glTF (io/gltf.cpp): loads the meshes selected by `select` (NULL: the marked
- * ones, else all) with the camera and sun into scene. */
-cls_status cls__gltf_load(cls_scene *scene, const char *path, const char *select);
+/* glTF (io/gltf.cpp) is read by the public cls_scene_load_gltf alone. */
 
 /* Images (io/image_oiio.cpp): writes exactly `path` (the caller handles the
  * temporary name and rename). `format` is "exr" or "png". */
@@ -27,6 +25,12 @@ cls_status cls__image_read_oiio_for_test(const char *path, int *w, int *h, int *
 /* " (a FIFO)", " (a directory)", " (a device)", " (a socket)" for a stat mode
  * that is not a regular file ("" otherwise), for messages (io/files.c). */
 const char *cls__file_kind(unsigned mode);
+
+/* Opens path for reading, refusing anything but a regular file before a byte
+ * is read (a FIFO's open does not wait, /dev/zero is never read); `what`
+ * ("phase table", may be NULL) names the input in messages. *fd is a plain
+ * blocking descriptor, *size the file's size then. */
+cls_status cls__open_regular(const char *path, const char *what, int *fd, long long *size);
 
 /* Phase tables (io/phase_csv.c): theta_deg, r, g, b rows. */
 typedef struct cls__phase_csv {

@@ -330,29 +330,18 @@ static cls_status parse(const char *text, size_t len, const char *name, cls__pha
 cls_status cls__phase_read_csv(const char *path, cls__phase_csv *t)
 {
     memset(t, 0, sizeof *t);
-    /* O_NONBLOCK: open() does not wait for a FIFO's writer; the regular-file
-     * check keeps reads off FIFOs and devices (/dev/zero never ends). */
-    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-    if (fd < 0)
-        return cls__fail(CLS_ERROR_IO, "%s: cannot open phase table: %s", path, strerror(errno));
-    struct stat st;
-    if (fstat(fd, &st) != 0) {
-        int e = errno;
-        close(fd);
-        return cls__fail(CLS_ERROR_IO, "%s: cannot open phase table: %s", path, strerror(e));
-    }
-    if (!S_ISREG(st.st_mode)) {
-        close(fd);
-        return cls__fail(CLS_ERROR_IO, "%s: not a regular file%s: a phase table is a CSV file",
-                         path, cls__file_kind(st.st_mode));
-    }
-    if ((unsigned long long)st.st_size > CSV_MAX_BYTES) {
+    int fd;
+    long long file_size;
+    cls_status so = cls__open_regular(path, "phase table", &fd, &file_size);
+    if (so != CLS_OK)
+        return so;
+    if ((unsigned long long)file_size > CSV_MAX_BYTES) {
         close(fd);
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "%s: %lld bytes: larger than a phase table can be (%zu MiB)", path,
-                         (long long)st.st_size, CSV_MAX_BYTES >> 20);
+                         file_size, CSV_MAX_BYTES >> 20);
     }
-    size_t size = (size_t)st.st_size, got = 0;
+    size_t size = (size_t)file_size, got = 0;
     char *buf = malloc(size ? size : 1);
     if (!buf) {
         close(fd);

@@ -141,23 +141,15 @@ typedef struct ply_header {
     char phase_spec[1100];
 } ply_header;
 
-/* Opens path for reading, refusing anything but a regular file before a byte is
- * read: O_NONBLOCK keeps open() from waiting for a FIFO's writer, and the
- * regular-file check keeps reads off FIFOs and devices (/dev/zero never ends). */
-static cls_status open_regular(const char *path, FILE **out, struct stat *st)
+/* Opens path as a stream, refusing anything but a regular file (io/files.c). */
+static cls_status open_regular(const char *path, FILE **out, long long *size)
 {
     *out = NULL;
-    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
-    if (fd < 0)
-        return cls__fail(CLS_ERROR_IO, "%s: cannot open: %s", path, strerror(errno));
-    int got = fstat(fd, st) == 0;
-    if (!got || !S_ISREG(st->st_mode)) {
-        const char *kind = got ? cls__file_kind(st->st_mode) : "";
-        close(fd);
-        return cls__fail(CLS_ERROR_IO, "%s: not a regular file%s", path, kind);
-    }
-    int fl = fcntl(fd, F_GETFL);
-    FILE *f = fl == -1 || fcntl(fd, F_SETFL, fl & ~O_NONBLOCK) == -1 ? NULL : fdopen(fd, "rb");
+    int fd;
+    cls_status s = cls__open_regular(path, NULL, &fd, size);
+    if (s != CLS_OK)
+        return s;
+    FILE *f = fdopen(fd, "rb");
     if (!f) {
         int e = errno;
         close(fd);
@@ -658,8 +650,8 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
     if (!path || !*path)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_read_ply: path is NULL or empty");
     FILE *f;
-    struct stat st;
-    cls_status so = open_regular(path, &f, &st);
+    long long file_size;
+    cls_status so = open_regular(path, &f, &file_size);
     if (so != CLS_OK)
         return so;
     ply_header h = {0};
@@ -671,7 +663,7 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
          * value takes at least one character and one separator. */
         off_t pos = ftello(f);
         unsigned long long left =
-            pos >= 0 && st.st_size > pos ? (unsigned long long)(st.st_size - pos) : 0;
+            pos >= 0 && file_size > pos ? (unsigned long long)(file_size - pos) : 0;
         size_t per = h.format == FMT_ASCII ? 2 * (size_t)h.nprop : h.stride;
         unsigned long long room = h.format == FMT_ASCII ? (left + 1) / per : left / per;
         if (h.n > room)

@@ -32,7 +32,8 @@ static int cmp_f(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-double cls__median_f(float *v, size_t n)
+/* The median of v (sorted in place); 0 when n is 0. */
+static double median_f(float *v, size_t n)
 {
     if (n == 0)
         return 0;
@@ -40,7 +41,8 @@ double cls__median_f(float *v, size_t n)
     return v[n / 2];
 }
 
-cls_status cls__sun_direction(const double given[3], double out[3])
+/* given, normalised; refuses zero length and non-finite values. */
+static cls_status sun_direction(const double given[3], double out[3])
 {
     double v[3] = {given[0], given[1], given[2]};
     double len = sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
@@ -80,7 +82,7 @@ cls_status cls__solve_settings_why(const cls_points *pts, const cls_solve_option
         if (!tmp)
             return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "solve: out of host memory");
         memcpy(tmp, pts->d, pts->n * sizeof *tmp);
-        dmin = cls__median_f(tmp, pts->n);
+        dmin = median_f(tmp, pts->n);
         free(tmp);
         /* Mostly empty: size the cutoff for the densest points instead; an
          * all-zero cloud scatters nothing and any cutoff will do. */
@@ -135,7 +137,7 @@ cls_status cls__solve_sun(const cls_solve_options *o, double out[3])
     const double *given = o->sun_dir;
     if (given[0] == 0 && given[1] == 0 && given[2] == 0)
         given = sun_default;
-    return cls__sun_direction(given, out);
+    return sun_direction(given, out);
 }
 
 cls_status cls__medium(const cls_points *pts, const cls_solve_options *medium, double *sigma_e,

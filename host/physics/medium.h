@@ -17,12 +17,8 @@
 /* Extinction at density 1 from the option pair (sigma_e_rel, relative to the
  * cloud's size, wins over sigma_e; both 0: the default), checked. */
 cls_status cls__extinction(double sigma_e, double sigma_e_rel, double size, double *out);
-/* given, normalised; refuses zero length and non-finite values. */
-cls_status cls__sun_direction(const double given[3], double out[3]);
 /* The solve's sun travel direction: o->sun_dir, or the default when all zero. */
 cls_status cls__solve_sun(const cls_solve_options *o, double out[3]);
-/* The median of v (sorted in place); 0 when n is 0. */
-double cls__median_f(float *v, size_t n);
 
 /* The pass parameters and cutoff radius of a solve of pts with options o;
  * shared with the benchmark's reference loop. The _why form also gives the

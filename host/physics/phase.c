@@ -206,7 +206,9 @@ static double cone_average(const double *th, const double *f, size_t m, double t
     return den > 0 ? num / den : f[a];
 }
 
-int cls__phase_eval_mode(const cls_phase *ph, float *g)
+/* How the kernels evaluate ph (CLS_PHASE_EVAL_*), and the HG g for the
+ * analytic path (0 otherwise). The table is not read in CLS_PHASE_EVAL_HG. */
+static int phase_eval_mode(const cls_phase *ph, float *g)
 {
     *g = ph->kind == CLS_PHASE_HG ? (float)ph->g : 0.0f;
     return ph->kind == CLS_PHASE_HG && !ph->tabulate ? CLS_PHASE_EVAL_HG : CLS_PHASE_EVAL_TABLE;
@@ -289,7 +291,7 @@ cls_status cls__context_phase_setup(cls_context *ctx, const cls_phase *ph, const
     if (ph->kind == CLS_PHASE_HG && !(ph->g > -1.0 && ph->g < 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "phase: hg needs an anisotropy g with -1 < g < 1, not %g", ph->g);
-    *eval = cls__phase_eval_mode(ph, g);
+    *eval = phase_eval_mode(ph, g);
     *table = NULL;
     return *eval == CLS_PHASE_EVAL_TABLE ? cls__context_phase_table(ctx, ph, table) : CLS_OK;
 }

@@ -8,9 +8,6 @@
 
 /* The angle of table entry i (the kernels' mapping). */
 double cls__phase_theta(int i);
-/* How the kernels evaluate ph (CLS_PHASE_EVAL_*), and the HG g for the
- * analytic path (0 otherwise). The table is not read in CLS_PHASE_EVAL_HG. */
-int cls__phase_eval_mode(const cls_phase *ph, float *g);
 /* Fills the CLS_PHASE_LEVELS x CLS_PHASE_N float4 entries (cls_shared.h). */
 cls_status cls__phase_table(const cls_phase *ph, float *table4);
 
