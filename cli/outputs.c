@@ -249,6 +249,14 @@ static int move(const char *flag, const char *from, const char *to)
 
 int cli_outputs_commit(cli_outputs *o)
 {
+    /* No signal between the renames: a run interrupted now ends with all of
+     * its outputs (the signal is taken after the last rename) or none. */
+    sigset_t block, old;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    sigaddset(&block, SIGHUP);
+    sigprocmask(SIG_BLOCK, &block, &old);
     int rc = 0;
     for (int i = 0; i < o->n && !rc; ++i) {
         cli_output *out = &o->out[i];
@@ -261,6 +269,7 @@ int cli_outputs_commit(cli_outputs *o)
         }
     }
     cli_outputs_abort(o); /* what is left after a failed rename; frees the names */
+    sigprocmask(SIG_SETMASK, &old, NULL);
     return rc;
 }
 

@@ -214,7 +214,9 @@ static pid_t start(char *args)
 }
 
 /* SIGINT and SIGTERM at many points of a run, from the start to the write:
- * afterwards the folder holds the old output, unchanged, and nothing else. */
+ * afterwards the folder holds the old output, unchanged, and nothing else, or,
+ * when the signal came once the outputs were committed, both new outputs
+ * complete; never one new output without the other, nor a staged file. */
 static void test_interrupted_runs_leave_old_output(void **state)
 {
     (void)state;
@@ -236,22 +238,35 @@ static void test_interrupted_runs_leave_old_output(void **state)
     for (int k = 0; k < 12; ++k) {
         snprintf(args, sizeof args, "render -o %s/out.exr --stats %s/s.json " FAST, d, d);
         p = start(args);
-        double at = whole * (0.05 + 0.08 * k); /* 5 % .. 93 % of a run */
+        /* 5 % .. 82 % of a run as long as the probe; a loaded machine (CI
+         * runs tests side by side) may finish a run sooner or later */
+        double at = whole * (0.05 + 0.07 * k);
         usleep((useconds_t)(at * 1e6));
         kill(p, k % 2 ? SIGTERM : SIGINT);
         waitpid(p, &st, 0);
+        int done = WIFEXITED(st) && WEXITSTATUS(st) == 0;
         if (WIFSIGNALED(st)) {
-            ++interrupted;
-            if (strcmp(listing(d, list, sizeof list), "out.exr ") != 0)
-                fail_msg("signal %d at %.2f s: left \"%s\"", k % 2 ? SIGTERM : SIGINT, at, list);
-            expect_content(d, "out.exr", "old");
-        } else { /* it finished first: the new output, complete */
+            listing(d, list, sizeof list);
+            char path[8300];
+            snprintf(path, sizeof path, "%s/out.exr", d);
+            char *now_out = tu_slurp(path, NULL);
+            int old = now_out && !strcmp(now_out, "old");
+            free(now_out);
+            if (!strcmp(list, "out.exr ") && old)
+                ++interrupted; /* stopped before the commit: nothing new */
+            else if (!strcmp(list, "out.exr s.json ") && !old)
+                done = 1; /* stopped after the commit: all new */
+            else
+                fail_msg("signal %d at %.2f s: left \"%s\" (out.exr %s)", k % 2 ? SIGTERM : SIGINT,
+                         at, list, old ? "old" : "new");
+        }
+        if (done) { /* the new outputs, complete: back to the old state */
             snprintf(cmd, sizeof cmd, "rm -f '%s/s.json' && echo -n old > '%s/out.exr'", d, d);
             tu_run(cmd, NULL);
         }
     }
     print_message("%d of 12 runs interrupted (a run takes %.2f s)\n", interrupted, whole);
-    assert_true(interrupted >= 6);
+    assert_true(interrupted >= 4);
 }
 
 /* A run killed by SIGKILL cannot clean up; the next run into the folder
