@@ -631,7 +631,7 @@ static void set_defaults(cli_args *a)
     a->popt.noise = 0.35;
     a->popt.edge_rel = 0.03;
     a->popt.seed = 1;
-    a->wopt.exposure = 8.0;
+    a->wopt.exposure = CLS_DEFAULT_EXPOSURE;
     a->sun_intensity = 1.0;
 }
 

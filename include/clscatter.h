@@ -104,8 +104,22 @@ typedef struct cls_sun {
     double direction[3];      /* direction the light travels (from the sun towards the scene) */
     double color[3];          /* linear RGB */
     double intensity;         /* multiplies color; 0 reads as 1 ("not given"), so a
-                                 front end refuses a typed 0, as clscatter does */
+                                 front end refuses a typed 0, as clscatter does; from
+                                 a glTF file: its lux / CLS_SUN_UNIT_LUX            */
 } cls_sun;
+
+/* Light units. A glTF directional light's intensity is an illuminance in lux
+ * (KHR_lights_punctual). Blender writes a sun of strength S W/m2 as
+ * CLS_LUMENS_PER_WATT x S lux, and reads it back the same way. The renderer's
+ * images are radiance per unit sun intensity, and a PNG is tone-mapped with
+ * 1 - exp(-exposure x radiance), exposure CLS_DEFAULT_EXPOSURE by default: a sun
+ * of intensity 1 at that exposure is the image of CLS_DEFAULT_EXPOSURE W/m2 at
+ * exposure 1, Blender's default (0 EV). So intensity 1 stands for
+ * CLS_SUN_UNIT_LUX = 683 x CLS_DEFAULT_EXPOSURE lux, and a Blender scene's sun
+ * is exposed as Blender shows it. */
+#define CLS_DEFAULT_EXPOSURE 8.0
+#define CLS_LUMENS_PER_WATT 683.0
+#define CLS_SUN_UNIT_LUX (CLS_LUMENS_PER_WATT * CLS_DEFAULT_EXPOSURE)
 
 typedef struct cls_gltf_options {
     /* Comma-separated mesh or node names whose geometry is cloud. NULL = the

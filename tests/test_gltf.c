@@ -350,7 +350,12 @@ static void test_camera_and_sun(void **state)
         tu_assert_near(sun.direction[k], dir[k], 1e-9, 0, "sun.direction", k);
         tu_assert_near(sun.color[k], col[k], 1e-9, 0, "sun.color", k);
     }
-    tu_assert_near(sun.intensity, 3, 1e-12, 0, "sun.intensity", 0);
+    /* 3 lux, glTF's unit, is a dim sun: the load says how dim and what shows it */
+    tu_assert_near(sun.intensity, 3 / CLS_SUN_UNIT_LUX, 1e-12, 0, "sun.intensity", 0);
+    const char *w = cls_scene_warnings(s);
+    if (!strstr(w, "lights[1]: 3 lux (0.00439 W/m2 in Blender's units) is 0.000549 x the renderer's sun of 5464 lux: "
+                   "the image is black at the default exposure 8; an exposure of about 1.46e+04 shows it"))
+        fail_msg("warnings: %s", w);
     cls_scene_destroy(s);
 }
 
@@ -969,7 +974,8 @@ static const char *camera_light_file(const char *name, const char *cameras, cons
     return write_gltf(name, body, &bin, GLB);
 }
 
-#define TWO_SUNS "{\"type\":\"directional\"},{\"type\":\"directional\"}"
+/* two suns of the renderer's unit intensity (CLS_SUN_UNIT_LUX) */
+#define TWO_SUNS "{\"type\":\"directional\",\"intensity\":5464},{\"type\":\"directional\",\"intensity\":5464}"
 #define TWO_CAMERAS                                                                         \
     "{\"type\":\"perspective\",\"perspective\":{\"yfov\":0.5}},"                           \
     "{\"type\":\"perspective\",\"perspective\":{\"yfov\":0.6}}"
@@ -1060,11 +1066,11 @@ static void test_bad_light_warns(void **state)
         {"neg-intensity", "\"intensity\":-2",
          "extensions.KHR_lights_punctual.lights[0].intensity = -2 is negative"},
         {"intensity-1e39", "\"intensity\":1e39",
-         "extensions.KHR_lights_punctual.lights[0]: intensity 1e+39 x color (1, 1, 1) is more than 1e+06"},
+         "extensions.KHR_lights_punctual.lights[0]: intensity 1e+39 lux x color (1, 1, 1) is more than 5.46e+09 lux"},
         {"color-1e39", "\"color\":[1,1e39,1]",
-         "extensions.KHR_lights_punctual.lights[0]: intensity 1 x color (1, 1e+39, 1) is more than 1e+06"},
-        {"product", "\"color\":[1,1,2e4],\"intensity\":100",
-         "intensity 100 x color (1, 1, 20000) is more than 1e+06"},
+         "extensions.KHR_lights_punctual.lights[0]: intensity 1 lux x color (1, 1e+39, 1) is more than 5.46e+09 lux"},
+        {"product", "\"color\":[1,1,2e4],\"intensity\":1e6,\"name\":\"hot\"",
+         "lights[0] 'hot': intensity 1e+06 lux x color (1, 1, 20000) is more than 5.46e+09 lux"},
         {"intensity-string", "\"intensity\":\"bright\"",
          "extensions.KHR_lights_punctual.lights[0].intensity is a string, not a number"},
     };
@@ -1081,17 +1087,21 @@ static void test_bad_light_warns(void **state)
         assert_int_equal(cls_scene_camera(s, NULL), 1);  /* the camera is fine */
         cls_scene_destroy(s);
     }
-    /* the bound admits a physical sun: 1.2e5 lux, glTF's unit, read as a multiplier */
+    /* the bound admits a physical sun: 1.2e5 lux, 22 renderer suns, which the load
+     * says is white at the default exposure */
     const char *path = camera_light_file("sun-lux", TWO_CAMERAS,
                                          "{\"type\":\"directional\",\"color\":[1,0.95,0.9],\"intensity\":1.2e5},"
                                          "{\"type\":\"directional\"}",
                                          "{\"extensions\":{\"KHR_lights_punctual\":{\"light\":0}}}");
     cls_scene *s = new_scene();
     tu_assert_ok(cls_scene_load_gltf(s, path, NULL));
-    assert_string_equal(cls_scene_warnings(s), "");
+    const char *w = cls_scene_warnings(s);
+    if (!strstr(w, "lights[0]: 120000 lux (176 W/m2 in Blender's units) is 22 x the renderer's sun of 5464 lux: "
+                   "the image is white at the default exposure 8; an exposure of about 0.364 shows it"))
+        fail_msg("warnings: %s", w);
     cls_sun sun;
     assert_int_equal(cls_scene_sun(s, &sun), 1);
-    tu_assert_near(sun.intensity, 1.2e5, 0, 0, "intensity", 0);
+    tu_assert_near(sun.intensity, 1.2e5 / CLS_SUN_UNIT_LUX, 1e-12, 0, "intensity", 0);
     cls_scene_destroy(s);
 }
 

@@ -234,6 +234,90 @@ static double mean_lum(const cls_image *img, double amin, double amax, double x0
     return n ? sum / n : 0;
 }
 
+/* A scene written by Blender's own glTF exporter (tools/make_blender_scene.py):
+ * an icosphere "Cloud" of radius 1 at glTF (0, 1, 0), a camera at (6, 3, 6)
+ * aimed at it (50 mm lens, 640x480), and a sun of strength 3 W/m2, which
+ * Blender writes as 2049 lux. Rendered as the command line does (the scene's
+ * camera and sun, the default exposure), the cloud is exposed as Blender shows
+ * it, neither black nor white, and it lies in the image where the camera's
+ * frustum puts the sphere. */
+static void test_blender_scene_exposed_and_framed(void **state)
+{
+    (void)state;
+    const char *path = CLS_SOURCE_DIR "/tests/data/blender_sun.glb";
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_load_gltf(sc, path, NULL));
+    assert_string_equal(cls_scene_warnings(sc), "");
+    cls_render_options ro = {0};
+    ro.width = 160;
+    ro.height = 120;
+    assert_int_equal(cls_scene_camera(sc, &ro.camera), 1);
+    assert_int_equal(cls_scene_sun(sc, &ro.sun), 1);
+    ro.camera_set = ro.sun_set = 1;
+    tu_assert_near(ro.sun.intensity, 3.0 * 683 / CLS_SUN_UNIT_LUX, 1e-6, 0, "sun.intensity", 0);
+    /* Blender's Z-up (6, -6, 3) is glTF's Y-up (6, 3, 6) */
+    const double eye[3] = {6, 3, 6};
+    for (int k = 0; k < 3; ++k)
+        tu_assert_near(ro.camera.eye[k], eye[k], 1e-5, 0, "camera.eye", k);
+    cls_points_options po = {0};
+    po.spacing = 0.1;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_solve_options so = {0};
+    assert_int_equal(cls_scene_sun(sc, NULL), 1);
+    memcpy(so.sun_dir, ro.sun.direction, sizeof so.sun_dir);
+    so.passes = 4;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    cls_image *img;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &img, NULL));
+
+    /* exposure: the PNG's tone map at the default exposure, over the cloud */
+    const float *px = cls_image_pixels_const(img);
+    double sum = 0, cx = 0, cy = 0, area = 0;
+    int n = 0, white = 0;
+    for (int y = 0; y < ro.height; ++y)
+        for (int x = 0; x < ro.width; ++x) {
+            const float *p = px + ((size_t)y * ro.width + x) * CLS_CHANNELS;
+            area += p[CLS_CH_A];
+            cx += p[CLS_CH_A] * (x + 0.5);
+            cy += p[CLS_CH_A] * (y + 0.5);
+            if (p[CLS_CH_A] < 0.9)
+                continue;
+            double t[3];
+            for (int c = 0; c < 3; ++c)
+                t[c] = 1 - exp(-CLS_DEFAULT_EXPOSURE * p[c]);
+            sum += 0.2126 * t[0] + 0.7152 * t[1] + 0.0722 * t[2];
+            white += t[0] > 0.98 && t[1] > 0.98 && t[2] > 0.98;
+            ++n;
+        }
+    assert_true(n > 500);
+    double mean = sum / n;
+    if (!(mean > 0.3 && mean < 0.85) || white > n / 10)
+        fail_msg("tone-mapped cloud: mean %.3f (want 0.3..0.85), %d of %d pixels white", mean, white, n);
+
+    /* framing: the sphere's centre projects to the middle of the image, and its
+     * disc (angular radius asin(1 / distance)) has the area the cloud covers */
+    const double c[3] = {0, 1, 0};
+    double fwd[3], d2 = 0;
+    for (int k = 0; k < 3; ++k) {
+        fwd[k] = c[k] - eye[k];
+        d2 += fwd[k] * fwd[k];
+    }
+    double f = 0.5 * ro.height / tan(0.5 * ro.camera.yfov_deg * M_PI / 180);
+    double r_px = f * tan(asin(1 / sqrt(d2)));
+    cx /= area;
+    cy /= area;
+    if (fabs(cx - 0.5 * ro.width) > 2 || fabs(cy - 0.5 * ro.height) > 2)
+        fail_msg("cloud centred at (%.1f, %.1f), the frustum puts it at (%.1f, %.1f)", cx, cy,
+                 0.5 * ro.width, 0.5 * ro.height);
+    if (!(fabs(area / (M_PI * r_px * r_px) - 1) < 0.15))
+        fail_msg("cloud covers %.0f pixels, the sphere's disc %.0f", area, M_PI * r_px * r_px);
+    cls_image_destroy(img);
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
 /* Sun from the left (travelling +x), camera in front: the left half of the
  * cloud's image is far brighter than the right. */
 static void test_lit_side_much_brighter_than_unlit(void **state)
@@ -681,6 +765,7 @@ int main(void)
         cmocka_unit_test(test_render_values_finite_and_bounded),
         cmocka_unit_test(test_two_far_apart_clouds_cost_twice_one),
         cmocka_unit_test(test_hg_formula_matches_hg_table),
+        cmocka_unit_test(test_blender_scene_exposed_and_framed),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }

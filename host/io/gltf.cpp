@@ -62,13 +62,17 @@ const double kSceneTriangleBytes = 9 * sizeof(double);  // a triangle of cls_sce
 
 // The scene's camera and sun, as the renderer takes them (host/stages/render.c).
 const double kMaxFovDeg = 179;                           // yfov in (0, 179) degrees
-// A directional light's colour x intensity, per channel, at most, in the renderer's
-// units (1 = the default white sun). It keeps every radiance the float kernels make
-// finite (FLT_MAX is 3e38: phase-function peaks, scattering orders and --sun-intensity
-// have 32 orders of magnitude left), and still admits a physical sun in the lux that
-// glTF specifies (about 1.2e5 at noon), which the renderer reads as a plain multiplier.
-// Light units are to change: this is the one place that bounds the file's sun. It
-// stays below what a render takes, so that --sun-intensity has room above a file's sun.
+// A directional light's intensity is an illuminance in lux (KHR_lights_punctual), read
+// into the renderer's units: 1 = CLS_SUN_UNIT_LUX (the sun the default exposure shows
+// as Blender shows a sun of CLS_SUN_UNIT_LUX / 683 W/m2 at its default exposure).
+// Beyond a factor kSaneSun of that either way the image is black or white at the
+// default exposure: the load says so, with the exposure that shows it.
+constexpr double kSaneSun = 16;
+// Colour x intensity, per channel, at most, in the renderer's units. It keeps every
+// radiance the float kernels make finite (FLT_MAX is 3e38: phase-function peaks,
+// scattering orders and --sun-intensity have 32 orders of magnitude left), and admits
+// any physical sun (about 1.2e5 lux at noon is 22 units). It stays below what a render
+// takes, so that --sun-intensity has room above a file's sun.
 constexpr double kMaxSunRadiance = 1e6;
 #ifdef CLS_MAX_RADIANCE
 static_assert(kMaxSunRadiance <= CLS_MAX_RADIANCE, "a file's sun must be one a render takes");
@@ -89,6 +93,14 @@ std::string num(double v)
 {
     char b[32];
     std::snprintf(b, sizeof b, "%g", v);
+    return b;
+}
+
+// A value derived from the file's, for messages: 3 significant digits.
+std::string approx(double v)
+{
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3g", v);
     return b;
 }
 
@@ -1441,10 +1453,24 @@ struct Loader {
                 fail(lw + ".color = " + num3(color) + " is negative");
             if (get_number(l, "intensity", &intensity, lw) && !(intensity >= 0))
                 fail(lw + ".intensity = " + num(intensity) + " is negative");
+            const bool given = l.contains("intensity");  // else the spec's 1 lux
+            const double lux = intensity;
+            intensity = lux / CLS_SUN_UNIT_LUX;
+            std::string lname;
+            get_string(l, "name", &lname, lw);
+            const std::string lwn = lw + (lname.empty() ? "" : " '" + clip(lname) + "'");
             for (int k = 0; k < 3; k++)
                 if (!(color[k] * intensity <= kMaxSunRadiance))
-                    fail(lw + ": intensity " + num(intensity) + " x color " + num3(color) + " is more than " +
-                         num(kMaxSunRadiance) + ", the brightest sun the renderer takes");
+                    fail(lwn + ": intensity " + num(lux) + " lux x color " + num3(color) + " is more than " +
+                         approx(kMaxSunRadiance * CLS_SUN_UNIT_LUX) + " lux, the brightest sun the renderer takes");
+            const double bright = intensity * std::max(color[0], std::max(color[1], color[2]));
+            if (bright > 0 && (bright > kSaneSun || bright < 1 / kSaneSun))
+                W.add(lwn + ": " + num(lux) + " lux (" + approx(lux / CLS_LUMENS_PER_WATT) + " W/m2 in Blender's units" +
+                      (given ? "" : "; glTF's default: no intensity given") + ") is " +
+                      approx(bright) + " x the renderer's sun of " + num(CLS_SUN_UNIT_LUX) +
+                      " lux: the image is " + (bright > 1 ? "white" : "black") +
+                      " at the default exposure " + num(CLS_DEFAULT_EXPOSURE) + "; an exposure of about " +
+                      approx(CLS_DEFAULT_EXPOSURE / bright) + " shows it");
             if (!direction(w, 0, 0, -1, d))
                 fail("nodes[" + str(ni) + "]: the world transform gives directional " + lw + " no direction (its -Z)");
             has_sun = 1;
