@@ -151,6 +151,7 @@ static int cmd_devices(const cli_args *a)
 typedef struct run {
     cls_context *ctx;
     cls_scene *scene;
+    cls_scene *view;          /* --view's file: its camera and sun */
     cls_points *pts;
     cls_image *img;
     cls_solve_stats ss;
@@ -167,6 +168,7 @@ static void run_free(run *r)
     cls_image_destroy(r->img);
     cls_points_destroy(r->pts);
     cls_scene_destroy(r->scene);
+    cls_scene_destroy(r->view);
     cls_context_destroy(r->ctx);
 }
 
@@ -197,12 +199,15 @@ static cls_status load_scene(const cli_args *a, run *r)
     return s;
 }
 
-/* The scene's sun, camera and size fill in what the command line left open. */
+/* The scene's sun, camera and size fill in what the command line (and
+ * --view, applied first) left open. */
 static void apply_scene(cli_args *a, const cls_scene *scene)
 {
     cls_sun sun;
-    if (!cli_given(a, "--sun-dir") && cls_scene_sun(scene, &sun))
+    if (!cli_given(a, "--sun-dir") && !a->sun_dir_set && cls_scene_sun(scene, &sun)) {
         memcpy(a->sopt.sun_dir, sun.direction, sizeof sun.direction);
+        a->sun_dir_set = 1;
+    }
     if (!a->have_sun_color && cls_scene_sun(scene, &sun)) {
         a->ropt.sun = sun;
         a->have_sun_color = 1;
@@ -210,13 +215,49 @@ static void apply_scene(cli_args *a, const cls_scene *scene)
     }
     if (!a->ropt.camera_set && cls_scene_camera(scene, &a->ropt.camera))
         a->ropt.camera_set = 1;
-    if (a->noise_scale_rel != 0) {
+    if (a->noise_scale_rel != 0 && scene != a->view_scene) {
         double lo[3], hi[3], size = 0;
         cls_scene_bounds(scene, lo, hi);
         for (int c = 0; c < 3; ++c)
             size = fmax(size, hi[c] - lo[c]);
         a->popt.noise_scale = a->noise_scale_rel * size;
     }
+}
+
+/* --view FILE: its camera and sun, before the cloud's scene fills in the rest.
+ * Saved points keep the sun direction they were solved for: a view whose sun
+ * travels elsewhere is told. 0 or the exit status. */
+static int apply_view(cli_args *a, run *r)
+{
+    if (!a->view)
+        return 0;
+    say("view from %s", a->view);
+    cls_gltf_options g = {.max_memory = a->max_memory, .view_only = 1};
+    cls_status s = cls_scene_create(&r->view);
+    if (s == CLS_OK)
+        s = cls_scene_load_gltf(r->view, a->view, &g);
+    if (s != CLS_OK)
+        return fail_status(a, s);
+    print_warnings(r->view);
+    a->view_scene = r->view;
+    apply_scene(a, r->view);
+    cls_sun sun;
+    double solved[3];
+    if (r->pts && cls_scene_sun(r->view, &sun) && cls_points_sun_dir(r->pts, solved)) {
+        double dot = 0, n1 = 0, n2 = 0;
+        for (int c = 0; c < 3; ++c) {
+            dot += sun.direction[c] * solved[c];
+            n1 += sun.direction[c] * sun.direction[c];
+            n2 += solved[c] * solved[c];
+        }
+        double deg = acos(fmax(-1.0, fmin(1.0, dot / sqrt(n1 * n2)))) * 180 / M_PI;
+        if (deg > 0.5)
+            fprintf(stderr,
+                    "clscatter: warning: %s: its sun travels %.1f degrees away from the one %s was "
+                    "solved for; the image shows the solved light (solve again for this sun)\n",
+                    a->view, deg, a->points);
+    }
+    return 0;
 }
 
 /* Stage 1: the points, read from --points or made from the scene (first, so
@@ -227,8 +268,13 @@ static int make_points(cli_args *a, run *r)
     if (a->points) {
         say("reading points %s", a->points);
         s = cls_points_read_ply(a->points, &r->pts);
-        return s == CLS_OK ? 0 : fail_status(a, s);
+        if (s != CLS_OK)
+            return fail_status(a, s);
+        return apply_view(a, r);
     }
+    int rc = apply_view(a, r);
+    if (rc)
+        return rc;
     s = load_scene(a, r);
     if (s != CLS_OK)
         return fail_status(a, s);
@@ -277,6 +323,7 @@ static int plan_outputs(const cli_args *a, run *r)
     cli_inputs in = {0};
     cli_inputs_add(&in, "", a->scene);
     cli_inputs_add(&in, "--points", a->points);
+    cli_inputs_add(&in, "--view", a->view);
     const cls_phase *ph[] = {&a->sopt.phase, &a->ropt.phase};
     for (int k = 0; k < 2; ++k)
         if (ph[k]->kind == CLS_PHASE_TABLE)

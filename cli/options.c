@@ -230,9 +230,16 @@ static const option k_options[] = {
     {.flag = "--res", .metavar = "WxH", .type = V_RES, .cmds = CLI_RENDER, .group = G_RENDER,
      .set = set_res, .zero = Z_ZERO, .fields = "width x height,width,height",
      .help = "image size (default {width}x{height})"},
-    {.flag = "--camera", .metavar = "EYE:TARGET:FOV", .type = V_CAMERA, .cmds = CLI_RENDER,
-     .group = G_RENDER, .set = set_camera, .fields = "camera",
-     .help = "e.g. 0,1,5:0,0.5,0:40 (default scene camera or a front view)"},
+    {.flag = "--camera", .metavar = "EYE:TARGET:FOV[:UP]", .type = V_CAMERA, .cmds = CLI_RENDER,
+     .group = G_RENDER, .set = set_camera, .fields = "camera,camera.up",
+     .help = "e.g. 0,1,5:0,0.5,0:40, vertical fov in degrees; UP, e.g. 1,0,0,\n"
+             "turns the image (default +Y) (default --view's or the scene's\n"
+             "camera, or a front view)"},
+    {.flag = "--view", .metavar = "SCENE", .type = V_STR, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(view),
+     .help = "take the camera and the sun (colour, intensity; its direction for\n"
+             "a new solve) from this glTF file, e.g. with --points; what\n"
+             "--camera and --sun-* give still wins"},
     {.flag = "--sun-color", .metavar = "R,G,B", .type = V_VEC3, .cmds = CLI_RENDER,
      .group = G_RENDER, .set = set_sun_color, .fields = "sun.color",
      .help = "linear sun colour (default scene light or 1,1,1)"},
@@ -473,10 +480,14 @@ static int parse_camera(const char *flag, const char *s, cls_camera *cam)
     strcpy(buf, s);
     char *eye = buf, *target = strchr(eye, ':');
     char *fov = target ? strchr(target + 1, ':') : NULL;
-    if (!target || !fov)
-        return cli_usage_error("%s: \"%s\" is not EYE:TARGET:FOV (e.g. 0,1,5:0,0.5,0:40)", flag, s);
+    char *up = fov ? strchr(fov + 1, ':') : NULL;
+    if (!target || !fov || (up && strchr(up + 1, ':')))
+        return cli_usage_error("%s: \"%s\" is not EYE:TARGET:FOV or EYE:TARGET:FOV:UP "
+                               "(e.g. 0,1,5:0,0.5,0:40 or 0,1,5:0,0.5,0:40:0,1,0)", flag, s);
     *target++ = '\0';
     *fov++ = '\0';
+    if (up)
+        *up++ = '\0';
     char what[64];
     memset(cam, 0, sizeof *cam);
     snprintf(what, sizeof what, "%s eye", flag);
@@ -488,7 +499,11 @@ static int parse_camera(const char *flag, const char *s, cls_camera *cam)
     snprintf(what, sizeof what, "%s fov", flag);
     if (parse_double(what, fov, &cam->yfov_deg, NULL))
         return 2;
-    cam->up[1] = 1;
+    snprintf(what, sizeof what, "%s up", flag);
+    if (up && parse_vec3(what, up, cam->up))  /* else zero: the library's default up */
+        return 2;
+    if (up && !(cam->up[0] || cam->up[1] || cam->up[2]))
+        return cli_usage_error("%s up: 0,0,0 has no direction (leave it out for the default, +Y)", flag);
     return 0;
 }
 

@@ -24,6 +24,7 @@ typedef struct cli_args {
     int cmd;                  /* CLI_RENDER, ... */
     const char *cmd_name;
     const char *scene, *out, *points, *stats, *select, *device, *platform, *build_options;
+    const char *view;         /* --view: a glTF file for the camera and the sun */
     const char *export_density;
     cls_points_options popt;
     cls_solve_options sopt;
@@ -32,6 +33,8 @@ typedef struct cli_args {
     cls_mie_options mie;
     int quiet;
     int have_sun_color;       /* --sun-color given, or the scene's sun */
+    int sun_dir_set;          /* sopt.sun_dir came from --view's or the scene's sun */
+    const cls_scene *view_scene; /* --view's scene once loaded (cli/main.c) */
     double sun_intensity;
     double noise_scale_rel;   /* --noise-scale Xr: resolved once the scene is known */
     size_t max_memory;        /* --max-memory: cls_gltf_options.max_memory (0: its default) */

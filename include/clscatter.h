@@ -96,7 +96,10 @@ const char *cls_context_platform_name(const cls_context *ctx);
 typedef struct cls_scene cls_scene;
 
 typedef struct cls_camera {
-    double eye[3], target[3], up[3];
+    double eye[3], target[3];
+    double up[3];             /* the image's up, projected square to the view; zero =
+                                 +Y (or +X when looking along Y); given, it must not
+                                 be parallel to target - eye                        */
     double yfov_deg;          /* vertical field of view */
 } cls_camera;
 
@@ -134,6 +137,10 @@ typedef struct cls_gltf_options {
      * and 144 bytes a world triangle, instances counted); a file past it is
      * refused with CLS_ERROR_OUT_OF_MEMORY and the estimate in the message. */
     size_t max_memory;
+    /* 1: read only the view, the camera and the light: no mesh is decoded and a
+     * file without cloud geometry loads (for rendering saved points from a
+     * scene's camera). */
+    int view_only;
 } cls_gltf_options;
 
 cls_status cls_scene_create(cls_scene **out);
@@ -205,6 +212,9 @@ cls_status cls_points_from_arrays(size_t n, const double *xyz, const float *dens
 void cls_points_destroy(cls_points *pts);
 size_t cls_points_count(const cls_points *pts);
 double cls_points_spacing(const cls_points *pts);
+/* 1 and the sun's travel direction the points were solved for (also when read
+ * from a solved PLY), else 0. */
+int cls_points_sun_dir(const cls_points *pts, double out[3]);
 
 /* How cls_points_create chose the spacing, and what each mesh got. */
 typedef struct cls_points_stats {

@@ -680,6 +680,7 @@ struct Loader {
     // The memory estimate: a first walk of the node tree (estimating = true) that counts
     // what the second will decode, from the JSON alone.
     bool estimating = false;
+    bool view_only = false;  // cls_gltf_options.view_only: the camera and the light only
     struct MeshCount {
         double tri = 0;       // triangles of one instance
         uint64_t instances = 0;
@@ -1509,7 +1510,7 @@ struct Loader {
             light_of(n, w, what, ni);
         }
         uint64_t mi;
-        if (get_uint(n, "mesh", &mi, what))
+        if (!view_only && get_uint(n, "mesh", &mi, what))
             instance(mi, w, name, selected, what, &n);
         if (const json *ch = get_array(n, "children", what))
             for (size_t k = 0; k < ch->size(); k++) {
@@ -1540,7 +1541,7 @@ struct Loader {
         } else if (!nodes || nodes->empty()) {
             // Neither scenes nor nodes (common in generated test files): each mesh once, untransformed.
             const json *meshes = get_array(j, "meshes", "glTF");
-            for (size_t mi = 0; meshes && mi < meshes->size(); mi++)
+            for (size_t mi = 0; !view_only && meshes && mi < meshes->size(); mi++)
                 instance(mi, kIdentity, "", false, "mesh " + str(mi));
         } else {
             // No scenes: every node that is nobody's child is a root.
@@ -1661,7 +1662,7 @@ std::string one_line(const std::string &s)
     return r.size() > 600 ? r.substr(0, 600) + "..." : r;
 }
 
-cls_status load(cls_scene *scene, const std::string &path, const char *select, size_t max_memory)
+cls_status load(cls_scene *scene, const std::string &path, const char *select, size_t max_memory, bool view_only)
 {
     const double limit = max_memory ? double(max_memory) : double(kDefaultMaxMemory);
     const std::string over = ", over the limit of " + bytes_text(limit) + " (max_memory)";
@@ -1684,6 +1685,7 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select, s
     size_t slash = path.find_last_of('/');
     const std::string base = slash == std::string::npos ? "" : slash == 0 ? "/" : path.substr(0, slash);
     Loader L(j, bytes, box, base, W);
+    L.view_only = view_only;
     if (select) {
         const char *p = select;
         while (*p) {
@@ -1724,15 +1726,22 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select, s
         fail("needs about " + bytes_text(need) + " to load (" + L.est_what(double(bytes.size())) + ")" + over,
              CLS_ERROR_OUT_OF_MEMORY);
     L.run();
-    if (!L.select.empty() && !L.matched)
-        fail(std::string("selection \"") + select + "\" matches no mesh or node with a mesh; available: " +
-                 L.available_names(), CLS_ERROR_EMPTY_SCENE);
-    const std::string where = L.select.empty() ? "" : " of the selection";
-    if (L.out.empty()) {
-        std::string why = L.why_empty();
-        fail("no triangle geometry" + where + (why.empty() ? "" : ": " + why), CLS_ERROR_EMPTY_SCENE);
+    if (L.view_only) {
+        if (!L.has_camera && !L.has_sun)
+            fail("no usable perspective camera and no usable directional light: nothing to view from" +
+                     (W.list.empty() ? std::string() : " (" + W.list.front() + ")"),
+                 CLS_ERROR_EMPTY_SCENE);
+    } else {
+        if (!L.select.empty() && !L.matched)
+            fail(std::string("selection \"") + select + "\" matches no mesh or node with a mesh; available: " +
+                     L.available_names(), CLS_ERROR_EMPTY_SCENE);
+        const std::string where = L.select.empty() ? "" : " of the selection";
+        if (L.out.empty()) {
+            std::string why = L.why_empty();
+            fail("no triangle geometry" + where + (why.empty() ? "" : ": " + why), CLS_ERROR_EMPTY_SCENE);
+        }
+        check_volume(L.out, L.total_tri, where, L.zeros_note);
     }
-    check_volume(L.out, L.total_tri, where, L.zeros_note);
 
     // Add everything or nothing: roll back on a failure half-way.
     const size_t ntri0 = scene->ntri, nmesh0 = scene->nmesh;
@@ -1764,12 +1773,12 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select, s
     return CLS_OK;
 }
 
-cls_status load_guarded(cls_scene *scene, const char *path, const char *select, size_t max_memory)
+cls_status load_guarded(cls_scene *scene, const char *path, const char *select, size_t max_memory, bool view_only)
 {
     if (!scene || !path)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_scene_load_gltf: scene or path is NULL");
     try {
-        return load(scene, path, select, max_memory);
+        return load(scene, path, select, max_memory, view_only);
     } catch (const Fail &f) {
         return cls__fail(f.status, "%s", one_line(std::string(path) + ": " + f.msg).c_str());
     } catch (const std::bad_alloc &) {
@@ -1785,5 +1794,5 @@ cls_status load_guarded(cls_scene *scene, const char *path, const char *select, 
 
 extern "C" cls_status cls_scene_load_gltf(cls_scene *scene, const char *path, const cls_gltf_options *opt)
 {
-    return load_guarded(scene, path, opt ? opt->select : NULL, opt ? opt->max_memory : 0);
+    return load_guarded(scene, path, opt ? opt->select : NULL, opt ? opt->max_memory : 0, opt && opt->view_only);
 }

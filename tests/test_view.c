@@ -1,0 +1,207 @@
+/* The view of a render: the camera's up vector, and --view, which takes the
+ * camera and the sun of a glTF scene (saved points rendered from the scene's
+ * camera), through the library and the command line. */
+#include "testutil.h"
+#include "io/io.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define BLENDER CLS_SOURCE_DIR "/tests/data/blender_sun.glb"
+#define COARSE "--spacing 0.1 --passes 3"
+
+static int run(const char *args, const char *log)
+{
+    char cmd[8192];
+    snprintf(cmd, sizeof cmd, "'%s' %s", CLS_CLI_PATH, args);
+    return tu_run(cmd, log);
+}
+
+/* The pixels of an EXR (malloc'd, CLS_CHANNELS a pixel in the file's order). */
+static float *read_exr(const char *path, int *w, int *h)
+{
+    int nch;
+    char names[32][32];
+    float *px = NULL;
+    tu_assert_ok(cls__image_read_oiio_for_test(path, w, h, &nch, names, 32, &px));
+    assert_int_equal(nch, CLS_CHANNELS);
+    return px;
+}
+
+/* The default cloud (not symmetric) seen along -z with the image's up along +x:
+ * the picture turns a quarter: pixel (row r, column k) shows what the upright
+ * image shows at (row k, column W-1-r). */
+static void test_camera_up_turns_the_image(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    po.spacing_rel = 1.0 / 20;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_solve_options so = {0};
+    so.passes = 2;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    enum { N = 48 };
+    cls_render_options ro = {0};
+    ro.width = ro.height = N;
+    ro.camera_set = 1;
+    const cls_camera cam = {{-0.03, 0.76, 6}, {-0.03, 0.76, 0}, {0, 0, 0}, 30};
+    ro.camera = cam;
+    cls_image *upright, *turned;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &upright, NULL));
+    ro.camera.up[0] = 1;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &turned, NULL));
+    const float *a = cls_image_pixels_const(upright), *b = cls_image_pixels_const(turned);
+    double diff = 0, sum = 0, asym = 0;
+    for (int r = 0; r < N; ++r)
+        for (int k = 0; k < N; ++k) {
+            float t = b[((size_t)r * N + k) * CLS_CHANNELS + CLS_CH_A];
+            float u = a[((size_t)k * N + (N - 1 - r)) * CLS_CHANNELS + CLS_CH_A];
+            float same = a[((size_t)r * N + k) * CLS_CHANNELS + CLS_CH_A];
+            diff += fabs(t - u);
+            asym += fabs(t - same);
+            sum += u;
+        }
+    assert_true(sum > 100);
+    /* the turned image is the upright one turned, and not the upright one */
+    if (!(diff < 0.01 * sum && asym > 0.1 * sum))
+        fail_msg("turned vs upright turned: %.4g, vs upright: %.4g (alpha sum %.4g)", diff, asym, sum);
+    /* an up along the view direction leaves the image no up */
+    ro.camera.up[0] = 0;
+    ro.camera.up[2] = -2;
+    cls_image *none = NULL;
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &none, NULL), CLS_ERROR_INVALID_ARGUMENT,
+                     "parallel to the view direction");
+    assert_null(none);
+    ro.camera.up[2] = NAN;
+    tu_expect_status(cls_render_check_options(pts, &ro), CLS_ERROR_INVALID_ARGUMENT, "camera.up");
+    cls_image_destroy(upright);
+    cls_image_destroy(turned);
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
+/* view_only: a file with a camera and a light but no mesh loads as a view (and
+ * is refused as a cloud); a file with neither is refused as a view. */
+static void test_view_only_load(void **state)
+{
+    (void)state;
+    const char *cam_light =
+        "{\"asset\":{\"version\":\"2.0\"},\"extensionsUsed\":[\"KHR_lights_punctual\"],"
+        "\"extensions\":{\"KHR_lights_punctual\":{\"lights\":[{\"type\":\"directional\",\"intensity\":2732}]}},"
+        "\"cameras\":[{\"type\":\"perspective\",\"perspective\":{\"yfov\":0.7,\"znear\":0.1}}],"
+        "\"scenes\":[{\"nodes\":[0,1]}],\"nodes\":[{\"camera\":0,\"translation\":[0,1,9]},"
+        "{\"extensions\":{\"KHR_lights_punctual\":{\"light\":0}}}]}";
+    char path[4096];
+    snprintf(path, sizeof path, "%s", tu_tmp("view.gltf"));
+    assert_int_equal(tu_write_file(path, cam_light, strlen(cam_light)), 0);
+    cls_scene *s;
+    tu_assert_ok(cls_scene_create(&s));
+    cls_gltf_options g = {0};
+    tu_expect_status(cls_scene_load_gltf(s, path, &g), CLS_ERROR_EMPTY_SCENE, "no triangle geometry");
+    g.view_only = 1;
+    tu_assert_ok(cls_scene_load_gltf(s, path, &g));
+    cls_camera c;
+    cls_sun sun;
+    assert_int_equal(cls_scene_camera(s, &c), 1);
+    assert_int_equal(cls_scene_sun(s, &sun), 1);
+    tu_assert_near(c.eye[2], 9, 1e-12, 0, "eye.z", 2);
+    tu_assert_near(sun.intensity, 0.5, 1e-12, 0, "sun.intensity (2732 lux)", 0);
+    assert_int_equal(cls_scene_triangle_count(s), 0);
+    cls_scene_destroy(s);
+    const char *nothing = "{\"asset\":{\"version\":\"2.0\"},\"scenes\":[{\"nodes\":[0]}],\"nodes\":[{}]}";
+    snprintf(path, sizeof path, "%s", tu_tmp("noview.gltf"));
+    assert_int_equal(tu_write_file(path, nothing, strlen(nothing)), 0);
+    tu_assert_ok(cls_scene_create(&s));
+    tu_expect_status(cls_scene_load_gltf(s, path, &g), CLS_ERROR_EMPTY_SCENE, "nothing to view from");
+    cls_scene_destroy(s);
+}
+
+/* render --points p.ply --view SCENE gives the image that rendering SCENE
+ * directly gives: the same camera and the same sun, colour and intensity. */
+static void test_cli_view_renders_points_from_the_scene_camera(void **state)
+{
+    (void)state;
+    char ply[4096], direct[4096], viewed[4096], plain[4096], args[16384];
+    snprintf(ply, sizeof ply, "%s", tu_tmp("blender.ply"));
+    snprintf(direct, sizeof direct, "%s", tu_tmp("direct.exr"));
+    snprintf(viewed, sizeof viewed, "%s", tu_tmp("viewed.exr"));
+    snprintf(plain, sizeof plain, "%s", tu_tmp("plain.exr"));
+    snprintf(args, sizeof args, "solve '%s' -o '%s' " COARSE " --quiet", BLENDER, ply);
+    assert_int_equal(run(args, NULL), 0);
+    snprintf(args, sizeof args, "render '%s' -o '%s' --res 80x60 " COARSE " --quiet", BLENDER, direct);
+    assert_int_equal(run(args, NULL), 0);
+    snprintf(args, sizeof args, "render --points '%s' --view '%s' -o '%s' --res 80x60 --quiet", ply,
+             BLENDER, viewed);
+    assert_int_equal(run(args, NULL), 0);
+    snprintf(args, sizeof args, "render --points '%s' -o '%s' --res 80x60 --quiet", ply, plain);
+    assert_int_equal(run(args, NULL), 0);
+    int w, h, w2, h2, w3, h3;
+    float *a = read_exr(direct, &w, &h), *b = read_exr(viewed, &w2, &h2), *c = read_exr(plain, &w3, &h3);
+    assert_int_equal(w * h, w2 * h2);
+    assert_int_equal(w * h, w3 * h3);
+    size_t n = (size_t)w * h * CLS_CHANNELS, differ_view = 0, differ_plain = 0;
+    for (size_t i = 0; i < n; ++i) {
+        differ_view += a[i] != b[i];
+        differ_plain += a[i] != c[i];
+    }
+    if (differ_view)
+        fail_msg("%zu of %zu values differ between the scene's render and --view's", differ_view, n);
+    /* without --view the default camera and the white sun: another image */
+    assert_true(differ_plain > n / 10);
+    free(a);
+    free(b);
+    free(c);
+}
+
+/* The command line's --camera EYE:TARGET:FOV:UP: malformed ups refused before
+ * any work (exit 2), an up along the view refused naming --camera (exit 1). */
+static void test_cli_camera_up(void **state)
+{
+    (void)state;
+    char out[4096], args[8192], log[4096];
+    snprintf(out, sizeof out, "%s", tu_tmp("up.png"));
+    snprintf(log, sizeof log, "%s", tu_tmp("up.log"));
+    static const struct {
+        const char *cam, *needle;
+        int rc;
+    } cases[] = {
+        {"0,0,5:0,0,0:40:0,0,0", "has no direction", 2},
+        {"0,0,5:0,0,0:40:1,0", "--camera up", 2},
+        {"0,0,5:0,0,0:40:0,1,0:1", "EYE:TARGET:FOV:UP", 2},
+        {"0,0,5:0,0,0:40:0,0,3", "--camera: up (0, 0, 3) is parallel to the view direction", 1},
+    };
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i) {
+        remove(out);
+        snprintf(args, sizeof args, "render -o '%s' --res 32x24 --spacing 0.1r --passes 1 --camera %s",
+                 out, cases[i].cam);
+        int rc = run(args, log);
+        char *msg = tu_slurp(log, NULL);
+        if (rc != cases[i].rc || !msg || !strstr(msg, cases[i].needle))
+            fail_msg("--camera %s: exit %d, expected %d with \"%s\"; got: %s", cases[i].cam, rc,
+                     cases[i].rc, cases[i].needle, msg ? msg : "");
+        free(msg);
+        assert_false(tu_file_exists(out));
+    }
+    /* looking straight down without an up: the default turns to +X */
+    snprintf(args, sizeof args, "render -o '%s' --res 32x24 --spacing 0.1r --passes 1 --quiet "
+             "--camera 0,6,0:0,0,0:40", out);
+    assert_int_equal(run(args, NULL), 0);
+    assert_true(tu_file_exists(out));
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_camera_up_turns_the_image),
+        cmocka_unit_test(test_view_only_load),
+        cmocka_unit_test(test_cli_view_renders_points_from_the_scene_camera),
+        cmocka_unit_test(test_cli_camera_up),
+    };
+    return cmocka_run_group_tests(tests, NULL, tu_teardown);
+}
