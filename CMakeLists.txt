@@ -1,5 +1,6 @@
 cmake_minimum_required(VERSION 3.20)
 project(clscatter VERSION 0.1.0 LANGUAGES C CXX)
+include(cmake/CheckVersion.cmake)  # the header's CLS_VERSION_* must agree
 
 set(CMAKE_C_STANDARD 11)
 set(CMAKE_C_STANDARD_REQUIRED ON)
@@ -80,6 +81,7 @@ target_compile_definitions(clscatter PRIVATE CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(clscatter
   PUBLIC OpenCL::OpenCL Threads::Threads m
   PRIVATE PkgConfig::OIIO nlohmann_json::nlohmann_json)
+include(cmake/LinkInterface.cmake)  # what a C program linking the static library needs
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(clscatter PRIVATE -Wall -Wextra -Wno-unused-parameter)
 endif()
@@ -172,7 +174,12 @@ include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/clscatterConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/clscatterConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/clscatter)
+# 0.x: a minor release may change the API and the option structs' layout (a
+# static library has no soname to guard it), so find_package(clscatter 0.1)
+# takes 0.1.x only; SameMajorVersion would hand it 0.2 (or 0.0) as compatible.
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/clscatterConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/clscatterConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/clscatterConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/clscatter)
-configure_file(cmake/clscatter.pc.in ${CMAKE_CURRENT_BINARY_DIR}/clscatter.pc @ONLY)
-install(FILES ${CMAKE_CURRENT_BINARY_DIR}/clscatter.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+include(cmake/PkgConfigFile.cmake)  # clscatter.pc, relocatable, with the full link line

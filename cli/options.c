@@ -17,6 +17,7 @@
 typedef enum value_type {
     V_FLAG,   /* no value: sets an int to 1 */
     V_HELP,   /* no value: prints the help */
+    V_VERSION, /* no value: prints the library's version */
     V_STR,
     V_INT,
     V_COUNT,  /* an integer >= 0 */
@@ -65,7 +66,8 @@ typedef struct option {
     int zero;                 /* Z_*: a typed 0 would mean the default */
     const char *fields;       /* the library fields it sets, comma-separated, for messages */
     const char *help;         /* lines separated by '\n'; {width} {height} {tolerance}
-                                 stand for the library's defaults */
+                                 {exposure} {sky} {sun_dir} stand for the library's
+                                 defaults, {noise} {edge_rel} {seed} for the tool's */
 } option;
 
 #define AT(member) offsetof(cli_args, member)
@@ -180,15 +182,15 @@ static const option k_options[] = {
      .help = "base density in (0,1] (default 1)"},
     {.flag = "--noise", .metavar = "A", .type = V_NONNEG, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.noise), .fields = "noise",
-     .help = "fBm noise amplitude in [0,1] (default 0.35)"},
+     .help = "fBm noise amplitude in [0,1] (default {noise})"},
     {.flag = "--noise-scale", .metavar = "S", .type = V_LEN, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.noise_scale), .off_rel = AT(noise_scale_rel), .zero = Z_ZERO,
      .fields = "noise_scale", .help = "fBm base wavelength (default 0.33r)"},
     {.flag = "--edge", .metavar = "W", .type = V_LEN, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.edge), .off_rel = AT(popt.edge_rel), .fields = "edge,edge_rel",
-     .help = "soft-edge width (default 0.03r; 0 = hard)"},
+     .help = "soft-edge width (default {edge_rel}r; 0 = hard)"},
     {.flag = "--seed", .metavar = "N", .type = V_INT, .cmds = RS, .group = G_SCENE,
-     .set = set_seed, .fields = "seed", .help = "noise seed (default 1)"},
+     .set = set_seed, .fields = "seed", .help = "noise seed (default {seed})"},
     /* scattering */
     {.flag = "--sigma-e", .metavar = "S", .type = V_LEN, .cmds = RS, .group = G_SCATTER,
      .set = set_sigma_e, .zero = Z_ZERO, .fields = "sigma_e,sigma_e_rel",
@@ -225,7 +227,7 @@ static const option k_options[] = {
              "the same HG from the cone-averaged table like the others"},
     {.flag = "--sun-dir", .metavar = "X,Y,Z", .type = V_VEC3, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.sun_dir), .zero = Z_ZERO, .fields = "sun_dir",
-     .help = "direction the sunlight travels (default scene light or 0.8,-0.35,0.35)"},
+     .help = "direction the sunlight travels (default scene light or {sun_dir})"},
     /* render */
     {.flag = "--res", .metavar = "WxH", .type = V_RES, .cmds = CLI_RENDER, .group = G_RENDER,
      .set = set_res, .zero = Z_ZERO, .fields = "width x height,width,height",
@@ -242,7 +244,7 @@ static const option k_options[] = {
      .fields = "sun.intensity,sun.color", .help = "multiplies the sun colour, > 0 (default 1)"},
     {.flag = "--sky", .metavar = "R,G,B", .type = V_VEC3, .cmds = CLI_RENDER, .group = G_RENDER,
      .set = set_sky, .fields = "sky",
-     .help = "ambient sky radiance (default 0.035,0.05,0.08; 0,0,0 = none)"},
+     .help = "ambient sky radiance (default {sky}; 0,0,0 = none)"},
     {.flag = "--no-sky", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.no_sky), .fields = "no_sky", .help = "no ambient sky light"},
     {.flag = "--step", .metavar = "S", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
@@ -256,7 +258,7 @@ static const option k_options[] = {
      .help = "A_iso, scale of the isotropic term, > 0 (default 1)"},
     {.flag = "--exposure", .metavar = "E", .type = V_DOUBLE, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(wopt.exposure), .zero = Z_ZERO, .fields = "exposure",
-     .help = "PNG tone map 1 - exp(-E x) (default 8)"},
+     .help = "PNG tone map 1 - exp(-E x) (default {exposure})"},
     {.flag = "--half", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(wopt.half), .fields = "half", .help = "EXR in half floats (default float)"},
     {.flag = "--transparent", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
@@ -320,6 +322,8 @@ static const option k_options[] = {
      .off = AT(quiet), .help = "no progress on stderr"},
     {.flag = "--help", .alias = "-h", .type = V_HELP, .cmds = RS | CLI_MIE | CLI_DEVICES,
      .group = G_GENERAL, .help = "this text"},
+    {.flag = "--version", .type = V_VERSION, .cmds = RS | CLI_MIE | CLI_DEVICES,
+     .group = G_GENERAL, .help = "print the library's version and exit"},
 };
 
 #define N_OPTIONS (sizeof k_options / sizeof k_options[0])
@@ -342,7 +346,9 @@ int cli_usage_error(const char *fmt, ...)
 static void put_help_line(FILE *f, const char *s, size_t len)
 {
     static const struct { const char *name; int kind; } k_vars[] = {
-        {"{width}", 0}, {"{height}", 1}, {"{tolerance}", 2}};
+        {"{width}", 0}, {"{height}", 1}, {"{tolerance}", 2}, {"{exposure}", 3},
+        {"{sky}", 4}, {"{sun_dir}", 5}, {"{noise}", 6}, {"{edge_rel}", 7}, {"{seed}", 8}};
+    static const double sky[3] = {CLS_DEFAULT_SKY}, sun[3] = {CLS_DEFAULT_SUN_DIR};
     while (len > 0) {
         size_t k = 0, n = sizeof k_vars / sizeof k_vars[0];
         if (*s == '{')
@@ -356,7 +362,13 @@ static void put_help_line(FILE *f, const char *s, size_t len)
         switch (k_vars[k].kind) {
         case 0: fprintf(f, "%d", CLS_DEFAULT_WIDTH); break;
         case 1: fprintf(f, "%d", CLS_DEFAULT_HEIGHT); break;
-        default: fprintf(f, "%g", CLS_DEFAULT_TOLERANCE); break;
+        case 2: fprintf(f, "%g", CLS_DEFAULT_TOLERANCE); break;
+        case 3: fprintf(f, "%g", CLS_DEFAULT_EXPOSURE); break;
+        case 4: fprintf(f, "%g,%g,%g", sky[0], sky[1], sky[2]); break;
+        case 5: fprintf(f, "%g,%g,%g", sun[0], sun[1], sun[2]); break;
+        case 6: fprintf(f, "%g", CLS_TOOL_NOISE); break;
+        case 7: fprintf(f, "%g", CLS_TOOL_EDGE_REL); break;
+        default: fprintf(f, "%u", CLS_TOOL_SEED); break;
         }
         size_t skip = strlen(k_vars[k].name);
         s += skip;
@@ -537,7 +549,8 @@ static int parse_value(const cli_args *a, const option *o, const char *flag, con
             return cli_usage_error("%s", cli_error_text(a, "bad phase", buf, sizeof buf));
         return 0;
     case V_FLAG:
-    case V_HELP: break;
+    case V_HELP:
+    case V_VERSION: break;
     }
     return 0;
 }
@@ -587,7 +600,8 @@ static void store(cli_args *a, const option *o, const value *v)
     case V_RES:
     case V_CAMERA:
     case V_PHASE:
-    case V_HELP: break; /* through setters */
+    case V_HELP:
+    case V_VERSION: break; /* through setters, or no value */
     }
 }
 
@@ -627,12 +641,22 @@ int cli_given(const cli_args *a, const char *flag)
 
 static void set_defaults(cli_args *a)
 {
+    /* the library's zero defaults, but for the look of the points */
     memset(a, 0, sizeof *a);
-    a->popt.noise = 0.35;
-    a->popt.edge_rel = 0.03;
-    a->popt.seed = 1;
-    a->wopt.exposure = 8.0;
+    a->popt.noise = CLS_TOOL_NOISE;
+    a->popt.edge_rel = CLS_TOOL_EDGE_REL;
+    a->popt.seed = CLS_TOOL_SEED;
     a->sun_intensity = 1.0;
+}
+
+/* --help and --version, wherever they stand. */
+static void print_and_exit(const option *o)
+{
+    if (o->type == V_HELP)
+        print_help(stdout);
+    else
+        printf("clscatter %s\n", cls_version());
+    exit(0);
 }
 
 /* Combinations of options that do not go together. */
@@ -664,10 +688,8 @@ int cli_parse(int argc, char **argv, cli_args *a)
             a->cmd = k_cmds[k].cmd;
     if (!a->cmd) {
         const option *o = find_option(argv[1]);
-        if (o && o->type == V_HELP) {
-            print_help(stdout);
-            exit(0);
-        }
+        if (o && (o->type == V_HELP || o->type == V_VERSION))
+            print_and_exit(o);
         return cli_usage_error("unknown command \"%s\" (render, solve, mie or devices)", argv[1]);
     }
     for (int i = 2; i < argc; ++i) {
@@ -682,10 +704,8 @@ int cli_parse(int argc, char **argv, cli_args *a)
         const option *o = find_option(arg);
         if (!o)
             return cli_usage_error("unknown option \"%s\"", arg);
-        if (o->type == V_HELP) {
-            print_help(stdout);
-            exit(0);
-        }
+        if (o->type == V_HELP || o->type == V_VERSION)
+            print_and_exit(o);
         if (!(o->cmds & (unsigned)a->cmd)) {
             char names[64];
             return cli_usage_error("%s goes with %s", arg,

@@ -1,13 +1,14 @@
 /*
  * clscatter - cloud rendering by point-to-point Mie/isotropic scattering (OpenCL).
  *
- * Usage guide
+ * Usage guide (tests/consumer/consumer.c is this example as a program that
+ * builds against the installed library and runs in the tests)
  * -----------
  *   cls_context *ctx;  cls_context_options copt = {0};        // zero = defaults
  *   if (cls_context_create(&copt, &ctx) != CLS_OK) puts(cls_last_error());
  *
  *   cls_scene *scene;  cls_scene_create(&scene);
- *   cls_scene_load_gltf(scene, "cloud.glb", NULL);            // or cls_scene_add_default_cloud
+ *   cls_scene_add_default_cloud(scene);       // or cls_scene_load_gltf(scene, "cloud.glb", NULL)
  *
  *   cls_points *pts;   cls_points_options popt = {0};
  *   cls_points_create(scene, &popt, &pts);                     // stage 1: fill the meshes
@@ -17,10 +18,14 @@
  *
  *   cls_render_options ropt = {0};  cls_image *img;
  *   cls_render(ctx, pts, &ropt, &img, NULL);                   // stage 3: ray march
- *   cls_image_write(img, "cloud.exr", NULL);
+ *   cls_image_write(img, "cloud.png", NULL);                   // exposure CLS_DEFAULT_EXPOSURE
  *
  *   cls_image_destroy(img); cls_points_destroy(pts);
  *   cls_scene_destroy(scene); cls_context_destroy(ctx);
+ *
+ * The zero defaults are the clscatter tool's, except for the look of the
+ * points: the tool adds fBm noise and a soft edge (CLS_TOOL_NOISE,
+ * CLS_TOOL_EDGE_REL, CLS_TOOL_SEED), where the library's zero means none.
  *
  * Conventions
  *  - Every call returns a cls_status; cls_status_string() names it and
@@ -41,8 +46,21 @@
 extern "C" {
 #endif
 
+/* The version, which CMake checks against project(VERSION) at configure time
+ * (cmake/CheckVersion.cmake), so the two cannot disagree. */
 #define CLS_VERSION_MAJOR 0
 #define CLS_VERSION_MINOR 1
+#define CLS_VERSION_PATCH 0
+#define CLS__STR(x) #x
+#define CLS__XSTR(x) CLS__STR(x)
+/* "0.1.0" */
+#define CLS_VERSION                                                                   \
+    CLS__XSTR(CLS_VERSION_MAJOR) "." CLS__XSTR(CLS_VERSION_MINOR) "." CLS__XSTR(CLS_VERSION_PATCH)
+
+/* The version of the library linked in (CLS_VERSION when it was built): a
+ * program can compare it with the CLS_VERSION of the header it was compiled
+ * against. */
+const char *cls_version(void);
 
 typedef enum cls_status {
     CLS_OK = 0,
@@ -180,6 +198,14 @@ typedef struct cls_points_options {
                                  pass (estimated at eps 0.05) by coarsening, but the
                                  thinnest part keeps >= 2.5 points across; 0 = 1e8    */
 } cls_points_options;
+
+/* The fBm noise amplitude, soft-edge width (relative to the cloud's largest
+ * extent) and noise seed the clscatter tool gives points it is not told about.
+ * The library's zero means no noise and a hard edge (the body the analytic
+ * tests need), so a program that wants the tool's look sets these. */
+#define CLS_TOOL_NOISE 0.35
+#define CLS_TOOL_EDGE_REL 0.03
+#define CLS_TOOL_SEED 1u
 
 cls_status cls_points_create(const cls_scene *scene, const cls_points_options *opt,
                              cls_points **out);
@@ -320,7 +346,7 @@ typedef struct cls_solve_options {
     cls_lsum_form lsum;       /* default: arriving direction (w_dir)                  */
     cls_phase phase;
     int cells_per_cutoff;     /* binning cells across r_c (1..8); 0 = 2              */
-    double sun_dir[3];        /* travel direction; zero = (0.8, -0.35, 0.35)            */
+    double sun_dir[3];        /* travel direction; zero = CLS_DEFAULT_SUN_DIR           */
     /* Called after each stage and pass (may be NULL): stage name, done, total. */
     void (*progress)(void *user, const char *stage, int done, int total);
     void *progress_user;
@@ -334,6 +360,9 @@ typedef struct cls_solve_options {
  * (pass 15, added 1.5e-3) leaves the image 0.29 % (mean relative RGB) from 40
  * passes; pass 12 (added 4.6e-3) leaves 0.85 %, the old fixed 8 passes 3.7 %. */
 #define CLS_DEFAULT_TOLERANCE 2e-3
+/* The direction sunlight travels when neither the options nor the scene give one
+ * (a comma list: double d[3] = {CLS_DEFAULT_SUN_DIR}). */
+#define CLS_DEFAULT_SUN_DIR 0.8, -0.35, 0.35
 #define CLS_PASS_STATS 64         /* passes whose added fraction the stats keep  */
 
 typedef struct cls_solve_stats {
@@ -395,6 +424,9 @@ enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
 /* The image size a render gets when cls_render_options leaves it 0. */
 #define CLS_DEFAULT_WIDTH 640
 #define CLS_DEFAULT_HEIGHT 480
+/* The ambient sky radiance a render gets when cls_render_options.sky is all
+ * zero (a comma list: double sky[3] = {CLS_DEFAULT_SKY}). */
+#define CLS_DEFAULT_SKY 0.035, 0.05, 0.08
 
 typedef struct cls_render_options {
     int width, height;        /* 0 = CLS_DEFAULT_WIDTH x CLS_DEFAULT_HEIGHT            */
@@ -402,7 +434,7 @@ typedef struct cls_render_options {
     cls_camera camera;
     int sun_set;              /* 1: use sun colour/intensity; 0: scene sun, else white */
     cls_sun sun;
-    double sky[3];            /* ambient sky radiance; all zero = (0.035, 0.05, 0.08) */
+    double sky[3];            /* ambient sky radiance; all zero = CLS_DEFAULT_SKY     */
     int no_sky;               /* 1: no ambient term                                   */
     double step;              /* march step in units of the point spacing; 0 = 0.5; a
                                  ray takes at most CLS_MAX_RAY_SAMPLES of them across
@@ -472,10 +504,17 @@ int cls_image_height(const cls_image *img);
 float *cls_image_pixels(cls_image *img);
 const float *cls_image_pixels_const(const cls_image *img);
 
+/* The PNG tone map's exposure when cls_image_write_options.exposure is 0, the
+ * clscatter tool's: at 1 the default cloud under a unit sun comes out dark grey. */
+#define CLS_DEFAULT_EXPOSURE 8.0
+/* The linear colour a PNG composites behind the cloud when
+ * cls_image_write_options.background is all zero: a blue sky. */
+#define CLS_DEFAULT_BACKGROUND 0.08, 0.18, 0.45
+
 typedef struct cls_image_write_options {
     int half;                 /* EXR: 1 = half floats, 0 = float                      */
-    double exposure;          /* PNG tone map: 0 = 1                                  */
-    double background[3];     /* PNG: composited behind; all zero = (0.08,0.18,0.45)  */
+    double exposure;          /* PNG tone map 1 - exp(-exposure x): 0 = CLS_DEFAULT_EXPOSURE */
+    double background[3];     /* PNG: composited behind; all zero = CLS_DEFAULT_BACKGROUND */
     int transparent;          /* PNG: keep alpha instead of a background              */
 } cls_image_write_options;
 

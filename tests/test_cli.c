@@ -250,7 +250,7 @@ static void test_cli_help_lists_every_option(void **state)
         "--reff", "--veff", "--radius", "--wavelengths", "--mie-step",
         /* general */
         "-o", "--output", "--points", "--device", "--platform", "--build-options", "--stats",
-        "--quiet", "-h", "--help"};
+        "--quiet", "-h", "--help", "--version"};
     enum { N = sizeof want / sizeof want[0] };
     const char *log = tu_tmp("help-all.log");
     assert_int_equal(run("--help", log), 0);
@@ -336,6 +336,26 @@ static void test_cli_library_range_errors_name_the_flag(void **state)
     }
 }
 
+/* --version prints the library's version, alone or after a command, exits 0
+ * and does no work (no output file: -o is not needed). */
+static void test_cli_version(void **state)
+{
+    (void)state;
+    static const char *const args[] = {"--version", "render --version", "mie --version",
+                                       "devices --version", "render -o x.png --version"};
+    assert_string_equal(cls_version(), CLS_VERSION);
+    for (size_t k = 0; k < sizeof args / sizeof args[0]; ++k) {
+        const char *log = tu_tmp("version.log");
+        int rc = run(args[k], log);
+        char *text = tu_slurp(log, NULL);
+        if (rc != 0 || !text || strcmp(text, "clscatter " CLS_VERSION "\n"))
+            fail_msg("clscatter %s: exit %d, printed \"%s\" (expected \"clscatter %s\")", args[k],
+                     rc, text ? text : "(unreadable)", CLS_VERSION);
+        free(text);
+    }
+    assert_false(tu_file_exists("x.png"));
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -345,6 +365,7 @@ int main(void)
         cmocka_unit_test(test_cli_bad_input_fails_clearly_without_output),
         cmocka_unit_test(test_cli_help_lists_every_option),
         cmocka_unit_test(test_cli_library_range_errors_name_the_flag),
+        cmocka_unit_test(test_cli_version),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

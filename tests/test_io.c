@@ -180,13 +180,13 @@ static void test_png_composited(void **state)
     const double def_bg[3] = {0.08, 0.18, 0.45}, my_bg[3] = {0.9, 0.1, 0.0};
     for (int pass = 0; pass < 2; pass++) {
         cls_image_write_options o = {0};
-        o.exposure = pass ? 0 : 1.5; /* 0 means 1 */
+        o.exposure = pass ? 0 : 1.5; /* 0 means CLS_DEFAULT_EXPOSURE */
         const double *bg = def_bg;
         if (pass) {
             memcpy(o.background, my_bg, sizeof my_bg);
             bg = my_bg;
         }
-        double e = pass ? 1.0 : 1.5;
+        double e = pass ? CLS_DEFAULT_EXPOSURE : 1.5;
         tu_assert_ok(cls_image_write(img, path, &o));
         int w, h, nch;
         int *v = read_png8(path, &w, &h, &nch);
@@ -222,6 +222,7 @@ static void test_png_transparent(void **state)
     const char *path = tu_tmp("alpha.png");
     cls_image_write_options o = {0};
     o.transparent = 1;
+    o.exposure = 1; /* the default 8 would saturate these values */
     tu_assert_ok(cls_image_write(img, path, &o));
     int w, h, nch;
     int *v = read_png8(path, &w, &h, &nch);

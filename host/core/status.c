@@ -23,6 +23,9 @@ void cls__clear_error(void) { g_error[0] = '\0'; }
 
 const char *cls_last_error(void) { return g_error; }
 
+/* The header this file was compiled with is the library's version. */
+const char *cls_version(void) { return CLS_VERSION; }
+
 const char *cls_status_string(cls_status s)
 {
     switch (s) {

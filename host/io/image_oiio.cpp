@@ -83,13 +83,11 @@ cls_status write_exr(const cls_image *img, const char *path, const cls_image_wri
 
 cls_status write_png(const cls_image *img, const char *path, const cls_image_write_options *opt)
 {
-    const double exposure = opt->exposure > 0 ? opt->exposure : 1.0;
-    double bg[3] = {opt->background[0], opt->background[1], opt->background[2]};
-    if (bg[0] == 0 && bg[1] == 0 && bg[2] == 0) {
-        bg[0] = 0.08;
-        bg[1] = 0.18;
-        bg[2] = 0.45;
-    }
+    const double exposure = opt->exposure > 0 ? opt->exposure : CLS_DEFAULT_EXPOSURE;
+    static const double bg_default[3] = {CLS_DEFAULT_BACKGROUND};
+    const double *bg = opt->background;
+    if (bg[0] == 0 && bg[1] == 0 && bg[2] == 0)
+        bg = bg_default;
     const int nc = opt->transparent ? 4 : 3;
     const size_t npx = (size_t)img->width * (size_t)img->height;
     std::vector<unsigned char> buf(npx * (size_t)nc);

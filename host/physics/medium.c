@@ -133,7 +133,7 @@ cls_status cls__solve_settings(const cls_points *pts, const cls_solve_options *o
 cls_status cls__solve_sun(const cls_solve_options *o, double out[3])
 {
     /* all zeros means the default; anything else, NaN included, is checked */
-    static const double sun_default[3] = {CLS__DEFAULT_SUN_DIR};
+    static const double sun_default[3] = {CLS_DEFAULT_SUN_DIR};
     const double *given = o->sun_dir;
     if (given[0] == 0 && given[1] == 0 && given[2] == 0)
         given = sun_default;

@@ -11,8 +11,8 @@
 /* sigma_e at density 1 when none is given: optical thickness 12 across the
  * cloud's largest extent. */
 #define CLS__DEFAULT_OPTICAL_THICKNESS 12.0
-/* The direction sunlight travels when neither the options nor the scene give one. */
-#define CLS__DEFAULT_SUN_DIR 0.8, -0.35, 0.35
+/* The direction sunlight travels when neither the options nor the scene give
+ * one: CLS_DEFAULT_SUN_DIR of the public header. */
 
 /* Extinction at density 1 from the option pair (sigma_e_rel, relative to the
  * cloud's size, wins over sigma_e; both 0: the default), checked. */

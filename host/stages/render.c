@@ -103,7 +103,7 @@ static cls_status light_of(const cls_render_options *o, double sun_rgb[3], doubl
                              "which the image overflows",
                              sun_rgb[0], sun_rgb[1], sun_rgb[2], CLS_MAX_RADIANCE);
     }
-    const double sky_default[3] = {0.035, 0.05, 0.08};
+    const double sky_default[3] = {CLS_DEFAULT_SKY};
     memcpy(sky, sky_default, sizeof sky_default);
     if (o->no_sky)
         sky[0] = sky[1] = sky[2] = 0;
