@@ -33,14 +33,22 @@ add_test(NAME layers COMMAND cls_check_layers ${CMAKE_SOURCE_DIR})
 # The installed package, as a C-only program sees it (tests/check_consumer.cmake):
 # install into a temporary prefix, build tests/consumer/ with find_package and
 # with pkg-config alone, run it, and check its PNG (cls_check_png) is a bright
-# cloud; find_package(clscatter 0.2) must be refused.
-add_executable(cls_check_png check_png.c)
-target_link_libraries(cls_check_png PRIVATE cls_testutil)
-find_program(CLS_PKG_CONFIG NAMES pkg-config pkgconf REQUIRED)
-add_test(NAME consumer COMMAND ${CMAKE_COMMAND}
-  -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
-  -DWORK=${CMAKE_CURRENT_BINARY_DIR}/tmp/consumer -DC_COMPILER=${CMAKE_C_COMPILER}
-  -DCHECK_PNG=$<TARGET_FILE:cls_check_png> -DPKG_CONFIG=${CLS_PKG_CONFIG}
-  -DVERSION=${PROJECT_VERSION}
-  -P ${CMAKE_CURRENT_SOURCE_DIR}/check_consumer.cmake)
-set_tests_properties(consumer PROPERTIES TIMEOUT 300)
+# cloud; find_package(clscatter 0.2) must be refused. Under CLS_SANITIZE the
+# installed archive is instrumented, so the consumer is built with the same
+# flags (and runs under the sanitizers); a CLS_FUZZ build is for the fuzzers.
+if(NOT CLS_FUZZ)
+  add_executable(cls_check_png check_png.c)
+  target_link_libraries(cls_check_png PRIVATE cls_testutil)
+  find_program(CLS_PKG_CONFIG NAMES pkg-config pkgconf REQUIRED)
+  set(cls_consumer_flags "")
+  if(CLS_SANITIZE)
+    list(JOIN CLS_SAN_FLAGS " " cls_consumer_flags)
+  endif()
+  add_test(NAME consumer COMMAND ${CMAKE_COMMAND}
+    -DBUILD_DIR=${CMAKE_BINARY_DIR} -DSOURCE_DIR=${CMAKE_SOURCE_DIR}
+    -DWORK=${CMAKE_CURRENT_BINARY_DIR}/tmp/consumer -DC_COMPILER=${CMAKE_C_COMPILER}
+    -DCHECK_PNG=$<TARGET_FILE:cls_check_png> -DPKG_CONFIG=${CLS_PKG_CONFIG}
+    -DVERSION=${PROJECT_VERSION} "-DC_FLAGS=${cls_consumer_flags}"
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/check_consumer.cmake)
+  set_tests_properties(consumer PROPERTIES TIMEOUT 300)
+endif()

@@ -1,6 +1,8 @@
 # The CTest test "consumer": the installed package as a C-only program sees it.
 #   cmake -DBUILD_DIR= -DSOURCE_DIR= -DWORK= -DC_COMPILER= -DCHECK_PNG=
-#         -DPKG_CONFIG= -DVERSION= -P check_consumer.cmake
+#         -DPKG_CONFIG= -DVERSION= [-DC_FLAGS=] -P check_consumer.cmake
+# (C_FLAGS: compile and link flags for the consumer, the sanitizers' of a
+# CLS_SANITIZE build.)
 # 1. The usage examples of include/clscatter.h and README.md are in
 #    tests/consumer/consumer.c (each statement, in order), so they compile.
 # 2. `cmake --install BUILD_DIR --prefix WORK/prefix`; clscatter --version.
@@ -105,7 +107,8 @@ endforeach()
 # ---- 3. find_package, in a C-only project
 run("configuring tests/consumer" ${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/consumer
     -B ${WORK}/cmake -DCMAKE_PREFIX_PATH=${prefix} -DCMAKE_C_COMPILER=${C_COMPILER}
-    -DCMAKE_BUILD_TYPE=Release)
+    -DCMAKE_BUILD_TYPE=Release "-DCMAKE_C_FLAGS=${C_FLAGS}"
+    "-DCMAKE_EXE_LINKER_FLAGS=${C_FLAGS}")
 run("building tests/consumer" ${CMAKE_COMMAND} --build ${WORK}/cmake)
 # At 48x32 and 2 passes the cloud's pixels average 0.63 at the default exposure
 # 8, and 0.29 at exposure 1, the library's default before it was the tool's.
@@ -142,7 +145,7 @@ message(STATUS "pkg-config --cflags --libs clscatter: ${flags}")
 if(NOT flags MATCHES "-I${WORK}/moved/")
   message(FATAL_ERROR "pkg-config's flags do not point into the moved prefix: ${flags}")
 endif()
-separate_arguments(flags UNIX_COMMAND "${flags}")
+separate_arguments(flags UNIX_COMMAND "${C_FLAGS} ${flags}")
 file(MAKE_DIRECTORY ${WORK}/pc)
 run("cc consumer.c $(pkg-config --cflags --libs clscatter)" ${C_COMPILER}
     ${SOURCE_DIR}/tests/consumer/consumer.c ${flags} -o ${WORK}/pc/consumer)
