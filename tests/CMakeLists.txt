@@ -50,5 +50,5 @@ if(NOT CLS_FUZZ)
     -DCHECK_PNG=$<TARGET_FILE:cls_check_png> -DPKG_CONFIG=${CLS_PKG_CONFIG}
     -DVERSION=${PROJECT_VERSION} "-DC_FLAGS=${cls_consumer_flags}"
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_consumer.cmake)
-  set_tests_properties(consumer PROPERTIES TIMEOUT 300)
+  set_tests_properties(consumer PROPERTIES TIMEOUT 900)  # as the others: ASan, loaded CI
 endif()
