@@ -149,6 +149,17 @@ void cls_scene_bounds(const cls_scene *scene, double lo[3], double hi[3]);
 /* 1 and the value when the scene file gave one, else 0. */
 int cls_scene_camera(const cls_scene *scene, cls_camera *out);
 int cls_scene_sun(const cls_scene *scene, cls_sun *out);
+/* The scene camera's animation: the glTF animation whose channels move the
+ * camera's node or one of its ancestors (translation, rotation, scale;
+ * LINEAR, STEP, CUBICSPLINE). 1 and the times of its first and last
+ * keyframes in seconds (either pointer may be NULL) when the file gave one,
+ * else 0. An animation the loader could not use left a warning
+ * (cls_scene_warnings) saying why, and no animation. */
+int cls_scene_camera_animation(const cls_scene *scene, double *t_start, double *t_end);
+/* The animated camera at time_s seconds of the file's timeline (before the
+ * first keyframe and after the last, the nearest pose holds). The field of
+ * view is the camera's, which glTF does not animate. */
+cls_status cls_scene_camera_at(const cls_scene *scene, double time_s, cls_camera *out);
 
 /* ---------------------------------------------------------------- points (stage 1) */
 typedef struct cls_points cls_points;
@@ -452,6 +463,10 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
  * of opt for these points (the march's samples a ray), so that a caller can
  * refuse a bad request before a long solve: pts need not be solved yet. */
 cls_status cls_render_check_options(const cls_points *pts, const cls_render_options *opt);
+/* The camera cls_render takes when cls_render_options.camera_set is 0: a
+ * front view slightly from above, aimed at the centre of the points'
+ * bounding box, that frames their bounding sphere. */
+cls_status cls_points_default_camera(const cls_points *pts, cls_camera *out);
 
 /* Writes the node grid that cls_render samples (the same options) as raw
  * little-endian float32, one value a node, x fastest then y then z: the

@@ -661,6 +661,7 @@ struct Loader {
     std::string empty_reason;      // the first reason a selected mesh gave no triangles
     std::string zeros_note;        // a POSITION accessor without data, for the degenerate message
     int has_camera = 0, has_sun = 0;
+    uint64_t camera_node = 0;      // the node of the camera used (has_camera)
     bool camera_decided = false, sun_decided = false;  // the first one reached decides
     cls_camera camera{};
     cls_sun sun{};
@@ -1342,6 +1343,253 @@ struct Loader {
             out.push_back(std::move(inst));
     }
 
+    // ---- the camera's animation (cls_scene_camera_at): the channels of the first
+    // animation that moves the camera's node or one of its ancestors. Read after the
+    // scene's walk, strictly; a fault in it drops the animation with a warning
+    // (the still camera stays), so that a shot is refused, never rendered still.
+
+    struct AnimChannel {
+        size_t node;  // index in the path
+        int path, interp;
+        std::vector<double> time, value;
+    };
+    struct CameraAnim {
+        bool has = false;
+        std::vector<cls__anim_node> nodes;
+        std::vector<AnimChannel> chans;
+        double t_start = 0, t_end = 0;
+        std::string source;
+    };
+
+    // An animation accessor: ncomp FLOAT components an element (rotations may be
+    // normalized [UNSIGNED_]BYTE/SHORT, as the glTF specification allows), no sparse part.
+    std::vector<double> anim_accessor(uint64_t ai, const std::string &role, int ncomp, bool rotation, uint64_t *count)
+    {
+        const json &a = elem("accessors", "accessor", ai, role);
+        const std::string what = role + " accessor " + str(ai);
+        const char *want = ncomp == 1 ? "SCALAR" : ncomp == 3 ? "VEC3" : "VEC4";
+        uint64_t ct = need_uint(a, "componentType", what), n = need_uint(a, "count", what), bv, off = 0;
+        std::string type;
+        if (!get_string(a, "type", &type, what))
+            fail(what + ": type is missing");
+        bool norm = false;
+        if (a.contains("normalized")) {
+            if (!a["normalized"].is_boolean())
+                fail(what + ": normalized is " + type_name(a["normalized"]) + ", not a boolean");
+            norm = a["normalized"].get<bool>();
+        }
+        const bool int_ok = rotation && norm && ct != FLOAT && ct != UNSIGNED_INT && component_size(ct);
+        if (type != want || (ct != FLOAT && !int_ok) || (ct == FLOAT && norm))
+            fail(what + " must be " + want + " FLOAT" + (rotation ? " (or normalized [UNSIGNED_]BYTE/SHORT)" : "") +
+                 ", not " + clip(type, 12) + " " + component_name(ct) + (norm ? " normalized" : ""));
+        if (a.contains("sparse"))
+            fail(what + " is sparse (not supported for animation data)", CLS_ERROR_UNSUPPORTED);
+        if (!get_uint(a, "bufferView", &bv, what))
+            fail(what + " has no bufferView (no keyframe data)");
+        get_uint(a, "byteOffset", &off, what);
+        if (n == 0)
+            fail(what + ": count is 0");
+        if (n > kMaxElements)
+            fail(what + ": count " + str(n) + " is more than " + str(kMaxElements) + " elements", CLS_ERROR_UNSUPPORTED);
+        const uint64_t csize = uint64_t(component_size(ct)), esize = csize * uint64_t(ncomp);
+        View v = view(bv, what);
+        uint64_t stride = v.stride ? v.stride : esize, span;
+        if (stride < esize)
+            fail(what + ": byteStride " + str(stride) + " is smaller than an element (" + str(esize) + " bytes)");
+        if (!ok_mul(n - 1, stride, &span) || !ok_add(span, esize, &span) || !ok_add(span, off, &span) || span > v.len)
+            fail(what + ": " + str(n) + " elements from offset " + str(off) + " need more than the " + str(v.len) +
+                 " bytes of bufferView " + str(bv));
+        std::vector<double> out(size_t(n) * ncomp);
+        for (size_t i = 0; i < n; i++)
+            for (int k = 0; k < ncomp; k++) {
+                out[i * ncomp + k] = component(v.p + off + i * stride + k * csize, ct, norm);
+                if (!std::isfinite(out[i * ncomp + k]))
+                    fail(what + ": element " + str(i) + " is not finite");
+            }
+        *count = n;
+        return out;
+    }
+
+    // Whether animation o has a channel on a node of the camera's path (loosely: a
+    // malformed channel is looked at only in the animation that is read).
+    static bool moves_path(const json &o, const std::map<uint64_t, size_t> &on_path)
+    {
+        auto ch = o.is_object() ? o.find("channels") : o.end();
+        if (ch == o.end() || !ch->is_array())
+            return false;
+        for (const json &c : *ch) {
+            auto t = c.is_object() ? c.find("target") : c.end();
+            if (t == c.end() || !t->is_object())
+                continue;
+            auto nd = t->find("node");
+            if (nd != t->end() && nd->is_number_unsigned() && on_path.count(nd->get<uint64_t>()))
+                return true;
+        }
+        return false;
+    }
+
+    void read_channels(const json &an, const std::string &what, const std::vector<uint64_t> &path,
+                       const std::map<uint64_t, size_t> &on_path, CameraAnim &A)
+    {
+        const json *channels = get_array(an, "channels", what), *samplers = get_array(an, "samplers", what);
+        if (!channels || channels->empty())
+            fail(what + " has no channels");
+        const size_t nsamp = samplers ? samplers->size() : 0;
+        const json *nodes = get_array(j, "nodes", "glTF");
+        std::set<std::pair<size_t, int>> seen;
+        for (size_t ci = 0; ci < channels->size(); ci++) {
+            const std::string cw = what + ": channels[" + str(ci) + "]";
+            const json &ch = (*channels)[ci];
+            if (!ch.is_object())
+                fail(cw + " is " + type_name(ch) + ", not an object");
+            uint64_t si = need_uint(ch, "sampler", cw), ni;
+            if (si >= nsamp)
+                fail(cw + ": sampler " + str(si) + " out of range (" + str(nsamp) + " samplers)");
+            const json *target = get_object(ch, "target", cw);
+            if (!target)
+                fail(cw + ": target is missing");
+            std::string p;
+            if (!get_string(*target, "path", &p, cw + ".target"))
+                fail(cw + ".target.path is missing");
+            if (!get_uint(*target, "node", &ni, cw + ".target"))
+                continue;  // a target an extension defines: not a node
+            if (ni >= (nodes ? nodes->size() : 0))
+                fail(cw + ": target.node " + str(ni) + " out of range (" + str(nodes ? nodes->size() : 0) + " nodes)");
+            auto at = on_path.find(ni);
+            if (at == on_path.end())
+                continue;  // moves another node
+            if (p == "weights") {
+                W.add(cw + ": morph target weights of node " + str(ni) + " ignored (they do not move the camera)");
+                continue;
+            }
+            const int kind = p == "translation" ? CLS__ANIM_TRANSLATION : p == "rotation" ? CLS__ANIM_ROTATION
+                           : p == "scale" ? CLS__ANIM_SCALE : -1;
+            if (kind < 0)
+                fail(cw + ": target.path \"" + clip(p, 30) + "\" is not translation, rotation, scale or weights",
+                     CLS_ERROR_UNSUPPORTED);
+            if (A.nodes[at->second].has_matrix)
+                fail(cw + ": node " + str(ni) + " has a matrix, and glTF animates only nodes given by "
+                     "translation, rotation and scale");
+            if (!seen.insert({at->second, kind}).second)
+                fail(cw + ": a second channel for the " + p + " of node " + str(ni));
+            const json &s = (*samplers)[si];
+            const std::string sw = what + ": samplers[" + str(si) + "]";
+            if (!s.is_object())
+                fail(sw + " is " + type_name(s) + ", not an object");
+            std::string ip = "LINEAR";
+            get_string(s, "interpolation", &ip, sw);
+            const int interp = ip == "LINEAR" ? CLS__ANIM_LINEAR : ip == "STEP" ? CLS__ANIM_STEP
+                             : ip == "CUBICSPLINE" ? CLS__ANIM_CUBICSPLINE : -1;
+            if (interp < 0)
+                fail(sw + ": interpolation \"" + clip(ip, 30) + "\" is not LINEAR, STEP or CUBICSPLINE");
+            AnimChannel c;
+            c.node = at->second;
+            c.path = kind;
+            c.interp = interp;
+            uint64_t nt, nv;
+            c.time = anim_accessor(need_uint(s, "input", sw), sw + ": input", 1, false, &nt);
+            for (size_t k = 1; k < nt; k++)
+                if (!(c.time[k] > c.time[k - 1]))
+                    fail(sw + ": input times are not strictly increasing (key " + str(k) + " at " + num(c.time[k]) +
+                         " s follows " + num(c.time[k - 1]) + " s)");
+            const int nc = kind == CLS__ANIM_ROTATION ? 4 : 3;
+            c.value = anim_accessor(need_uint(s, "output", sw), sw + ": output (" + p + ")", nc,
+                                    kind == CLS__ANIM_ROTATION, &nv);
+            const uint64_t per = interp == CLS__ANIM_CUBICSPLINE ? 3 : 1;
+            if (nv != nt * per)
+                fail(sw + ": " + str(nv) + " output values for " + str(nt) + " input times" +
+                     (per == 3 ? " (CUBICSPLINE needs 3 a key: in-tangent, value, out-tangent)" : " (one a key)"));
+            if (interp == CLS__ANIM_CUBICSPLINE && nt < 2)
+                fail(sw + ": CUBICSPLINE needs at least 2 keys");
+            if (kind == CLS__ANIM_ROTATION)
+                for (size_t k = 0; k < nt; k++) {  // the keys' values (not the tangents) are unit quaternions
+                    double *q = &c.value[(k * per + (per == 3 ? 1 : 0)) * 4];
+                    double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+                    if (!(len > 1e-6))
+                        fail(sw + ": rotation key " + str(k) + " is not a unit quaternion (length " + num(len) + ")");
+                    for (int i = 0; i < 4; i++)
+                        q[i] /= len;
+                }
+            A.t_start = A.chans.empty() ? c.time.front() : std::fmin(A.t_start, c.time.front());
+            A.t_end = A.chans.empty() ? c.time.back() : std::fmax(A.t_end, c.time.back());
+            A.chans.push_back(std::move(c));
+        }
+        if (A.chans.empty())
+            fail(what + " moves the camera's path only by weights");
+        (void)path;
+    }
+
+    // The camera's animation, when the camera the scene reached is animated.
+    CameraAnim camera_animation(const std::string &file)
+    {
+        CameraAnim A;
+        auto it = j.find("animations");
+        if (!has_camera || it == j.end())
+            return A;
+        try {
+            const json *anims = get_array(j, "animations", "glTF");
+            const json *nodes = get_array(j, "nodes", "glTF");
+            if (!anims || anims->empty() || !nodes)
+                return A;
+            // The path from a root to the camera's node (the walk checked the tree).
+            std::vector<int64_t> parent(nodes->size(), -1);
+            for (size_t i = 0; i < nodes->size(); i++) {
+                const json &n = (*nodes)[i];
+                auto c = n.is_object() ? n.find("children") : n.end();
+                if (c != n.end() && c->is_array())
+                    for (const json &k : *c)
+                        if (k.is_number_unsigned() && k.get<uint64_t>() < parent.size())
+                            parent[k.get<uint64_t>()] = int64_t(i);
+            }
+            std::vector<uint64_t> path;
+            for (int64_t n = int64_t(camera_node); n >= 0 && path.size() <= size_t(kMaxDepth) + 1; n = parent[size_t(n)])
+                path.push_back(uint64_t(n));
+            std::reverse(path.begin(), path.end());
+            std::map<uint64_t, size_t> on_path;
+            for (size_t i = 0; i < path.size(); i++)
+                on_path[path[i]] = i;
+            size_t chosen = anims->size();
+            for (size_t ai = 0; ai < anims->size(); ai++) {
+                if (!moves_path((*anims)[ai], on_path))
+                    continue;
+                if (chosen < anims->size()) {
+                    W.add("animation " + str(ai) + label_name((*anims)[ai]) + " also moves the camera; only animation " +
+                          str(chosen) + label_name((*anims)[chosen]) + " is used");
+                    continue;
+                }
+                chosen = ai;
+            }
+            if (chosen == anims->size())
+                return A;
+            const json &an = (*anims)[chosen];
+            const std::string what = "animation " + str(chosen) + label_name(an);
+            A.source = file + ": " + what;
+            for (uint64_t ni : path) {
+                const json &n = (*nodes)[ni];
+                const std::string nw = "node " + str(ni) + label_name(n);
+                cls__anim_node nd{};
+                nd.has_matrix = get_numbers(n, "matrix", 16, nd.matrix, nw);
+                double q[4] = {0, 0, 0, 1};
+                nd.s[0] = nd.s[1] = nd.s[2] = 1;
+                get_numbers(n, "translation", 3, nd.t, nw);
+                get_numbers(n, "scale", 3, nd.s, nw);
+                if (get_numbers(n, "rotation", 4, q, nw)) {
+                    double len = std::sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+                    for (int i = 0; i < 4; i++)
+                        q[i] /= len;  // the walk refused a zero length
+                }
+                std::memcpy(nd.r, q, sizeof q);
+                A.nodes.push_back(nd);
+            }
+            read_channels(an, what, path, on_path, A);
+            A.has = true;
+        } catch (const Fail &e) {
+            W.add(e.msg + ": the camera animation is ignored");
+            A = CameraAnim();
+        }
+        return A;
+    }
+
     // The camera of node ni (world matrix w), when it is the first perspective camera
     // the scene reaches. That one decides: unusable (a value the renderer cannot take,
     // or one glTF forbids), it is dropped with a warning naming the element, and the
@@ -1397,6 +1645,7 @@ struct Loader {
             if (!(dot > (1 - 1e-9) * std::sqrt(len)))
                 fail(nw + ": " + cw + " at " + num3(eye) + " is too far from the origin to aim from");
             has_camera = 1;
+            camera_node = ni;
             for (int k = 0; k < 3; k++) {
                 camera.eye[k] = eye[k];
                 camera.target[k] = eye[k] + f[k];
@@ -1635,6 +1884,44 @@ std::string one_line(const std::string &s)
     return r.size() > 600 ? r.substr(0, 600) + "..." : r;
 }
 
+// The C form of the camera's animation for the scene (NULL: none); throws bad_alloc.
+cls__camera_anim *camera_anim_of(const Loader::CameraAnim &A, const cls_camera &cam)
+{
+    if (!A.has)
+        return nullptr;
+    cls__camera_anim *a = static_cast<cls__camera_anim *>(std::calloc(1, sizeof *a));
+    if (!a)
+        throw std::bad_alloc();
+    a->node = static_cast<cls__anim_node *>(std::calloc(A.nodes.size(), sizeof *a->node));
+    a->chan = static_cast<cls__anim_channel *>(std::calloc(A.chans.size(), sizeof *a->chan));
+    if (!a->node || !a->chan) {
+        cls__camera_anim_free(a);
+        throw std::bad_alloc();
+    }
+    a->nnode = A.nodes.size();
+    std::copy(A.nodes.begin(), A.nodes.end(), a->node);
+    for (const Loader::AnimChannel &c : A.chans) {
+        cls__anim_channel &o = a->chan[a->nchan++];
+        o.node = c.node;
+        o.path = c.path;
+        o.interp = c.interp;
+        o.n = c.time.size();
+        o.time = static_cast<double *>(std::malloc(c.time.size() * sizeof(double)));
+        o.value = static_cast<double *>(std::malloc(c.value.size() * sizeof(double)));
+        if (!o.time || !o.value) {
+            cls__camera_anim_free(a);
+            throw std::bad_alloc();
+        }
+        std::copy(c.time.begin(), c.time.end(), o.time);
+        std::copy(c.value.begin(), c.value.end(), o.value);
+    }
+    a->t_start = A.t_start;
+    a->t_end = A.t_end;
+    a->yfov_deg = cam.yfov_deg;
+    std::snprintf(a->source, sizeof a->source, "%s", one_line(clip(A.source, 400)).c_str());
+    return a;
+}
+
 cls_status load(cls_scene *scene, const std::string &path, const char *select, size_t max_memory)
 {
     const double limit = max_memory ? double(max_memory) : double(kDefaultMaxMemory);
@@ -1707,6 +1994,8 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select, s
         fail("no triangle geometry" + where + (why.empty() ? "" : ": " + why), CLS_ERROR_EMPTY_SCENE);
     }
     check_volume(L.out, L.total_tri, where, L.zeros_note);
+    std::unique_ptr<cls__camera_anim, void (*)(cls__camera_anim *)> anim(camera_anim_of(L.camera_animation(path), L.camera),
+                                                                         cls__camera_anim_free);
 
     // Add everything or nothing: roll back on a failure half-way.
     const size_t ntri0 = scene->ntri, nmesh0 = scene->nmesh;
@@ -1724,6 +2013,8 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select, s
     if (L.has_camera) {
         scene->has_camera = 1;
         scene->camera = L.camera;
+        cls__camera_anim_free(scene->anim);  // the animation goes with its camera
+        scene->anim = anim.release();
     }
     if (L.has_sun) {
         scene->has_sun = 1;

@@ -26,6 +26,7 @@ struct cls_scene {
     cls_camera camera;
     int has_sun;
     cls_sun sun;
+    struct cls__camera_anim *anim; /* the camera's animation (model/camera_anim.c), NULL = none */
 };
 
 /* Appends a mesh (world-space triangles, 9 doubles each). Rejects non-finite values. */
@@ -35,6 +36,43 @@ cls_status cls__scene_add_mesh_d(cls_scene *scene, const char *name, const doubl
 cls_status cls__scene_add_left_out(cls_scene *scene, const char *name, const char *why);
 /* Records a warning line for cls_scene_warnings(). */
 cls_status cls__scene_add_warning(cls_scene *scene, const char *line);
+
+/* ---- the camera's animation (model/camera_anim.c): the glTF animation
+ * channels that move the camera's node or one of its ancestors, evaluated
+ * at a time. The reader (io/gltf.cpp) checks the data; this only samples. */
+enum { CLS__ANIM_TRANSLATION = 0, CLS__ANIM_ROTATION, CLS__ANIM_SCALE };
+enum { CLS__ANIM_LINEAR = 0, CLS__ANIM_STEP, CLS__ANIM_CUBICSPLINE };
+
+typedef struct cls__anim_channel {
+    size_t node;              /* index into cls__camera_anim.node */
+    int path;                 /* CLS__ANIM_TRANSLATION, ... */
+    int interp;               /* CLS__ANIM_LINEAR, ... */
+    size_t n;                 /* keyframes */
+    double *time;             /* n seconds, strictly increasing */
+    double *value;            /* n x (3 or 4) values; CUBICSPLINE: n x 3 x (3 or 4),
+                                 in-tangent, value, out-tangent of each key */
+} cls__anim_channel;
+
+typedef struct cls__anim_node {
+    int has_matrix;           /* node.matrix given (such a node is never animated) */
+    double matrix[16];        /* column-major */
+    double t[3], r[4], s[3];  /* the rest pose otherwise; r is a unit quaternion xyzw */
+} cls__anim_node;
+
+typedef struct cls__camera_anim {
+    size_t nnode;
+    cls__anim_node *node;     /* the path from a root (first) to the camera's node (last) */
+    size_t nchan;
+    cls__anim_channel *chan;
+    double t_start, t_end;    /* first and last keyframe over the channels */
+    double yfov_deg;
+    char source[512];         /* "FILE: animation 0 'name'", for messages */
+} cls__camera_anim;
+
+void cls__camera_anim_free(struct cls__camera_anim *a);
+/* The camera at time t (clamped to the keyframes): CLS_ERROR_GLTF when the
+ * pose there gives no direction (a zero scale). */
+cls_status cls__camera_anim_eval(const cls__camera_anim *a, double t, cls_camera *out);
 
 /* ---- points (model/points.c) */
 typedef struct cls__points_mesh {   /* what one named mesh got (cls_points_mesh_stats) */

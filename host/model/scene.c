@@ -38,6 +38,7 @@ void cls_scene_destroy(cls_scene *scene)
         free(scene->mesh[i].name);
     free(scene->mesh);
     free(scene->tri);
+    cls__camera_anim_free(scene->anim);
     free(box_of(scene)->warnings);
     free(box_of(scene)->left_out);
     free(box_of(scene));

@@ -49,6 +49,14 @@ static void default_camera(const cls_points *pts, cls_camera *cam)
     cam->up[0] = 0; cam->up[1] = 1; cam->up[2] = 0;
 }
 
+cls_status cls_points_default_camera(const cls_points *pts, cls_camera *out)
+{
+    if (!pts || !out)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_default_camera: pts or out is NULL");
+    default_camera(pts, out);
+    return CLS_OK;
+}
+
 /* Everything a render resolved before it touches the device. */
 typedef struct render_plan {
     cls__render_setup su;     /* camera, sun, sky, medium, size, phase */
