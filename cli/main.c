@@ -356,11 +356,263 @@ static int render_image(cli_args *a, run *r)
     return s == CLS_OK ? 0 : fail_status(a, s);
 }
 
+/* ---------------------------------------------------------------- shots */
+
+/* A shot: frames from one solve, each rendered and committed on its own. */
+typedef struct shot {
+    int first, last;          /* frame numbers, inclusive */
+    int orbit;                /* > 0: a turntable of this many frames */
+    double fps;
+    int width;                /* of the %0Nd in -o; -1: -o has none (one frame) */
+    size_t at, len;           /* where the %0Nd lies in -o */
+} shot;
+
+/* -o of a shot: exactly one %d or %0Nd (N in 1..9) and no other '%'. */
+static int parse_pattern(const char *o, shot *sh)
+{
+    sh->width = -1;
+    for (const char *p = o; *p; ++p) {
+        if (*p != '%')
+            continue;
+        const char *q = p + 1;
+        int w = 0;
+        if (*q == '0') {
+            for (++q; *q >= '0' && *q <= '9'; ++q)
+                w = w * 10 + (*q - '0');
+            if (w < 1 || w > 9)
+                return cli_usage_error("-o %s: the frame number is %%d or %%0Nd with N in 1..9", o);
+        }
+        if (*q != 'd')
+            return cli_usage_error("-o %s: a shot's file names take one %%d or %%0Nd (the frame "
+                                   "number) and no other %%", o);
+        if (sh->width >= 0)
+            return cli_usage_error("-o %s: more than one frame number (%%d) in the name", o);
+        sh->width = w;
+        sh->at = (size_t)(p - o);
+        sh->len = (size_t)(q + 1 - p);
+        p = q;
+    }
+    return 0;
+}
+
+/* The file of frame f. */
+static void frame_path(const char *o, const shot *sh, int f, char *buf, size_t cap)
+{
+    if (sh->width < 0)
+        snprintf(buf, cap, "%s", o);
+    else
+        snprintf(buf, cap, "%.*s%0*d%s", (int)sh->at, o, sh->width, f, o + sh->at + sh->len);
+}
+
+/* --frames A-B (or A), --orbit, --fps and -o, checked together. */
+static int plan_shot(const cli_args *a, shot *sh)
+{
+    memset(sh, 0, sizeof *sh);
+    sh->fps = a->fps ? a->fps : 24.0;
+    if (!(sh->fps > 0 && sh->fps <= 1e6))
+        return cli_usage_error("--fps %g: frames a second must lie in (0, 1e6]", a->fps);
+    sh->orbit = a->orbit;
+    if (cli_given(a, "--orbit") && !(a->orbit >= 1 && a->orbit <= 1000000))
+        return cli_usage_error("--orbit %d: a turntable has 1..1000000 frames", a->orbit);
+    if (a->frames) {
+        char *end;
+        long lo = strtol(a->frames, &end, 10), hi = lo;
+        if (end != a->frames && *end == '-' && end[1] >= '0' && end[1] <= '9')
+            hi = strtol(end + 1, &end, 10);
+        if (end == a->frames || *end || a->frames[0] < '0' || a->frames[0] > '9' || lo > hi ||
+            hi > 9999999)
+            return cli_usage_error("--frames %s: give A-B, integers with 0 <= A <= B <= 9999999",
+                                   a->frames);
+        sh->first = (int)lo;
+        sh->last = (int)hi;
+        if (sh->orbit && hi >= sh->orbit)
+            return cli_usage_error("--frames %s: --orbit %d has frames 0..%d", a->frames, sh->orbit,
+                                   sh->orbit - 1);
+    } else {
+        sh->first = 0;
+        sh->last = sh->orbit - 1;
+    }
+    if (!sh->orbit) {
+        if (a->points)
+            return cli_usage_error("--frames with --points needs --orbit N: saved points carry no "
+                                   "camera animation (render the animation from its scene)");
+        if (a->ropt.camera_set)
+            return cli_usage_error("--camera fixes the camera, --frames follows the scene's "
+                                   "animated camera: give one (--orbit N turns --camera)");
+    }
+    if (a->stats || a->export_density)
+        return cli_usage_error("%s is written by a single render, not by a shot",
+                               a->stats ? "--stats" : "--export-density");
+    int rc = parse_pattern(a->out, sh);
+    if (rc)
+        return rc;
+    if (sh->width < 0 && sh->last > sh->first)
+        return cli_usage_error("-o %s: %d frames need the frame number in the name, e.g. "
+                               "out.%%04d.exr", a->out, sh->last - sh->first + 1);
+    return 0;
+}
+
+/* Frame f of the turntable: base turned by 2 pi f / n about the vertical (+Y)
+ * axis through centre; the distance and the height stay. */
+static void orbit_camera(const cls_camera *base, const double centre[3], int f, int n, cls_camera *out)
+{
+    double th = 2.0 * M_PI * f / n, c = cos(th), s = sin(th);
+    *out = *base;
+    const double *from[2] = {base->eye, base->target};
+    double *to[2] = {out->eye, out->target};
+    for (int k = 0; k < 2; ++k) {
+        double x = from[k][0] - centre[0], z = from[k][2] - centre[2];
+        to[k][0] = centre[0] + c * x + s * z;
+        to[k][2] = centre[2] - s * x + c * z;
+    }
+    out->up[0] = c * base->up[0] + s * base->up[2];
+    out->up[2] = -s * base->up[0] + c * base->up[2];
+}
+
+/* Renders frame f to path through its own staged output. 0 or the exit status. */
+static int render_frame(cli_args *a, run *r, const cli_inputs *in, const char *path)
+{
+    cli_outputs fo;
+    memset(&fo, 0, sizeof fo);
+    cli_outputs_add(&fo, "-o", path, 0);
+    g_outputs = &fo;
+    int rc = cli_outputs_prepare(&fo, in);
+    if (!rc) {
+        cls_status s = cls_render(r->ctx, r->pts, &a->ropt, &r->img, &r->rs);
+        if (s == CLS_OK)
+            s = cls_image_write(r->img, cli_output_stage(&fo, 0), &a->wopt);
+        rc = s == CLS_OK ? cli_outputs_commit(&fo) : fail_status(a, s);
+    }
+    cli_outputs_abort(&fo); /* nothing once committed */
+    g_outputs = NULL;
+    cls_image_destroy(r->img);
+    r->img = NULL;
+    return rc;
+}
+
+static int cmd_shot(cli_args *a)
+{
+    shot sh;
+    int rc = plan_shot(a, &sh);
+    if (rc)
+        return rc;
+    int pathtrace = a->ropt.method == CLS_METHOD_PATHTRACE;
+    if (pathtrace)
+        a->ropt.medium = &a->sopt;
+    set_render_sun(a);
+    if (a->ropt.phase.kind == CLS_PHASE_DEFAULT)
+        a->ropt.phase = a->sopt.phase;
+    cls_status s = cls_render_check_options(NULL, &a->ropt);
+    char path[4096];
+    frame_path(a->out, &sh, sh.first, path, sizeof path);
+    if (s == CLS_OK)
+        s = cls_image_write_check(path, &a->wopt);
+    if (s != CLS_OK)
+        return fail_status(a, s);
+    /* The frames left to render: with --resume, a frame's file is complete
+     * when it exists (written under a temporary name, then renamed). */
+    int total = sh.last - sh.first + 1, todo = 0;
+    char *skip = calloc((size_t)total, 1);
+    if (!skip)
+        return cli_usage_error("out of memory");
+    for (int f = sh.first; f <= sh.last; ++f) {
+        frame_path(a->out, &sh, f, path, sizeof path);
+        skip[f - sh.first] = a->resume && access(path, F_OK) == 0;
+        todo += !skip[f - sh.first];
+    }
+    if (a->resume)
+        say("resume: %d of %d frames exist, %d to render", total - todo, total, todo);
+    if (todo == 0) {
+        free(skip);
+        return 0;
+    }
+    cli_inputs in = {0};
+    cli_inputs_add(&in, "", a->scene);
+    cli_inputs_add(&in, "--points", a->points);
+    const cls_phase *ph[] = {&a->sopt.phase, &a->ropt.phase};
+    for (int k = 0; k < 2; ++k)
+        if (ph[k]->kind == CLS_PHASE_TABLE)
+            cli_inputs_add(&in, "--phase table:", ph[k]->path);
+    /* the first frame's file checked against the inputs before the solve */
+    for (int f = sh.first; f <= sh.last; ++f)
+        if (!skip[f - sh.first]) {
+            frame_path(a->out, &sh, f, path, sizeof path);
+            break;
+        }
+    cli_outputs first;
+    memset(&first, 0, sizeof first);
+    cli_outputs_add(&first, "-o", path, 0);
+    rc = cli_outputs_prepare(&first, &in);
+    cli_outputs_abort(&first);
+    run r;
+    memset(&r, 0, sizeof r);
+    if (!rc)
+        rc = make_points(a, &r);
+    double t0 = 0, t1 = 0;
+    if (!rc && !sh.orbit && !cls_scene_camera_animation(r.scene, &t0, &t1)) {
+        fprintf(stderr, "clscatter: error: %s: no camera animation to render --frames from "
+                "(an animation of the camera's node or its parents; --orbit N turns the camera "
+                "around the cloud instead)\n", a->scene ? a->scene : "the built-in cloud");
+        rc = 1;
+    }
+    if (!rc && !sh.orbit && (sh.first / sh.fps < t0 - 1e-9 || sh.last / sh.fps > t1 + 1e-9))
+        fprintf(stderr, "clscatter: warning: %s: frames %d-%d at %g fps run from %g to %g s, the "
+                "camera's animation from %g to %g s (frames %g-%g): outside it the nearest pose "
+                "holds\n", a->scene, sh.first, sh.last, sh.fps, sh.first / sh.fps,
+                sh.last / sh.fps, t0, t1, t0 * sh.fps, t1 * sh.fps);
+    if (!rc && cls_render_check_options(r.pts, &a->ropt) != CLS_OK)
+        rc = fail_status(a, CLS_ERROR_INVALID_ARGUMENT);
+    if (!rc)
+        rc = open_context(a, &r);
+    if (!rc && !a->points && !pathtrace)
+        rc = solve_points(a, &r);
+    cls_camera base, centre_cam;
+    if (!rc && sh.orbit) {
+        s = cls_points_default_camera(r.pts, &centre_cam);
+        base = a->ropt.camera_set ? a->ropt.camera : centre_cam;
+        if (s != CLS_OK)
+            rc = fail_status(a, s);
+    }
+    a->ropt.progress = progress;
+    double t_start = now();
+    int done = 0;
+    for (int f = sh.first; f <= sh.last && !rc; ++f) {
+        if (skip[f - sh.first])
+            continue;
+        frame_path(a->out, &sh, f, path, sizeof path);
+        double tf = now();
+        if (sh.orbit) {
+            orbit_camera(&base, centre_cam.target, f, sh.orbit, &a->ropt.camera);
+        } else if ((s = cls_scene_camera_at(r.scene, f / sh.fps, &a->ropt.camera)) != CLS_OK) {
+            rc = fail_status(a, s);
+            break;
+        }
+        a->ropt.camera_set = 1;
+        rc = render_frame(a, &r, &in, path);
+        if (rc)
+            break;
+        ++done;
+        double spent = now() - t_start, dt = now() - tf;
+        char eta[32];
+        if (done < todo)
+            say("frame %d/%d (%s) %.2f s, about %s left", done, todo, path, dt,
+                duration(spent / done * (todo - done), eta, sizeof eta));
+        else
+            say("frame %d/%d (%s) %.2f s; %d frames in %s", done, todo, path, dt, done,
+                duration(spent, eta, sizeof eta));
+    }
+    free(skip);
+    run_free(&r);
+    return rc;
+}
+
 static int cmd_render(cli_args *a)
 {
     const char *ext = strrchr(a->out, '.');
     if (!(ext && (!strcasecmp(ext, ".exr") || !strcasecmp(ext, ".png"))))
         return cli_usage_error("-o %s: the image must end in .exr or .png", a->out);
+    if (a->frames || cli_given(a, "--orbit"))
+        return cmd_shot(a);
     /* The path tracer needs only the points' positions and densities; the
      * medium (sigma_e, sun direction, phase) comes from the solve options. */
     int pathtrace = a->ropt.method == CLS_METHOD_PATHTRACE;

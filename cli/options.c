@@ -280,6 +280,26 @@ static const option k_options[] = {
      .help = "also write the density grid the renderer samples: raw\n"
              "little-endian float32 D per node, x fastest, and FILE.json\n"
              "(dims, world bounds, spacing, sigma_e, sun, sky, camera)"},
+    /* a shot: frames from one solve (cli/main.c) */
+    {.flag = "--frames", .metavar = "A-B", .type = V_STR, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(frames),
+     .help = "render frames A..B (integers, 0 <= A <= B) of the scene camera's\n"
+             "glTF animation, frame f at time f / fps (Blender's frame f when\n"
+             "exported without \"slide to zero\"), or of --orbit; -o then\n"
+             "names the frames with one %d or %0Nd: out.%04d.exr"},
+    {.flag = "--orbit", .metavar = "N", .type = V_INT, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(orbit),
+     .help = "a turntable of N frames (0..N-1, or --frames within them): the\n"
+             "camera (--camera, the scene's or the default) turns about the\n"
+             "vertical axis through the cloud's centre, keeping its distance\n"
+             "and height"},
+    {.flag = "--fps", .metavar = "F", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(fps), .zero = Z_ZERO,
+     .help = "frames a second of the animation's timeline (default 24)"},
+    {.flag = "--resume", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(resume),
+     .help = "skip the frames whose file exists (each is written whole, under a\n"
+             "temporary name first): a re-run renders only what was lost"},
     /* mie */
     {.flag = "--reff", .metavar = "UM", .type = V_DOUBLE, .cmds = CLI_MIE, .group = G_MIE,
      .off = AT(mie.r_eff_um), .zero = Z_ZERO, .fields = "r_eff_um",

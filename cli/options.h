@@ -35,6 +35,11 @@ typedef struct cli_args {
     double sun_intensity;
     double noise_scale_rel;   /* --noise-scale Xr: resolved once the scene is known */
     size_t max_memory;        /* --max-memory: cls_gltf_options.max_memory (0: its default) */
+    /* A shot (cli/main.c): --frames A-B, --orbit N, --fps, --resume. */
+    const char *frames;
+    int orbit;
+    double fps;               /* 0 = 24 */
+    int resume;
     /* Per table entry: the spelling the user typed (e.g. "-o"), NULL if not given. */
     const char *typed[CLI_MAX_OPTIONS];
 } cli_args;

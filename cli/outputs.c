@@ -147,8 +147,8 @@ static char *stage_dir(const char *path)
     snprintf(dir, sizeof dir, "%.*s%s.cls-%ld-stage", slash ? (int)(slash - path + 1) : 0, path,
              "", (long)getpid());
     for (int i = 0; i < g_nstage_dirs; ++i)
-        if (!strcmp(g_stage_dirs[i], dir))
-            return g_stage_dirs[i];
+        if (!strcmp(g_stage_dirs[i], dir)) /* made again after a commit removed it (a shot) */
+            return mkdir(dir, 0700) != 0 && errno != EEXIST ? NULL : g_stage_dirs[i];
     if (g_nstage_dirs >= CLI_MAX_FILES || (mkdir(dir, 0700) != 0 && errno != EEXIST))
         return NULL;
     char *d = strdup(dir);
@@ -273,6 +273,30 @@ int cli_outputs_commit(cli_outputs *o)
     return rc;
 }
 
+/* Takes path and its temporary name off the signal handler's list (so that
+ * a shot's frames, each staged and committed in turn, never fill it). */
+static void undoom(const char *path)
+{
+    sigset_t block, old;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    sigaddset(&block, SIGHUP);
+    sigprocmask(SIG_BLOCK, &block, &old);
+    char *t = cls_temp_path(path);
+    for (int i = 0; i < g_ndoomed;) {
+        if (!strcmp(g_doomed[i], path) || (t && !strcmp(g_doomed[i], t))) {
+            free(g_doomed[i]);
+            g_doomed[i] = g_doomed[g_ndoomed - 1];
+            g_ndoomed = g_ndoomed - 1;
+        } else {
+            ++i;
+        }
+    }
+    free(t);
+    sigprocmask(SIG_SETMASK, &old, NULL);
+}
+
 void cli_outputs_abort(cli_outputs *o)
 {
     for (int i = 0; i < o->n; ++i) {
@@ -280,10 +304,12 @@ void cli_outputs_abort(cli_outputs *o)
         if (!out->stage)
             continue;
         unlink(out->stage);
+        undoom(out->stage);
         if (out->with_json) {
             char sj[PATH_MAX + 8];
             snprintf(sj, sizeof sj, "%s.json", out->stage);
             unlink(sj);
+            undoom(sj);
         }
         free(out->stage);
         out->stage = NULL;
