@@ -283,23 +283,24 @@ static const option k_options[] = {
     /* a shot: frames from one solve (cli/main.c) */
     {.flag = "--frames", .metavar = "A-B", .type = V_STR, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(frames),
-     .help = "render frames A..B (integers, 0 <= A <= B) of the scene camera's\n"
-             "glTF animation, frame f at time f / fps (Blender's frame f when\n"
-             "exported without \"slide to zero\"), or of --orbit; -o then\n"
-             "names the frames with one %d or %0Nd: out.%04d.exr"},
+     .help = "frames A..B (0 <= A <= B) of the scene camera's glTF\n"
+             "animation, frame f at time f / fps (Blender's frame f,\n"
+             "exported without \"slide to zero\"), or of --orbit; -o\n"
+             "names them with one %d or %0Nd: out.%04d.exr"},
     {.flag = "--orbit", .metavar = "N", .type = V_INT, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(orbit),
-     .help = "a turntable of N frames (0..N-1, or --frames within them): the\n"
-             "camera (--camera, the scene's or the default) turns about the\n"
-             "vertical axis through the cloud's centre, keeping its distance\n"
-             "and height"},
+     .help = "a turntable of N frames (0..N-1, or --frames among them):\n"
+             "the camera (--camera, the scene's or the default) turns\n"
+             "about the vertical through the cloud's centre, keeping\n"
+             "its distance and height"},
     {.flag = "--fps", .metavar = "F", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(fps), .zero = Z_ZERO,
      .help = "frames a second of the animation's timeline (default 24)"},
     {.flag = "--resume", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(resume),
-     .help = "skip the frames whose file exists (each is written whole, under a\n"
-             "temporary name first): a re-run renders only what was lost"},
+     .help = "skip the frames whose file exists (each is written whole,\n"
+             "under a temporary name first): a re-run renders only\n"
+             "what was lost"},
     /* mie */
     {.flag = "--reff", .metavar = "UM", .type = V_DOUBLE, .cmds = CLI_MIE, .group = G_MIE,
      .off = AT(mie.r_eff_um), .zero = Z_ZERO, .fields = "r_eff_um",
