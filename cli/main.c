@@ -229,7 +229,7 @@ static int make_points(cli_args *a, run *r)
         s = cls_points_read_ply(a->points, &r->pts);
         return s == CLS_OK ? 0 : fail_status(a, s);
     }
-    s = load_scene(a, r);
+    s = r->scene ? CLS_OK : load_scene(a, r); /* a shot may have loaded it */
     if (s != CLS_OK)
         return fail_status(a, s);
     apply_scene(a, r->scene);
@@ -546,15 +546,17 @@ static int cmd_shot(cli_args *a)
     cli_outputs_abort(&first);
     run r;
     memset(&r, 0, sizeof r);
-    if (!rc)
-        rc = make_points(a, &r);
     double t0 = 0, t1 = 0;
+    if (!rc && !sh.orbit && !a->points && (s = load_scene(a, &r)) != CLS_OK) /* before the points */
+        rc = fail_status(a, s);
     if (!rc && !sh.orbit && !cls_scene_camera_animation(r.scene, &t0, &t1)) {
         fprintf(stderr, "clscatter: error: %s: no camera animation to render --frames from "
                 "(an animation of the camera's node or its parents; --orbit N turns the camera "
                 "around the cloud instead)\n", a->scene ? a->scene : "the built-in cloud");
         rc = 1;
     }
+    if (!rc)
+        rc = make_points(a, &r);
     if (!rc && !sh.orbit && (sh.first / sh.fps < t0 - 1e-9 || sh.last / sh.fps > t1 + 1e-9))
         fprintf(stderr, "clscatter: warning: %s: frames %d-%d at %g fps run from %g to %g s, the "
                 "camera's animation from %g to %g s (frames %g-%g): outside it the nearest pose "
