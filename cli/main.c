@@ -469,6 +469,20 @@ static void orbit_camera(const cls_camera *base, const double centre[3], int f, 
     out->up[2] = -s * base->up[0] + c * base->up[2];
 }
 
+/* Sets o's camera to frame f's (the turntable's or the animation's) and
+ * checks it as the render will. */
+static cls_status frame_camera(const shot *sh, const cls_scene *scene, const cls_camera *base,
+                               const double centre[3], int f, cls_render_options *o)
+{
+    cls_status s = CLS_OK;
+    if (sh->orbit)
+        orbit_camera(base, centre, f, sh->orbit, &o->camera);
+    else
+        s = cls_scene_camera_at(scene, f / sh->fps, &o->camera);
+    o->camera_set = 1;
+    return s == CLS_OK ? cls_render_check_options(NULL, o) : s;
+}
+
 /* Renders frame f to path through its own staged output. 0 or the exit status. */
 static int render_frame(cli_args *a, run *r, const cli_inputs *in, const char *path)
 {
@@ -564,17 +578,23 @@ static int cmd_shot(cli_args *a)
                 sh.last / sh.fps, t0, t1, t0 * sh.fps, t1 * sh.fps);
     if (!rc && cls_render_check_options(r.pts, &a->ropt) != CLS_OK)
         rc = fail_status(a, CLS_ERROR_INVALID_ARGUMENT);
-    if (!rc)
-        rc = open_context(a, &r);
-    if (!rc && !a->points && !pathtrace)
-        rc = solve_points(a, &r);
     cls_camera base, centre_cam;
+    memset(&base, 0, sizeof base);
+    memset(&centre_cam, 0, sizeof centre_cam);
     if (!rc && sh.orbit) {
         s = cls_points_default_camera(r.pts, &centre_cam);
         base = a->ropt.camera_set ? a->ropt.camera : centre_cam;
         if (s != CLS_OK)
             rc = fail_status(a, s);
     }
+    /* every frame's camera, checked before the solve (cheap: no rendering) */
+    for (int f = sh.first; f <= sh.last && !rc; ++f)
+        if (!skip[f - sh.first] && (s = frame_camera(&sh, r.scene, &base, centre_cam.target, f, &a->ropt)) != CLS_OK)
+            rc = fail_status(a, s);
+    if (!rc)
+        rc = open_context(a, &r);
+    if (!rc && !a->points && !pathtrace)
+        rc = solve_points(a, &r);
     a->ropt.progress = progress;
     double t_start = now();
     int done = 0;
@@ -583,13 +603,10 @@ static int cmd_shot(cli_args *a)
             continue;
         frame_path(a->out, &sh, f, path, sizeof path);
         double tf = now();
-        if (sh.orbit) {
-            orbit_camera(&base, centre_cam.target, f, sh.orbit, &a->ropt.camera);
-        } else if ((s = cls_scene_camera_at(r.scene, f / sh.fps, &a->ropt.camera)) != CLS_OK) {
+        if ((s = frame_camera(&sh, r.scene, &base, centre_cam.target, f, &a->ropt)) != CLS_OK) {
             rc = fail_status(a, s);
             break;
         }
-        a->ropt.camera_set = 1;
         rc = render_frame(a, &r, &in, path);
         if (rc)
             break;
@@ -615,6 +632,9 @@ static int cmd_render(cli_args *a)
         return cli_usage_error("-o %s: the image must end in .exr or .png", a->out);
     if (a->frames || cli_given(a, "--orbit"))
         return cmd_shot(a);
+    if (a->resume || a->fps)
+        return cli_usage_error("%s goes with a shot: --frames A-B or --orbit N",
+                               a->resume ? "--resume" : "--fps");
     /* The path tracer needs only the points' positions and densities; the
      * medium (sigma_e, sun direction, phase) comes from the solve options. */
     int pathtrace = a->ropt.method == CLS_METHOD_PATHTRACE;

@@ -24,6 +24,7 @@ enum {
     A_TCUB, A_VCUB,     /* times 0, 1; CUBICSPLINE in-tangent, value, out-tangent a key */
     A_T1, A_QSHORT,     /* time 0; 90 degrees about +Y as normalized SHORTs */
     A_TBAD, A_VNAN,     /* times 0, 1, 1; translations with a NaN */
+    A_VZERO,            /* scales (1,1,1) (0,0,0) */
     A_COUNT
 };
 
@@ -44,7 +45,7 @@ static const float k_vcub[18] = {0, 0, 0, 0, 0, 6, 3, 0, 0, /* key 0: a, v, b */
                                  0, 0, 0, 1, 0, 6, 0, 0, 0}; /* key 1 */
 static const float k_t1[1] = {0};
 static const int16_t k_qshort[4] = {0, 23170, 0, 23170};
-static const float k_tbad[3] = {0, 1, 1};
+static const float k_tbad[3] = {0, 1, 1}, k_vzero[6] = {1, 1, 1, 0, 0, 0};
 
 static array k_arrays[A_COUNT];
 
@@ -68,6 +69,7 @@ static void init_arrays(void)
     ARR(A_T1, "SCALAR", 5126, 1, 0, k_t1);
     ARR(A_QSHORT, "VEC4", 5122, 1, 1, k_qshort);
     ARR(A_TBAD, "SCALAR", 5126, 3, 0, k_tbad);
+    ARR(A_VZERO, "VEC3", 5126, 2, 0, k_vzero);
     k_arrays[A_VNAN] = (array){"VEC3", 5126, 3, 0, nan3, sizeof nan3};
 #undef ARR
 }
@@ -446,6 +448,26 @@ static void test_cli_refusals(void **state)
         if (cases[i].rc == 1)
             expect_log(logp, scene_path);
     }
+    /* a pose with no direction (the rig scaled to 0 at 2 s) is refused before
+     * the solve, and no frame is written */
+    const char *zero = write_file("cli-zero", NULL,
+                                  "[{\"channels\":[" CH(0, 1, "scale") "],\"samplers\":[" SAMP(4, 14, "LINEAR") "]}]");
+    char zero_path[4096], out0[4096];
+    snprintf(zero_path, sizeof zero_path, "%s", zero);
+    frame_name(out0, sizeof out0, "zero", 0);
+    remove(out0);
+    snprintf(args, sizeof args, "render '%s' -o '%s/zero.%%04d.exr' --frames 0-2 --fps 1 " FAST, zero_path,
+             frames_dir());
+    assert_int_equal(run(args, logp), 1);
+    expect_log(logp, "at 2 s the camera's world transform gives no position");
+    char *t = tu_slurp(logp, NULL);
+    assert_null(strstr(t, "solved"));
+    free(t);
+    assert_false(tu_file_exists(out0));
+    /* the shot's options without a shot */
+    snprintf(args, sizeof args, "render -o '%s' --resume " FAST, tu_tmp("z.exr"));
+    assert_int_equal(run(args, logp), 2);
+    expect_log(logp, "--resume goes with a shot");
     /* the built-in cloud has no animation either */
     snprintf(args, sizeof args, "render -o '%s' --frames 0-1 " FAST, tu_tmp("y.%d.exr"));
     assert_int_equal(run(args, logp), 1);

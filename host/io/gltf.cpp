@@ -1421,9 +1421,10 @@ struct Loader {
             auto t = c.is_object() ? c.find("target") : c.end();
             if (t == c.end() || !t->is_object())
                 continue;
-            auto nd = t->find("node");
-            if (nd != t->end() && nd->is_number_unsigned() && on_path.count(nd->get<uint64_t>()))
-                return true;
+            auto nd = t->find("node"), p = t->find("path");
+            if (nd != t->end() && nd->is_number_unsigned() && on_path.count(nd->get<uint64_t>()) &&
+                !(p != t->end() && p->is_string() && p->get<std::string>() == "weights"))
+                return true;  // morph weights move no node
         }
         return false;
     }
