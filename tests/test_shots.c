@@ -409,6 +409,21 @@ static void test_cli_frames_resume(void **state)
     char *t = tu_slurp(logp, NULL);
     assert_null(strstr(t, "solved"));
     free(t);
+    /* the same shot from saved points, its camera animation from --view: the
+     * same frames, value for value */
+    char ply[4096], g[4096];
+    snprintf(ply, sizeof ply, "%s", tu_tmp("shot.ply"));
+    snprintf(args, sizeof args, "solve '%s' -o '%s' --spacing 0.12r --passes 2 --quiet", scene_path, ply);
+    assert_int_equal(run(args, NULL), 0);
+    snprintf(args, sizeof args, "render --points '%s' --view '%s' -o '%s/viewed.%%04d.exr' --frames 0-2 "
+             "--fps 1 --res 32x24 --quiet", ply, scene_path, frames_dir());
+    assert_int_equal(run(args, NULL), 0);
+    for (int i = 0; i < 3; ++i) {
+        frame_name(g, sizeof g, "viewed", i);
+        double d = mean_abs_diff(f[i], g);
+        if (d != 0)
+            fail_msg("frame %d from --points --view differs from the scene's by %g", i, d);
+    }
     /* no staging folder left behind */
     char cmd[8192];
     snprintf(cmd, sizeof cmd, "ls -a '%s' | grep -q '^\\.cls-'", frames_dir());
@@ -476,7 +491,7 @@ static void test_cli_refusals(void **state)
     snprintf(none, sizeof none, "%s", tu_tmp("none.ply"));
     snprintf(args, sizeof args, "render --points '%s' -o '%s' --frames 0-1 " FAST, none, tu_tmp("y.%d.exr"));
     assert_int_equal(run(args, logp), 2);
-    expect_log(logp, "--frames with --points needs --orbit N");
+    expect_log(logp, "--frames with --points needs --view SCENE (its camera animation) or --orbit N");
 }
 
 /* A turntable of 4 frames from the scene, and 2 of 3 from saved points. */
