@@ -242,6 +242,125 @@ static int make_points(cli_args *a, run *r)
     return 0;
 }
 
+/* ---------------------------------------------------------------- what a run uses */
+
+/* "(0.8, -0.35, 0.35)" */
+static const char *vec3(const double v[3], char *buf, size_t cap)
+{
+    snprintf(buf, cap, "(%.4g, %.4g, %.4g)", v[0], v[1], v[2]);
+    return buf;
+}
+
+/* "camera: ..." - which camera, with its eye, target and fov. */
+static void say_camera(const cli_args *a, const run *r)
+{
+    cls_camera cam;
+    if (cls_render_view(r->pts, &a->ropt, &cam, NULL) != CLS_OK)
+        return;
+    char from[512], e[64], t[64];
+    if (cli_given(a, "--camera"))
+        snprintf(from, sizeof from, "--camera");
+    else if (r->scene && cls_scene_camera(r->scene, NULL))
+        snprintf(from, sizeof from, "the scene's camera \"%s\" from %s",
+                 cls_scene_camera_name(r->scene), a->scene);
+    else
+        snprintf(from, sizeof from, "the default view (from the front, slightly above, framing "
+                                    "the cloud)");
+    say("camera: %s: eye %s, target %s, fov %.4g deg", from, vec3(cam.eye, e, sizeof e),
+        vec3(cam.target, t, sizeof t), cam.yfov_deg);
+}
+
+/* "light: ..." - where the sun's direction and (for a render) its colour come
+ * from. The scene's light keeps its name and its glTF colour and intensity. */
+static void say_light(const cli_args *a, const run *r, int render)
+{
+    /* the render's view of the medium: the solve's options for points not yet solved */
+    cls_render_options q = a->ropt;
+    if (!q.medium)
+        q.medium = &a->sopt;
+    double dir[3];
+    if (cls_render_view(r->pts, &q, NULL, dir) != CLS_OK)
+        return;
+    cls_sun sun;
+    int scene_sun = r->scene && cls_scene_sun(r->scene, &sun);
+    int scene_dir = scene_sun && !cli_given(a, "--sun-dir");
+    int scene_color = scene_sun && !cli_given(a, "--sun-color");
+    char d[64], c[64], what[640], color[320] = "";
+    if (a->points)
+        snprintf(what, sizeof what, "the sun %s was solved with, travelling", a->points);
+    else if (scene_dir)
+        snprintf(what, sizeof what, "the scene's directional light \"%s\" from %s, travelling",
+                 cls_scene_sun_name(r->scene), a->scene);
+    else
+        snprintf(what, sizeof what, "%s, travelling",
+                 cli_given(a, "--sun-dir") ? "--sun-dir" : "the default sun");
+    if (render) {
+        int si = cli_given(a, "--sun-intensity");
+        if (scene_color) {
+            /* the loader's colour and intensity: renderer units, 1 = the default sun */
+            char extra[64] = "";
+            if (si)
+                snprintf(extra, sizeof extra, " x --sun-intensity %g",
+                         a->sun_intensity / sun.intensity);
+            snprintf(color, sizeof color,
+                     ", colour %s x intensity %g%s (the light's glTF color and intensity, "
+                     "as the loader reads them: 1 = the default white sun)",
+                     vec3(sun.color, c, sizeof c), sun.intensity, extra);
+        } else {
+            static const double white[3] = {1, 1, 1};
+            const double *rgb = a->have_sun_color ? a->ropt.sun.color : white;
+            snprintf(color, sizeof color, ", colour %s x intensity %g (%s%s)",
+                     vec3(rgb, c, sizeof c), a->sun_intensity,
+                     a->have_sun_color ? "--sun-color" : "white, the default",
+                     si ? ", --sun-intensity" : "");
+        }
+    }
+    say("light: %s %s%s", what, vec3(dir, d, sizeof d), color);
+}
+
+/* "meshes: NAME (T triangles, P points), ..." and the ones left out, and why. */
+static void say_meshes(const cli_args *a, const run *r)
+{
+    cls_points_stats ps;
+    if (a->points) {
+        say("points: %s, %zu saved points (not solved again)", a->points,
+            cls_points_count(r->pts));
+        return;
+    }
+    if (cls_points_get_stats(r->pts, &ps) != CLS_OK)
+        return;
+    char line[2048];
+    size_t len = 0;
+    line[0] = '\0';
+    for (size_t i = 0; i < ps.meshes; ++i) {
+        cls_points_mesh_stats m;
+        if (cls_points_get_mesh_stats(r->pts, i, &m) != CLS_OK || len >= sizeof line - 1)
+            continue;
+        len += (size_t)snprintf(line + len, sizeof line - len, "%s%s (%zu triangles, %zu points)",
+                                i ? ", " : "", m.name, m.triangles, m.points);
+    }
+    if (len >= sizeof line - 1)
+        snprintf(line + sizeof line - 5, 5, "...");
+    say("meshes: %s%s", a->scene ? "" : "the built-in cumulus: ", line);
+    const char *lo = cls_scene_left_out(r->scene);
+    if (!*lo)
+        return;
+    len = 0;
+    line[0] = '\0';
+    while (*lo && len < sizeof line - 1) { /* "NAME\tWHY" lines */
+        size_t ll = strcspn(lo, "\n");
+        const char *tab = memchr(lo, '\t', ll);
+        int nl = (int)(tab ? (size_t)(tab - lo) : ll);
+        int wl = tab ? (int)(ll - (size_t)nl - 1) : 0;
+        len += (size_t)snprintf(line + len, sizeof line - len, "%s%.*s (%.*s)", len ? ", " : "",
+                                nl, lo, wl, tab ? tab + 1 : "");
+        lo += ll + (lo[ll] == '\n');
+    }
+    if (len >= sizeof line - 1)
+        snprintf(line + sizeof line - 5, 5, "...");
+    say("left out: %s", line);
+}
+
 static int open_context(const cli_args *a, run *r)
 {
     cls_context_options copt = {a->platform, a->device, a->build_options};
@@ -298,6 +417,12 @@ static int prepare(cli_args *a, run *r, int solve, int render)
     /* what the render will refuse of these points, refused before the solve */
     if (!rc && render && cls_render_check_options(r->pts, &a->ropt) != CLS_OK)
         rc = fail_status(a, CLS_ERROR_INVALID_ARGUMENT);
+    if (!rc) { /* one line each: what this run is made of */
+        say_meshes(a, r);
+        if (render)
+            say_camera(a, r);
+        say_light(a, r, render);
+    }
     if (!rc)
         rc = open_context(a, r);
     if (!rc && solve)

@@ -40,6 +40,19 @@ enum {
 
 enum { G_SCENE, G_SCATTER, G_RENDER, G_MIE, G_GENERAL, G_COUNT };
 
+/* When an option can have an effect (option.needs, a mask): given where it
+ * cannot, it is refused as a usage error naming both flags, rather than
+ * ignored (see k_needs for the rule each bit stands for). */
+enum {
+    N_PATHTRACE = 1, /* only with --method pathtrace */
+    N_MARCH = 2,     /* not with --method pathtrace: the points method's march */
+    N_SOLVE = 4,     /* not with --method pathtrace or --points: nothing is solved */
+    N_SCENE = 8,     /* not with --points: the saved points keep their scene */
+    N_PNG = 16,      /* only with a .png output */
+    N_EXR = 32,      /* only with a .exr output */
+    N_AUTO = 64      /* not with --passes: the passes are counted, not stopped */
+};
+
 typedef struct choice {
     const char *name;
     int value;
@@ -63,6 +76,7 @@ typedef struct option {
     void (*set)(cli_args *a, const value *v); /* instead of off, where one value sets more */
     const choice *choices;    /* V_ENUM, ended by a NULL name */
     int zero;                 /* Z_*: a typed 0 would mean the default */
+    unsigned needs;           /* N_*: where it can have an effect */
     const char *fields;       /* the library fields it sets, comma-separated, for messages */
     const char *help;         /* lines separated by '\n'; {width} {height} {tolerance}
                                  stand for the library's defaults */
@@ -156,65 +170,81 @@ static const option k_options[] = {
     /* scene and points */
     {.flag = "--select", .metavar = "NAMES", .type = V_STR, .cmds = RS, .group = G_SCENE,
      .off = AT(select), .fields = "select",
+     .needs = N_SCENE,
      .help = "comma-separated mesh or node names that are cloud (default: the\n"
              "meshes named *cloud* or with extras clscatter.cloud, else all)"},
     {.flag = "--max-memory", .metavar = "BYTES", .type = V_NONNEG, .cmds = RS, .group = G_SCENE,
      .set = set_max_memory, .zero = Z_ZERO, .fields = "max_memory",
+     .needs = N_SCENE,
      .help = "most memory the scene file may take to load (default 2 GiB =\n"
              "2147483648; e.g. 8e9): estimated from its JSON, before any\n"
              "geometry is decoded"},
     {.flag = "--spacing", .metavar = "H", .type = V_LEN, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.spacing), .off_rel = AT(popt.spacing_rel), .zero = Z_ZERO,
      .fields = "spacing,spacing_rel",
+     .needs = N_SCENE,
      .help = "lattice spacing (default from the scene: the finest of 0.3 mean\n"
              "free paths and each mesh's thinnest part / 3.5, / quality)"},
     {.flag = "--quality", .metavar = "Q", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.quality), .zero = Z_ZERO, .fields = "quality",
+     .needs = N_SCENE,
      .help = "scales the automatic spacing as 1/Q (default 1; higher = finer)"},
     {.flag = "--pair-budget", .metavar = "P", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.pair_budget), .zero = Z_ZERO, .fields = "pair_budget",
+     .needs = N_SCENE,
      .help = "automatic spacing: at most P point pairs a pass (default 1e8;\n"
              "thin parts keep >= 2.5 points across)"},
     {.flag = "--density", .metavar = "D", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.density), .zero = Z_ZERO, .fields = "density",
+     .needs = N_SCENE,
      .help = "base density in (0,1] (default 1)"},
     {.flag = "--noise", .metavar = "A", .type = V_NONNEG, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.noise), .fields = "noise",
+     .needs = N_SCENE,
      .help = "fBm noise amplitude in [0,1] (default 0.35)"},
     {.flag = "--noise-scale", .metavar = "S", .type = V_LEN, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.noise_scale), .off_rel = AT(noise_scale_rel), .zero = Z_ZERO,
-     .fields = "noise_scale", .help = "fBm base wavelength (default 0.33r)"},
+     .fields = "noise_scale", .needs = N_SCENE,
+     .help = "fBm base wavelength (default 0.33r)"},
     {.flag = "--edge", .metavar = "W", .type = V_LEN, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.edge), .off_rel = AT(popt.edge_rel), .fields = "edge,edge_rel",
+     .needs = N_SCENE,
      .help = "soft-edge width (default 0.03r; 0 = hard)"},
     {.flag = "--seed", .metavar = "N", .type = V_INT, .cmds = RS, .group = G_SCENE,
-     .set = set_seed, .fields = "seed", .help = "noise seed (default 1)"},
+     .set = set_seed, .fields = "seed", .needs = N_SCENE,
+     .help = "noise seed (default 1)"},
     /* scattering */
     {.flag = "--sigma-e", .metavar = "S", .type = V_LEN, .cmds = RS, .group = G_SCATTER,
      .set = set_sigma_e, .zero = Z_ZERO, .fields = "sigma_e,sigma_e_rel",
      .help = "extinction at density 1, per scene unit (default 12r)"},
     {.flag = "--eps", .metavar = "E", .type = V_DOUBLE, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.eps), .zero = Z_ZERO, .fields = "eps",
+     .needs = N_SOLVE,
      .help = "Ad threshold eps_Ad; sets the cutoff radius (default 0.05)"},
     {.flag = "--passes", .metavar = "N", .type = V_COUNT, .cmds = RS, .group = G_SCATTER,
      .set = set_passes, .fields = "passes",
+     .needs = N_SOLVE,
      .help = "exactly N scattering passes (default: orders runs passes until\n"
              "one adds less than --tolerance of the light, at most 64;\n"
              "thesis runs 8)"},
     {.flag = "--tolerance", .metavar = "T", .type = V_DOUBLE, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.tolerance), .zero = Z_ZERO, .fields = "tolerance",
+     .needs = N_SOLVE | N_AUTO,
      .help = "orders: stop when a pass adds less than this fraction of the\n"
              "summed luminance (default {tolerance})"},
     {.flag = "--iteration", .metavar = "MODEL", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.iteration), .choices = k_iteration, .fields = "iteration",
+     .needs = N_SOLVE,
      .help = "orders (default: each pass scatters the previous order) or\n"
              "thesis (each pass re-scatters all light, as printed)"},
     {.flag = "--lsum", .metavar = "FORM", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.lsum), .choices = k_lsum, .fields = "lsum",
+     .needs = N_SOLVE,
      .help = "arriving (default: Eq 5 with the src->dst direction) or\n"
              "printed (Eq 5 as printed, with L_src)"},
     {.flag = "--cells-per-cutoff", .metavar = "K", .type = V_INT, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.cells_per_cutoff), .zero = Z_ZERO, .fields = "cells_per_cutoff",
+     .needs = N_SOLVE,
      .help = "binning cells across the cutoff radius, 1..8 (default 2)"},
     {.flag = "--phase", .metavar = "SPEC", .type = V_PHASE, .cmds = RS, .group = G_SCATTER,
      .set = set_phase, .fields = "phase",
@@ -225,6 +255,7 @@ static const option k_options[] = {
              "the same HG from the cone-averaged table like the others"},
     {.flag = "--sun-dir", .metavar = "X,Y,Z", .type = V_VEC3, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.sun_dir), .zero = Z_ZERO, .fields = "sun_dir",
+     .needs = N_SCENE,
      .help = "direction the sunlight travels (default scene light or 0.8,-0.35,0.35)"},
     /* render */
     {.flag = "--res", .metavar = "WxH", .type = V_RES, .cmds = CLI_RENDER, .group = G_RENDER,
@@ -247,20 +278,26 @@ static const option k_options[] = {
      .off = AT(ropt.no_sky), .fields = "no_sky", .help = "no ambient sky light"},
     {.flag = "--step", .metavar = "S", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.step), .zero = Z_ZERO, .fields = "step",
+     .needs = N_MARCH,
      .help = "march step in spacings (default 0.5)"},
     {.flag = "--mie-scale", .metavar = "M", .type = V_DOUBLE, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(ropt.mie_scale), .zero = Z_ZERO, .fields = "mie_scale",
+     .needs = N_MARCH,
      .help = "scale of the Mie terms, > 0 (default 1; the EXR keeps each term's layer)"},
     {.flag = "--iso-scale", .metavar = "A", .type = V_DOUBLE, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(ropt.iso_scale), .zero = Z_ZERO, .fields = "iso_scale",
+     .needs = N_MARCH,
      .help = "A_iso, scale of the isotropic term, > 0 (default 1)"},
     {.flag = "--exposure", .metavar = "E", .type = V_DOUBLE, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(wopt.exposure), .zero = Z_ZERO, .fields = "exposure",
+     .needs = N_PNG,
      .help = "PNG tone map 1 - exp(-E x) (default 8)"},
     {.flag = "--half", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
-     .off = AT(wopt.half), .fields = "half", .help = "EXR in half floats (default float)"},
+     .off = AT(wopt.half), .fields = "half", .needs = N_EXR,
+     .help = "EXR in half floats (default float)"},
     {.flag = "--transparent", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(wopt.transparent), .fields = "transparent",
+     .needs = N_PNG,
      .help = "PNG with alpha instead of the sky background"},
     {.flag = "--method", .metavar = "M", .type = V_ENUM, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.method), .choices = k_method, .fields = "method",
@@ -268,12 +305,15 @@ static const option k_options[] = {
              "(the Monte Carlo reference on the same density grid; no solve)"},
     {.flag = "--spp", .metavar = "N", .type = V_INT, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.spp), .zero = Z_ZERO, .fields = "spp",
+     .needs = N_PATHTRACE,
      .help = "pathtrace: samples per pixel, >= 1 (default 64)"},
     {.flag = "--pt-seed", .metavar = "S", .type = V_U32, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.seed), .fields = "seed",
+     .needs = N_PATHTRACE,
      .help = "pathtrace: random sequence (default 0; --seed is the noise's)"},
     {.flag = "--albedo", .metavar = "A", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.albedo), .zero = Z_ZERO, .fields = "albedo",
+     .needs = N_PATHTRACE,
      .help = "pathtrace: single-scattering albedo in (0, 1] (default 1)"},
     {.flag = "--export-density", .metavar = "FILE", .type = V_STR, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(export_density), .fields = "export_density",
@@ -336,6 +376,34 @@ int cli_usage_error(const char *fmt, ...)
     return 2;
 }
 
+/* ---------------------------------------------------------------- where options apply */
+
+/* The --help words of each N_* bit (check_needs says why, per bit). */
+static const struct need {
+    unsigned bit;
+    const char *help;
+} k_needs[] = {
+    {N_PATHTRACE, "only with --method pathtrace"},
+    {N_MARCH, "not with --method pathtrace"},
+    {N_SOLVE, "not with --method pathtrace or --points"},
+    {N_SCENE, "not with --points"},
+    {N_PNG, "only for a .png output"},
+    {N_EXR, "only for a .exr output"},
+    {N_AUTO, "not with --passes"},
+};
+
+/* "only with --method pathtrace; not with --passes" */
+static const char *needs_text(unsigned needs, char *buf, size_t cap)
+{
+    buf[0] = '\0';
+    for (size_t k = 0; k < sizeof k_needs / sizeof k_needs[0]; ++k)
+        if (needs & k_needs[k].bit) {
+            size_t len = strlen(buf);
+            snprintf(buf + len, cap - len, "%s%s", len ? "; " : "", k_needs[k].help);
+        }
+    return buf;
+}
+
 /* ---------------------------------------------------------------- help */
 
 /* One line of help text, with the library's defaults put in. */
@@ -388,6 +456,10 @@ static void print_help(FILE *f)
                 if (!e)
                     break;
                 line = e + 1;
+            }
+            if (o->needs) {
+                char where[256];
+                fprintf(f, "%25s[%s]\n", "", needs_text(o->needs, where, sizeof where));
             }
         }
     }
@@ -593,15 +665,76 @@ static void store(cli_args *a, const option *o, const value *v)
 
 /* ---------------------------------------------------------------- parsing */
 
-static const option *find_option(const char *s)
+/* The option spelled by the first len characters of s. */
+static const option *find_option_n(const char *s, size_t len)
 {
-    for (size_t i = 0; i < N_OPTIONS; ++i)
-        if (!strcmp(s, k_options[i].flag) || (k_options[i].alias && !strcmp(s, k_options[i].alias)))
+    for (size_t i = 0; i < N_OPTIONS; ++i) {
+        const char *f = k_options[i].flag, *al = k_options[i].alias;
+        if ((strlen(f) == len && !strncmp(s, f, len)) ||
+            (al && strlen(al) == len && !strncmp(s, al, len)))
             return &k_options[i];
+    }
     return NULL;
 }
 
-/* "render", "render or solve", ... */
+static const option *find_option(const char *s) { return find_option_n(s, strlen(s)); }
+
+/* The optimal-string-alignment (restricted Damerau-Levenshtein) distance of
+ * a[0..n) and b[0..m): insertions, deletions, substitutions and swaps of two
+ * neighbours ("--spcaing") cost 1. Flags are short: longer strings are far. */
+static int edit_distance(const char *a, size_t n, const char *b, size_t m)
+{
+    enum { MAXLEN = 48 };
+    if (n >= MAXLEN || m >= MAXLEN)
+        return MAXLEN;
+    int d[MAXLEN + 1][MAXLEN + 1];
+    for (size_t i = 0; i <= n; ++i)
+        d[i][0] = (int)i;
+    for (size_t j = 0; j <= m; ++j)
+        d[0][j] = (int)j;
+    for (size_t i = 1; i <= n; ++i)
+        for (size_t j = 1; j <= m; ++j) {
+            int cost = a[i - 1] != b[j - 1];
+            int v = d[i - 1][j] + 1;
+            if (d[i][j - 1] + 1 < v)
+                v = d[i][j - 1] + 1;
+            if (d[i - 1][j - 1] + cost < v)
+                v = d[i - 1][j - 1] + cost;
+            if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] &&
+                d[i - 2][j - 2] + 1 < v)
+                v = d[i - 2][j - 2] + 1;
+            d[i][j] = v;
+        }
+    return d[n][m];
+}
+
+/* The known flag nearest to s[0..len) among the options of the commands in
+ * cmds, when near enough to be a typo of it (a third of its letters, at most
+ * 3, at least 1), else NULL. Dashes are not letters: "-spacing" is 0 away. */
+static const option *nearest_option(const char *s, size_t len, unsigned cmds)
+{
+    while (len > 0 && *s == '-')
+        ++s, --len;
+    const option *best = NULL;
+    int best_d = 0;
+    for (size_t i = 0; i < N_OPTIONS; ++i) {
+        const option *o = &k_options[i];
+        if (!(o->cmds & cmds))
+            continue;
+        const char *f = o->flag + strspn(o->flag, "-");
+        size_t fl = strlen(f);
+        int d = edit_distance(s, len, f, fl);
+        int limit = (int)(fl / 3);
+        limit = limit < 1 ? 1 : limit > 3 ? 3 : limit;
+        if (d <= limit && (!best || d < best_d)) {
+            best = o;
+            best_d = d;
+        }
+    }
+    return best;
+}
+
+/* "`render`", "`render` or `solve`", ... */
 static const char *command_names(unsigned cmds, char *buf, size_t cap)
 {
     static const char *const names[] = {"render", "solve", "mie", "devices"};
@@ -612,7 +745,7 @@ static const char *command_names(unsigned cmds, char *buf, size_t cap)
     for (int k = 0; k < 4; ++k)
         if ((cmds >> k) & 1) {
             size_t len = strlen(buf);
-            snprintf(buf + len, cap - len, "%s%s", n == 0 ? "" : n == total - 1 ? " or " : ", ",
+            snprintf(buf + len, cap - len, "%s`%s`", n == 0 ? "" : n == total - 1 ? " or " : ", ",
                      names[k]);
             ++n;
         }
@@ -635,6 +768,64 @@ static void set_defaults(cli_args *a)
     a->sun_intensity = 1.0;
 }
 
+/* The output's image kind: 'p' for .png, 'e' for .exr, 0 otherwise. */
+static int image_kind(const char *path)
+{
+    const char *ext = path ? strrchr(path, '.') : NULL;
+    if (!ext)
+        return 0;
+    if (!strcmp(ext, ".png") || !strcmp(ext, ".PNG"))
+        return 'p';
+    if (!strcmp(ext, ".exr") || !strcmp(ext, ".EXR"))
+        return 'e';
+    return 0;
+}
+
+/* Options given where they cannot have an effect (their table's `needs`):
+ * refused, naming the option and the one that takes its effect away, since
+ * an ignored option is a silently different image. */
+static int check_needs(const cli_args *a)
+{
+    int pathtrace = a->ropt.method == CLS_METHOD_PATHTRACE;
+    int kind = image_kind(a->out);
+    const char *method = a->typed[find_option("--method") - k_options];
+    for (size_t i = 0; i < N_OPTIONS; ++i) {
+        const option *o = &k_options[i];
+        const char *f = a->typed[i];
+        if (!f || !o->needs)
+            continue;
+        if ((o->needs & N_PATHTRACE) && !pathtrace)
+            return cli_usage_error("%s has no effect without --method pathtrace (the default "
+                                   "method, points, takes no samples): add --method pathtrace "
+                                   "or leave %s out",
+                                   f, f);
+        if ((o->needs & (N_MARCH | N_SOLVE)) && pathtrace)
+            return cli_usage_error("%s has no effect with %s pathtrace (%s): leave %s out", f,
+                                   method, (o->needs & N_SOLVE)
+                                               ? "the path tracer solves nothing"
+                                               : "it sets the points method's march",
+                                   f);
+        if ((o->needs & N_SOLVE) && a->points)
+            return cli_usage_error("%s has no effect with --points (saved points are not "
+                                   "solved again): leave %s out, or solve again with it",
+                                   f, f);
+        if ((o->needs & N_SCENE) && a->points)
+            return cli_usage_error("%s has no effect with --points (saved points keep the "
+                                   "scene and the light they were solved with): solve again "
+                                   "with %s instead of rendering --points",
+                                   f, f);
+        if (((o->needs & N_PNG) && kind == 'e') || ((o->needs & N_EXR) && kind == 'p'))
+            return cli_usage_error("%s has no effect on -o %s (it applies to %s images only): "
+                                   "leave %s out",
+                                   f, a->out, kind == 'e' ? ".png" : ".exr", f);
+        if ((o->needs & N_AUTO) && cli_given(a, "--passes"))
+            return cli_usage_error("%s has no effect with --passes (exactly that many passes "
+                                   "run; %s only stops the automatic ones): leave one of them out",
+                                   f, f);
+    }
+    return 0;
+}
+
 /* Combinations of options that do not go together. */
 static int check_combinations(const cli_args *a)
 {
@@ -646,9 +837,31 @@ static int check_combinations(const cli_args *a)
     if (a->points && a->scene)
         return cli_usage_error(
             "--points renders saved points: give no scene, and use it with render");
-    if (a->points && cli_given(a, "--sun-dir"))
-        return cli_usage_error("--sun-dir changes the scattering: solve again instead of --points");
-    return 0;
+    return check_needs(a);
+}
+
+/* A command-line word that is an option, not a value: "--anything", or a
+ * short spelling of the table ("-o", "-h"). */
+static int looks_like_option(const char *s)
+{
+    return (s[0] == '-' && s[1] == '-') || (s[0] == '-' && find_option(s) != NULL);
+}
+
+/* "unknown option --specing; did you mean --spacing?", or the option of
+ * another command it is near. Returns 2. */
+static int unknown_option(const cli_args *a, const char *arg, size_t len)
+{
+    const option *near = nearest_option(arg, len, (unsigned)a->cmd);
+    if (near)
+        return cli_usage_error("unknown option %.*s; did you mean %s?", (int)len, arg, near->flag);
+    near = nearest_option(arg, len, ~(unsigned)a->cmd);
+    if (near) {
+        char names[64];
+        return cli_usage_error("unknown option %.*s; did you mean %s (an option of %s, not `%s`)?",
+                               (int)len, arg, near->flag,
+                               command_names(near->cmds, names, sizeof names), a->cmd_name);
+    }
+    return cli_usage_error("unknown option %.*s", (int)len, arg);
 }
 
 int cli_parse(int argc, char **argv, cli_args *a)
@@ -679,26 +892,49 @@ int cli_parse(int argc, char **argv, cli_args *a)
             a->scene = arg;
             continue;
         }
-        const option *o = find_option(arg);
+        /* --flag=value: the value may then be anything, even "--quiet" */
+        const char *eq = arg[1] == '-' ? strchr(arg, '=') : NULL;
+        size_t name_len = eq ? (size_t)(eq - arg) : strlen(arg);
+        const option *o = find_option_n(arg, name_len);
         if (!o)
-            return cli_usage_error("unknown option \"%s\"", arg);
-        if (o->type == V_HELP) {
+            return unknown_option(a, arg, name_len);
+        if (o->type == V_HELP && !eq) {
             print_help(stdout);
             exit(0);
         }
         if (!(o->cmds & (unsigned)a->cmd)) {
             char names[64];
-            return cli_usage_error("%s goes with %s", arg,
-                                   command_names(o->cmds, names, sizeof names));
+            return cli_usage_error("%.*s is an option of %s, not `%s`", (int)name_len, arg,
+                                   command_names(o->cmds, names, sizeof names), a->cmd_name);
         }
-        a->typed[o - k_options] = arg;
+        /* as typed, for messages: the long flag when typed with its value */
+        const char *flag = eq ? o->flag : arg;
+        a->typed[o - k_options] = flag;
         value v;
         memset(&v, 0, sizeof v);
+        if ((o->type == V_FLAG || o->type == V_HELP) && eq)
+            return cli_usage_error("%s takes no value (got %s)", o->flag, arg);
         if (o->type != V_FLAG) {
-            if (i + 1 >= argc)
-                return cli_usage_error("%s needs a value", arg);
-            const char *s = argv[++i];
-            int rc = parse_value(a, o, arg, s, &v);
+            const char *s;
+            if (eq) {
+                s = eq + 1;
+                if (!*s)
+                    return cli_usage_error("%s needs a value after the '='", o->flag);
+            } else {
+                if (i + 1 >= argc)
+                    return cli_usage_error("%s needs a value", arg);
+                s = argv[++i];
+                /* "--stats --quiet": the next option is not the value; a negative
+                 * number ("--sun-dir -1,0,0") or "-" is */
+                if (looks_like_option(s))
+                    return cli_usage_error("%s needs a value: got %s, an option; write %s=%s "
+                                           "for %s",
+                                           arg, s, o->flag, s,
+                                           o->metavar && strstr(o->metavar, "FILE")
+                                               ? "a file of that name"
+                                               : "that value");
+            }
+            int rc = parse_value(a, o, flag, s, &v);
             if (rc)
                 return rc;
             if (reads_as_default(o, &v))

@@ -149,6 +149,12 @@ void cls_scene_bounds(const cls_scene *scene, double lo[3], double hi[3]);
 /* 1 and the value when the scene file gave one, else 0. */
 int cls_scene_camera(const cls_scene *scene, cls_camera *out);
 int cls_scene_sun(const cls_scene *scene, cls_sun *out);
+/* What the file calls that camera and sun, for messages: the glTF camera's or
+ * light's name, else its node's, else its element ("cameras[0]",
+ * "KHR_lights_punctual.lights[1]"); "" when cls_scene_camera / cls_scene_sun
+ * gives none. Valid until the next load or the destruction. */
+const char *cls_scene_camera_name(const cls_scene *scene);
+const char *cls_scene_sun_name(const cls_scene *scene);
 
 /* ---------------------------------------------------------------- points (stage 1) */
 typedef struct cls_points cls_points;
@@ -452,6 +458,11 @@ cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_
  * of opt for these points (the march's samples a ray), so that a caller can
  * refuse a bad request before a long solve: pts need not be solved yet. */
 cls_status cls_render_check_options(const cls_points *pts, const cls_render_options *opt);
+/* The camera and the sun's travel direction a cls_render of pts with opt
+ * uses: opt's camera or the default view framing the points, the solve's sun
+ * (or, for unsolved points, opt->medium's); either out may be NULL. */
+cls_status cls_render_view(const cls_points *pts, const cls_render_options *opt,
+                           cls_camera *camera, double sun_dir[3]);
 
 /* Writes the node grid that cls_render samples (the same options) as raw
  * little-endian float32, one value a node, x fastest then y then z: the

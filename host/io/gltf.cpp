@@ -219,6 +219,17 @@ bool get_string(const json &o, const char *key, std::string *out, const std::str
     return true;
 }
 
+// What a message calls an element: its string "name", else its node's, else `where`.
+std::string name_or(const json &o, const json &node, const std::string &where)
+{
+    for (const json *e : {&o, &node}) {
+        auto it = e->find("name");
+        if (it != e->end() && it->is_string() && !it->get<std::string>().empty())
+            return it->get<std::string>();
+    }
+    return where;
+}
+
 // An optional number property of the object at JSON path `path`; false when absent.
 bool get_number(const json &o, const char *key, double *out, const std::string &path)
 {
@@ -664,6 +675,7 @@ struct Loader {
     bool camera_decided = false, sun_decided = false;  // the first one reached decides
     cls_camera camera{};
     cls_sun sun{};
+    std::string camera_name, sun_name;  // cls_scene_camera_name, cls_scene_sun_name
 
     // The memory estimate: a first walk of the node tree (estimating = true) that counts
     // what the second will decode, from the JSON alone.
@@ -1397,6 +1409,7 @@ struct Loader {
             if (!(dot > (1 - 1e-9) * std::sqrt(len)))
                 fail(nw + ": " + cw + " at " + num3(eye) + " is too far from the origin to aim from");
             has_camera = 1;
+            camera_name = name_or(c, n, cw);
             for (int k = 0; k < 3; k++) {
                 camera.eye[k] = eye[k];
                 camera.target[k] = eye[k] + f[k];
@@ -1448,6 +1461,7 @@ struct Loader {
             if (!direction(w, 0, 0, -1, d))
                 fail("nodes[" + str(ni) + "]: the world transform gives directional " + lw + " no direction (its -Z)");
             has_sun = 1;
+            sun_name = name_or(l, n, lw);
             for (int k = 0; k < 3; k++) {
                 sun.direction[k] = d[k];
                 sun.color[k] = color[k];
@@ -1729,6 +1743,8 @@ cls_status load(cls_scene *scene, const std::string &path, const char *select, s
         scene->has_sun = 1;
         scene->sun = L.sun;
     }
+    cls__scene_set_names(scene, L.has_camera ? L.camera_name.c_str() : nullptr,
+                         L.has_sun ? L.sun_name.c_str() : nullptr);
     for (const auto &lo : L.left_out)
         cls__scene_add_left_out(scene, one_line(clip(lo.first, 200)).c_str(), lo.second.c_str());
     for (const std::string &w : W.list)

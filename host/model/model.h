@@ -35,6 +35,9 @@ cls_status cls__scene_add_mesh_d(cls_scene *scene, const char *name, const doubl
 cls_status cls__scene_add_left_out(cls_scene *scene, const char *name, const char *why);
 /* Records a warning line for cls_scene_warnings(). */
 cls_status cls__scene_add_warning(cls_scene *scene, const char *line);
+/* Records the file's names of the camera and the sun, for cls_scene_camera_name()
+ * and cls_scene_sun_name(); NULL leaves one as it is. */
+void cls__scene_set_names(cls_scene *scene, const char *camera, const char *sun);
 
 /* ---- points (model/points.c) */
 typedef struct cls__points_mesh {   /* what one named mesh got (cls_points_mesh_stats) */

@@ -3,6 +3,7 @@
 #include "model/model.h"
 #include <math.h>
 #include <stdint.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -15,6 +16,7 @@ typedef struct scene_box {
     size_t warnings_len;
     char *left_out;           /* "NAME\tWHY" lines, NULL = none */
     size_t left_out_len;
+    char camera_name[128], sun_name[128]; /* the file's names for has_camera, has_sun */
 } scene_box;
 
 static scene_box *box_of(const cls_scene *scene) { return (scene_box *)(void *)(uintptr_t)scene; }
@@ -217,4 +219,27 @@ int cls_scene_sun(const cls_scene *scene, cls_sun *out)
     if (out)
         *out = scene->sun;
     return 1;
+}
+
+/* Keeps the file's names of the camera and the sun (NULL: unchanged), cut to
+ * what the box holds (declared in model/model.h). */
+void cls__scene_set_names(cls_scene *scene, const char *camera, const char *sun)
+{
+    if (!scene)
+        return;
+    scene_box *b = box_of(scene);
+    if (camera)
+        snprintf(b->camera_name, sizeof b->camera_name, "%s", camera);
+    if (sun)
+        snprintf(b->sun_name, sizeof b->sun_name, "%s", sun);
+}
+
+const char *cls_scene_camera_name(const cls_scene *scene)
+{
+    return scene && scene->has_camera ? box_of(scene)->camera_name : "";
+}
+
+const char *cls_scene_sun_name(const cls_scene *scene)
+{
+    return scene && scene->has_sun ? box_of(scene)->sun_name : "";
 }

@@ -136,6 +136,29 @@ static cls_status check_ray_samples(const cls_points *pts, const cls_render_opti
     return CLS_OK;
 }
 
+cls_status cls_render_view(const cls_points *pts, const cls_render_options *opt,
+                           cls_camera *camera, double sun_dir[3])
+{
+    static const cls_render_options defaults;
+    const cls_render_options *o = opt ? opt : &defaults;
+    if (!pts)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_render_view: pts is NULL");
+    if (camera) {
+        if (o->camera_set)
+            *camera = o->camera;
+        else
+            default_camera(pts, camera);
+    }
+    if (!sun_dir)
+        return CLS_OK;
+    /* as view_light: the solve's sun, or for unsolved points the medium's */
+    memcpy(sun_dir, pts->sun_dir, 3 * sizeof *sun_dir);
+    if (pts->solved)
+        return CLS_OK;
+    double sigma_e;
+    return cls__medium(pts, o->medium, &sigma_e, sun_dir);
+}
+
 cls_status cls_render_check_options(const cls_points *pts, const cls_render_options *opt)
 {
     static const cls_render_options defaults;
