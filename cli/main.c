@@ -352,7 +352,7 @@ static void say_meshes(const cli_args *a, const run *r)
         const char *tab = memchr(lo, '\t', ll);
         int nl = (int)(tab ? (size_t)(tab - lo) : ll);
         int wl = tab ? (int)(ll - (size_t)nl - 1) : 0;
-        len += (size_t)snprintf(line + len, sizeof line - len, "%s%.*s (%.*s)", len ? ", " : "",
+        len += (size_t)snprintf(line + len, sizeof line - len, "%s%.*s: %.*s", len ? "; " : "",
                                 nl, lo, wl, tab ? tab + 1 : "");
         lo += ll + (lo[ll] == '\n');
     }

@@ -10,6 +10,9 @@
 
 /* Small and quick: the defaults' look at a fraction of the cost. */
 #define FAST "--res 64x48 --spacing 0.06r --passes 2 --quiet"
+/* The same without a pass count: for the path tracer, which solves nothing,
+ * and for --tolerance, which stops the automatic passes. */
+#define FAST_NO_PASSES "--res 64x48 --spacing 0.06r --quiet"
 
 static int channel(char names[][32], int nch, const char *name)
 {
@@ -90,9 +93,9 @@ static void test_cli_renders_default_cloud_png_and_exr(void **state)
     free(stats);
 }
 
-/* A generated glTF: a box (as two nested nodes with a translation) in a
- * .gltf with an embedded buffer; 24 floats of positions and 36 indices. */
-static void write_box_gltf(const char *path)
+/* The unit box's positions and indices (24 floats, 36 indices), base64 for
+ * a glTF data URI. */
+static void box_buffer_base64(char enc[512])
 {
     static const float pos[8][3] = {{-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1},
                                     {-1, -1, 1},  {1, -1, 1},  {1, 1, 1},  {-1, 1, 1}};
@@ -102,7 +105,6 @@ static void write_box_gltf(const char *path)
     memcpy(bin, pos, 96);
     memcpy(bin + 96, idx, 72);
     static const char b64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    char enc[512];
     size_t o = 0;
     for (size_t i = 0; i < sizeof bin; i += 3) {
         unsigned v = (unsigned)bin[i] << 16 | (i + 1 < sizeof bin ? bin[i + 1] : 0) << 8 |
@@ -113,6 +115,14 @@ static void write_box_gltf(const char *path)
         enc[o++] = i + 2 < sizeof bin ? b64[v & 63] : '=';
     }
     enc[o] = '\0';
+}
+
+/* A generated glTF: a box (as two nested nodes with a translation) in a
+ * .gltf with an embedded buffer. */
+static void write_box_gltf(const char *path)
+{
+    char enc[512];
+    box_buffer_base64(enc);
     char json[4096];
     snprintf(json, sizeof json,
              "{\"asset\":{\"version\":\"2.0\"},\"scene\":0,\"scenes\":[{\"nodes\":[0]}],"
@@ -227,7 +237,7 @@ static void test_cli_bad_input_fails_clearly_without_output(void **state)
     assert_int_equal(run("--help", tu_tmp("help.log")), 0);
     /* an option of another command */
     snprintf(args, sizeof args, "solve -o '%s.ply' --res 64x48", out);
-    expect_failure(args, 2, "--res goes with render", NULL);
+    expect_failure(args, 2, "--res is an option of `render`, not `solve`", NULL);
 }
 
 /* Every option of the table is in --help, on a line of its own; an option
@@ -305,17 +315,17 @@ static void test_cli_library_range_errors_name_the_flag(void **state)
         const char *args, *flag;
         int code;
     } cases[] = {
-        {"render -o '%s' " FAST " --tolerance 2", "--tolerance: 2", 1},
+        {"render -o '%s' " FAST_NO_PASSES " --tolerance 2", "--tolerance: 2", 1},
         {"render -o '%s' " FAST " --eps 1.5", "--eps: 1.5", 1},
         {"render -o '%s' " FAST " --cells-per-cutoff 9", "--cells-per-cutoff: 9", 1},
         {"render -o '%s' " FAST " --density 2", "--density: 2", 1},
         {"render -o '%s' " FAST " --quality 5000", "--quality: 5000", 1},
         {"render -o '%s' " FAST " --pair-budget 10", "--pair-budget: 10", 1},
-        {"render -o '%s' " FAST " --method pathtrace --spp 20000000", "--spp: 20000000", 1},
-        {"render -o '%s' " FAST " --method pathtrace --spp -4", "--spp: -4", 1},
-        {"render -o '%s' " FAST " --method pathtrace --res -5x10", "--res: -5x10", 1},
-        {"render -o '%s' " FAST " --method pathtrace --camera 0,0,5:0,0,0:200", "--camera:", 1},
-        {"render -o '%s' " FAST " --method pathtrace --sun-intensity -1", "--sun-intensity:", 1},
+        {"render -o '%s' " FAST_NO_PASSES " --method pathtrace --spp 20000000", "--spp: 20000000", 1},
+        {"render -o '%s' " FAST_NO_PASSES " --method pathtrace --spp -4", "--spp: -4", 1},
+        {"render -o '%s' " FAST_NO_PASSES " --method pathtrace --res -5x10", "--res: -5x10", 1},
+        {"render -o '%s' " FAST_NO_PASSES " --method pathtrace --camera 0,0,5:0,0,0:200", "--camera:", 1},
+        {"render -o '%s' " FAST_NO_PASSES " --method pathtrace --sun-intensity -1", "--sun-intensity:", 1},
         {"render -o '%s' " FAST " --spp 0", "--spp 0:", 2},
         {"mie -o '%s.csv' --quiet --mie-step 20", "--mie-step: 20", 1},
         {"mie -o '%s.csv' --quiet --wavelengths 380,550,440", "--wavelengths: 380", 1},
@@ -336,6 +346,197 @@ static void test_cli_library_range_errors_name_the_flag(void **state)
     }
 }
 
+/* A scene with what the summary lines name: a camera "Shot", a directional
+ * light "Sun" (intensity 2), the cloud mesh "cloudbox" and a mesh "ground"
+ * that is left out (another mesh is named cloud). */
+static void write_scene_gltf(const char *path)
+{
+    char enc[512];
+    box_buffer_base64(enc);
+    char json[8192];
+    snprintf(json, sizeof json,
+             "{\"asset\":{\"version\":\"2.0\"},\"scene\":0,\"scenes\":[{\"nodes\":[0,1,2,3]}],"
+             "\"extensionsUsed\":[\"KHR_lights_punctual\"],"
+             "\"extensions\":{\"KHR_lights_punctual\":{\"lights\":[{\"name\":\"Sun\","
+             "\"type\":\"directional\",\"color\":[1,0.9,0.8],\"intensity\":2}]}},"
+             "\"cameras\":[{\"name\":\"Shot\",\"type\":\"perspective\","
+             "\"perspective\":{\"yfov\":0.6,\"znear\":0.1}}],"
+             "\"nodes\":[{\"name\":\"box\",\"mesh\":0},"
+             "{\"name\":\"ground\",\"mesh\":1,\"translation\":[0,-3,0]},"
+             "{\"name\":\"cam\",\"camera\":0,\"translation\":[0,0,8]},"
+             "{\"name\":\"sun\",\"rotation\":[-0.3826834,0,0,0.9238795],"
+             "\"extensions\":{\"KHR_lights_punctual\":{\"light\":0}}}],"
+             "\"meshes\":[{\"name\":\"cloudbox\",\"primitives\":[{\"attributes\":{\"POSITION\":0},"
+             "\"indices\":1}]},{\"name\":\"ground\",\"primitives\":[{\"attributes\":"
+             "{\"POSITION\":0},\"indices\":1}]}],"
+             "\"accessors\":[{\"bufferView\":0,\"componentType\":5126,\"count\":8,\"type\":\"VEC3\","
+             "\"min\":[-1,-1,-1],\"max\":[1,1,1]},"
+             "{\"bufferView\":1,\"componentType\":5123,\"count\":36,\"type\":\"SCALAR\"}],"
+             "\"bufferViews\":[{\"buffer\":0,\"byteOffset\":0,\"byteLength\":96},"
+             "{\"buffer\":0,\"byteOffset\":96,\"byteLength\":72}],"
+             "\"buffers\":[{\"byteLength\":168,\"uri\":\"data:application/octet-stream;base64,%s\"}]}",
+             enc);
+    assert_int_equal(tu_write_file(path, json, strlen(json)), 0);
+}
+
+/* The text of a log, or a failure naming what is missing. */
+static void expect_in_log(const char *log, const char *const *needles, int present)
+{
+    char *text = tu_slurp(log, NULL);
+    assert_non_null(text);
+    for (const char *const *n = needles; *n; ++n)
+        if ((strstr(text, *n) != NULL) != present)
+            fail_msg("%s \"%s\" in the output:\n%s", present ? "expected" : "did not expect", *n,
+                     text);
+    free(text);
+}
+
+/* A value is never the next option unless typed --flag=VALUE: "--stats
+ * --quiet" is refused and writes no file named --quiet; --flag=VALUE works
+ * for values, and a negative number still is a value. */
+static void test_cli_option_values(void **state)
+{
+    (void)state;
+    char out[4096], stats[4096], args[16384];
+    snprintf(out, sizeof out, "%s", tu_tmp("values.png"));
+    snprintf(stats, sizeof stats, "%s", tu_tmp("values.json"));
+    remove("--quiet");
+    snprintf(args, sizeof args, "render -o '%s' --stats --quiet", out);
+    expect_failure(args, 2, "--stats needs a value: got --quiet, an option; write --stats=--quiet",
+                   out);
+    assert_false(tu_file_exists("--quiet"));
+    snprintf(args, sizeof args, "render -o '%s' --stats -o x.json", out);
+    expect_failure(args, 2, "--stats=-o", out);
+    snprintf(args, sizeof args, "render -o '%s' --quiet=1", out);
+    expect_failure(args, 2, "--quiet takes no value", out);
+    snprintf(args, sizeof args, "render -o '%s' --spacing=", out);
+    expect_failure(args, 2, "--spacing needs a value", out);
+    /* the = form reaches the library's checks under the flag */
+    snprintf(args, sizeof args, "render -o '%s' --quiet --density=2", out);
+    expect_failure(args, 1, "--density: 2", out);
+    remove(stats);
+    snprintf(args, sizeof args,
+             "render --output='%s' --res=64x48 --spacing=0.06r --passes=2 --stats='%s' "
+             "--sun-dir -1,-0.2,0 --quiet",
+             out, stats);
+    assert_int_equal(run(args, NULL), 0);
+    assert_true(tu_file_exists(out));
+    char *json = tu_slurp(stats, NULL);
+    assert_non_null(json);
+    assert_non_null(strstr(json, "\"passes\""));
+    free(json);
+}
+
+/* An option that cannot have an effect with the others is refused, naming
+ * both, before any work; --help says where each such option applies. */
+static void test_cli_options_that_cannot_apply_are_refused(void **state)
+{
+    (void)state;
+    static const struct {
+        const char *args, *needle;
+    } cases[] = {
+        {"render -o '%s.png' --spp 4", "--spp has no effect without --method pathtrace"},
+        {"render -o '%s.png' --pt-seed 3", "--pt-seed has no effect without --method pathtrace"},
+        {"render -o '%s.png' --method pathtrace --passes 3",
+         "--passes has no effect with --method pathtrace"},
+        {"render -o '%s.png' --method=pathtrace --step 2",
+         "--step has no effect with --method pathtrace"},
+        {"render -o '%s.png' --points p.ply --eps 0.1", "--eps has no effect with --points"},
+        {"render -o '%s.png' --points p.ply --spacing 0.1", "--spacing has no effect with --points"},
+        {"render -o '%s.png' --points p.ply --sun-dir 1,0,0", "--sun-dir has no effect with --points"},
+        {"render -o '%s.exr' --exposure 4", "--exposure has no effect on -o"},
+        {"render -o '%s.png' --half", "--half has no effect on -o"},
+        {"render -o '%s.png' --passes 3 --tolerance 0.1", "--tolerance has no effect with --passes"},
+    };
+    char base[4096], args[8192], out[4200];
+    snprintf(base, sizeof base, "%s", tu_tmp("noeffect"));
+    for (size_t k = 0; k < sizeof cases / sizeof cases[0]; ++k) {
+        snprintf(args, sizeof args, cases[k].args, base);
+        snprintf(out, sizeof out, "%s%s", base, strstr(cases[k].args, ".exr") ? ".exr" : ".png");
+        expect_failure(args, 2, cases[k].needle, out);
+    }
+    const char *log = tu_tmp("help-needs.log");
+    assert_int_equal(run("--help", log), 0);
+    char *text = tu_slurp(log, NULL);
+    assert_non_null(text);
+    const char *spp = strstr(text, "  --spp N");
+    assert_non_null(spp);
+    const char *next = strstr(spp + 1, "\n  -");
+    const char *rule = strstr(spp, "[only with --method pathtrace]");
+    assert_true(rule && (!next || rule < next));
+    free(text);
+}
+
+/* An unknown option names the nearest one of the command, or the command
+ * an option belongs to. */
+static void test_cli_unknown_option_suggests_the_nearest(void **state)
+{
+    (void)state;
+    char out[4096], args[8192];
+    snprintf(out, sizeof out, "%s", tu_tmp("unknown.png"));
+    snprintf(args, sizeof args, "render -o '%s' --specing 0.1", out);
+    expect_failure(args, 2, "unknown option --specing; did you mean --spacing?", out);
+    snprintf(args, sizeof args, "render -o '%s' --sigam-e=4r", out); /* a swap, and the = form */
+    expect_failure(args, 2, "unknown option --sigam-e; did you mean --sigma-e?", out);
+    snprintf(args, sizeof args, "render -o '%s' --reff 10", out);
+    expect_failure(args, 2, "--reff is an option of `mie`, not `render`", out);
+    snprintf(args, sizeof args, "render -o '%s' --wavelenghts 680,550,440", out);
+    expect_failure(args, 2, "did you mean --wavelengths (an option of `mie`, not `render`)?", out);
+    snprintf(args, sizeof args, "render -o '%s' --frobnicate 1", out);
+    expect_failure(args, 2, "unknown option --frobnicate", out);
+    char *text = tu_slurp(tu_tmp("fail.log"), NULL);
+    assert_non_null(text);
+    assert_null(strstr(text, "did you mean"));
+    free(text);
+}
+
+/* Unless --quiet, one line each names the camera, the light and the meshes
+ * used and left out, with where each came from. */
+static void test_cli_summary_lines(void **state)
+{
+    (void)state;
+    char gltf[4096], out[4096], args[16384];
+    snprintf(gltf, sizeof gltf, "%s", tu_tmp("summary.gltf"));
+    snprintf(out, sizeof out, "%s", tu_tmp("summary.png"));
+    write_scene_gltf(gltf);
+    const char *log = tu_tmp("summary.log");
+    snprintf(args, sizeof args, "render '%s' -o '%s' --res 32x24 --spacing 0.2r --passes 1", gltf,
+             out);
+    assert_int_equal(run(args, log), 0);
+    const char *scene_lines[] = {
+        "camera: the scene's camera \"Shot\" from ", "eye (0, 0, 8), target (0, 0, 7), fov 34.38 deg",
+        "light: the scene's directional light \"Sun\" from ",
+        "travelling (0, -0.7071, -0.7071), colour (1, 0.9, 0.8) x intensity 2 ",
+        "meshes: cloudbox (12 triangles, ", "left out: ground: not named cloud", NULL};
+    expect_in_log(log, scene_lines, 1);
+    /* what the command line gives instead */
+    snprintf(args, sizeof args,
+             "render '%s' -o '%s' --res 32x24 --spacing 0.2r --passes 1 --camera 0,0,6:0,0,0:30 "
+             "--sun-dir -1,0,0 --sun-color 1,1,0.5 --sun-intensity 3",
+             gltf, out);
+    assert_int_equal(run(args, log), 0);
+    const char *given_lines[] = {"camera: --camera: eye (0, 0, 6), target (0, 0, 0), fov 30 deg",
+                                 "light: --sun-dir, travelling (-1, 0, 0), colour (1, 1, 0.5) x "
+                                 "intensity 3 (--sun-color, --sun-intensity)",
+                                 NULL};
+    expect_in_log(log, given_lines, 1);
+    /* the built-in cloud with the defaults */
+    snprintf(args, sizeof args, "render -o '%s' --res 32x24 --spacing 0.2r --passes 1", out);
+    assert_int_equal(run(args, log), 0);
+    const char *default_lines[] = {"meshes: the built-in cumulus: ", "camera: the default view",
+                                   "light: the default sun, travelling (0.8504, -0.372, 0.372)",
+                                   NULL};
+    expect_in_log(log, default_lines, 1);
+    const char *none[] = {"left out:", NULL};
+    expect_in_log(log, none, 0);
+    /* --quiet: none of them */
+    snprintf(args, sizeof args, "render '%s' -o '%s' --res 32x24 --spacing 0.2r --passes 1 --quiet",
+             gltf, out);
+    assert_int_equal(run(args, log), 0);
+    const char *quiet[] = {"camera:", "light:", "meshes:", "left out:", NULL};
+    expect_in_log(log, quiet, 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -345,6 +546,10 @@ int main(void)
         cmocka_unit_test(test_cli_bad_input_fails_clearly_without_output),
         cmocka_unit_test(test_cli_help_lists_every_option),
         cmocka_unit_test(test_cli_library_range_errors_name_the_flag),
+        cmocka_unit_test(test_cli_option_values),
+        cmocka_unit_test(test_cli_options_that_cannot_apply_are_refused),
+        cmocka_unit_test(test_cli_unknown_option_suggests_the_nearest),
+        cmocka_unit_test(test_cli_summary_lines),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
