@@ -286,8 +286,13 @@ static void say_light(const cli_args *a, const run *r, int render)
     int scene_dir = scene_sun && !cli_given(a, "--sun-dir");
     int scene_color = scene_sun && !cli_given(a, "--sun-color");
     char d[64], c[64], what[640], color[320] = "";
+    cls_points_view pv;
     if (a->points)
+        cls_points_get_view(r->pts, &pv);
+    if (a->points && pv.solved)
         snprintf(what, sizeof what, "the sun %s was solved with, travelling", a->points);
+    else if (a->points) /* --sun-dir goes with a scene: unsolved points get the default */
+        snprintf(what, sizeof what, "the default sun (%s holds no solve), travelling", a->points);
     else if (scene_dir)
         snprintf(what, sizeof what, "the scene's directional light \"%s\" from %s, travelling",
                  cls_scene_sun_name(r->scene), a->scene);
