@@ -50,7 +50,9 @@ enum {
     N_SCENE = 8,     /* not with --points: the saved points keep their scene */
     N_PNG = 16,      /* only with a .png output */
     N_EXR = 32,      /* only with a .exr output */
-    N_AUTO = 64      /* not with --passes: the passes are counted, not stopped */
+    N_AUTO = 64,     /* not with --passes: the passes are counted, not stopped */
+    N_FILE = 128,    /* only with a SCENE file: the built-in cloud loads none */
+    N_SKY = 256      /* not with --no-sky */
 };
 
 typedef struct choice {
@@ -170,12 +172,12 @@ static const option k_options[] = {
     /* scene and points */
     {.flag = "--select", .metavar = "NAMES", .type = V_STR, .cmds = RS, .group = G_SCENE,
      .off = AT(select), .fields = "select",
-     .needs = N_SCENE,
+     .needs = N_SCENE | N_FILE,
      .help = "comma-separated mesh or node names that are cloud (default: the\n"
              "meshes named *cloud* or with extras clscatter.cloud, else all)"},
     {.flag = "--max-memory", .metavar = "BYTES", .type = V_NONNEG, .cmds = RS, .group = G_SCENE,
      .set = set_max_memory, .zero = Z_ZERO, .fields = "max_memory",
-     .needs = N_SCENE,
+     .needs = N_SCENE | N_FILE,
      .help = "most memory the scene file may take to load (default 2 GiB =\n"
              "2147483648; e.g. 8e9): estimated from its JSON, before any\n"
              "geometry is decoded"},
@@ -273,6 +275,7 @@ static const option k_options[] = {
      .fields = "sun.intensity,sun.color", .help = "multiplies the sun colour, > 0 (default 1)"},
     {.flag = "--sky", .metavar = "R,G,B", .type = V_VEC3, .cmds = CLI_RENDER, .group = G_RENDER,
      .set = set_sky, .fields = "sky",
+     .needs = N_SKY,
      .help = "ambient sky radiance (default 0.035,0.05,0.08; 0,0,0 = none)"},
     {.flag = "--no-sky", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.no_sky), .fields = "no_sky", .help = "no ambient sky light"},
@@ -390,6 +393,8 @@ static const struct need {
     {N_PNG, "only for a .png output"},
     {N_EXR, "only for a .exr output"},
     {N_AUTO, "not with --passes"},
+    {N_FILE, "only with a SCENE file"},
+    {N_SKY, "not with --no-sky"},
 };
 
 /* "only with --method pathtrace; not with --passes" */
@@ -818,6 +823,12 @@ static int check_needs(const cli_args *a)
             return cli_usage_error("%s has no effect on -o %s (it applies to %s images only): "
                                    "leave %s out",
                                    f, a->out, kind == 'e' ? ".png" : ".exr", f);
+        if ((o->needs & N_FILE) && !a->scene)
+            return cli_usage_error("%s has no effect without a SCENE file (the built-in cumulus "
+                                   "is one mesh, made in code): leave %s out or give a scene",
+                                   f, f);
+        if ((o->needs & N_SKY) && cli_given(a, "--no-sky"))
+            return cli_usage_error("%s has no effect with --no-sky: leave one of them out", f);
         if ((o->needs & N_AUTO) && cli_given(a, "--passes"))
             return cli_usage_error("%s has no effect with --passes (exactly that many passes "
                                    "run; %s only stops the automatic ones): leave one of them out",
@@ -940,7 +951,7 @@ int cli_parse(int argc, char **argv, cli_args *a)
             if (reads_as_default(o, &v))
                 return cli_usage_error("%s %s: the library reads a 0 here as \"the default\"; "
                                        "leave %s out for the default",
-                                       arg, s, arg);
+                                       flag, s, flag);
         }
         store(a, o, &v);
     }

@@ -447,12 +447,16 @@ static void test_cli_options_that_cannot_apply_are_refused(void **state)
         {"render -o '%s.exr' --exposure 4", "--exposure has no effect on -o"},
         {"render -o '%s.png' --half", "--half has no effect on -o"},
         {"render -o '%s.png' --passes 3 --tolerance 0.1", "--tolerance has no effect with --passes"},
+        {"solve -o '%s.ply' --select cloud", "--select has no effect without a SCENE file"},
+        {"render -o '%s.png' --sky 1,1,1 --no-sky", "--sky has no effect with --no-sky"},
     };
     char base[4096], args[8192], out[4200];
     snprintf(base, sizeof base, "%s", tu_tmp("noeffect"));
     for (size_t k = 0; k < sizeof cases / sizeof cases[0]; ++k) {
         snprintf(args, sizeof args, cases[k].args, base);
-        snprintf(out, sizeof out, "%s%s", base, strstr(cases[k].args, ".exr") ? ".exr" : ".png");
+        const char *ext = strstr(cases[k].args, ".exr") ? ".exr"
+                          : strstr(cases[k].args, ".ply") ? ".ply" : ".png";
+        snprintf(out, sizeof out, "%s%s", base, ext);
         expect_failure(args, 2, cases[k].needle, out);
     }
     const char *log = tu_tmp("help-needs.log");
