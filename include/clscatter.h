@@ -151,7 +151,7 @@ int cls_scene_camera(const cls_scene *scene, cls_camera *out);
 int cls_scene_sun(const cls_scene *scene, cls_sun *out);
 /* What the file calls that camera and sun, for messages: the glTF camera's or
  * light's name, else its node's, else its element ("cameras[0]",
- * "KHR_lights_punctual.lights[1]"); "" when cls_scene_camera / cls_scene_sun
+ * "extensions.KHR_lights_punctual.lights[1]"); "" when cls_scene_camera / cls_scene_sun
  * gives none. Valid until the next load or the destruction. */
 const char *cls_scene_camera_name(const cls_scene *scene);
 const char *cls_scene_sun_name(const cls_scene *scene);

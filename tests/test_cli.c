@@ -3,6 +3,7 @@
 #include "testutil.h"
 #include "io/io.h"
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -541,6 +542,46 @@ static void test_cli_summary_lines(void **state)
     expect_in_log(log, quiet, 0);
 }
 
+/* cls_render_view, which the summary lines print: the given camera or the
+ * default view framing the points from the front and above; the solve
+ * options' sun (normalised) for unsolved points, else the default sun. */
+static void test_render_view_names_the_camera_and_sun(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    po.spacing_rel = 0.1;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    double lo[3], hi[3];
+    cls_scene_bounds(sc, lo, hi);
+    cls_scene_destroy(sc);
+    cls_camera cam;
+    double sun[3];
+    tu_assert_ok(cls_render_view(pts, NULL, &cam, sun));
+    tu_assert_near(cam.yfov_deg, 40, 0, 0, "default fov", 0);
+    for (int k = 0; k < 3; ++k) /* it looks at the cloud */
+        assert_true(cam.target[k] > lo[k] && cam.target[k] < hi[k]);
+    assert_true(cam.eye[2] > hi[2] && cam.eye[1] > cam.target[1]); /* in front, above */
+    const double def[3] = {0.8, -0.35, 0.35}, n = sqrt(0.8 * 0.8 + 2 * 0.35 * 0.35);
+    for (int k = 0; k < 3; ++k)
+        tu_assert_near(sun[k], def[k] / n, 1e-12, 0, "default sun", k);
+    cls_solve_options so = {0};
+    so.sun_dir[0] = -2;
+    cls_render_options ro = {0};
+    ro.medium = &so;
+    ro.camera_set = 1;
+    ro.camera = (cls_camera){{1, 2, 3}, {0, 0, 0}, {0, 1, 0}, 25};
+    tu_assert_ok(cls_render_view(pts, &ro, &cam, sun));
+    assert_memory_equal(&cam, &ro.camera, sizeof cam);
+    tu_assert_near(sun[0], -1, 1e-12, 0, "given sun", 0);
+    tu_assert_near(fabs(sun[1]) + fabs(sun[2]), 0, 1e-12, 0, "given sun", 1);
+    tu_expect_status(cls_render_view(NULL, &ro, &cam, sun), CLS_ERROR_INVALID_ARGUMENT, "pts");
+    cls_points_destroy(pts);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -554,6 +595,7 @@ int main(void)
         cmocka_unit_test(test_cli_options_that_cannot_apply_are_refused),
         cmocka_unit_test(test_cli_unknown_option_suggests_the_nearest),
         cmocka_unit_test(test_cli_summary_lines),
+        cmocka_unit_test(test_render_view_names_the_camera_and_sun),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

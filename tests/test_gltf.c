@@ -223,6 +223,8 @@ static void test_hierarchy(void **state)
     tu_assert_near(hi[1], 6, 1e-6, 0, "hi", 1);
     assert_int_equal(cls_scene_camera(s, NULL), 0);
     assert_int_equal(cls_scene_sun(s, NULL), 0);
+    assert_string_equal(cls_scene_camera_name(s), "");
+    assert_string_equal(cls_scene_sun_name(s), "");
     cls_scene_destroy(s);
 }
 
@@ -351,6 +353,9 @@ static void test_camera_and_sun(void **state)
         tu_assert_near(sun.color[k], col[k], 1e-9, 0, "sun.color", k);
     }
     tu_assert_near(sun.intensity, 3, 1e-12, 0, "sun.intensity", 0);
+    /* neither has a name of its own: their nodes' names stand for them */
+    assert_string_equal(cls_scene_camera_name(s), "cam");
+    assert_string_equal(cls_scene_sun_name(s), "sun");
     cls_scene_destroy(s);
 }
 
@@ -1042,6 +1047,9 @@ static void test_bad_camera_warns(void **state)
     assert_int_equal(cls_scene_camera(s, &c), 1);
     tu_assert_near(c.yfov_deg, 3.1 * 180 / PI, 1e-9, 0, "yfov", 0);
     tu_assert_near(c.eye[0], 1e6, 0, 0, "eye", 0);
+    /* no names in the file: the elements stand for them */
+    assert_string_equal(cls_scene_camera_name(s), "cameras[0]");
+    assert_string_equal(cls_scene_sun_name(s), "extensions.KHR_lights_punctual.lights[1]");
     cls_scene_destroy(s);
 }
 
