@@ -199,6 +199,12 @@ int cls_scene_camera_animation(const cls_scene *scene, double *t_start, double *
  * first keyframe and after the last, the nearest pose holds). The field of
  * view is the camera's, which glTF does not animate. */
 cls_status cls_scene_camera_at(const cls_scene *scene, double time_s, cls_camera *out);
+/* What the file calls that camera and sun, for messages: the glTF camera's or
+ * light's name, else its node's, else its element ("cameras[0]",
+ * "extensions.KHR_lights_punctual.lights[1]"); "" when cls_scene_camera / cls_scene_sun
+ * gives none. Valid until the next load or the destruction. */
+const char *cls_scene_camera_name(const cls_scene *scene);
+const char *cls_scene_sun_name(const cls_scene *scene);
 
 /* ---------------------------------------------------------------- points (stage 1) */
 typedef struct cls_points cls_points;
@@ -523,6 +529,11 @@ cls_status cls_render_check_options(const cls_points *pts, const cls_render_opti
  * front view slightly from above, aimed at the centre of the points'
  * bounding box, that frames their bounding sphere. */
 cls_status cls_points_default_camera(const cls_points *pts, cls_camera *out);
+/* The camera and the sun's travel direction a cls_render of pts with opt
+ * uses: opt's camera or the default view framing the points, the solve's sun
+ * (or, for unsolved points, opt->medium's); either out may be NULL. */
+cls_status cls_render_view(const cls_points *pts, const cls_render_options *opt,
+                           cls_camera *camera, double sun_dir[3]);
 
 /* Writes the node grid that cls_render samples (the same options) as raw
  * little-endian float32, one value a node, x fastest then y then z: the

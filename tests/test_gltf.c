@@ -223,6 +223,8 @@ static void test_hierarchy(void **state)
     tu_assert_near(hi[1], 6, 1e-6, 0, "hi", 1);
     assert_int_equal(cls_scene_camera(s, NULL), 0);
     assert_int_equal(cls_scene_sun(s, NULL), 0);
+    assert_string_equal(cls_scene_camera_name(s), "");
+    assert_string_equal(cls_scene_sun_name(s), "");
     cls_scene_destroy(s);
 }
 
@@ -356,6 +358,9 @@ static void test_camera_and_sun(void **state)
     if (!strstr(w, "lights[1]: 3 lux (0.00439 W/m2 in Blender's units) is 0.000549 x the renderer's sun of 5464 lux: "
                    "the image is black at the default exposure 8; an exposure of about 1.46e+04 shows it"))
         fail_msg("warnings: %s", w);
+    /* neither has a name of its own: their nodes' names stand for them */
+    assert_string_equal(cls_scene_camera_name(s), "cam");
+    assert_string_equal(cls_scene_sun_name(s), "sun");
     cls_scene_destroy(s);
 }
 
@@ -1048,6 +1053,9 @@ static void test_bad_camera_warns(void **state)
     assert_int_equal(cls_scene_camera(s, &c), 1);
     tu_assert_near(c.yfov_deg, 3.1 * 180 / PI, 1e-9, 0, "yfov", 0);
     tu_assert_near(c.eye[0], 1e6, 0, 0, "eye", 0);
+    /* no names in the file: the elements stand for them */
+    assert_string_equal(cls_scene_camera_name(s), "cameras[0]");
+    assert_string_equal(cls_scene_sun_name(s), "extensions.KHR_lights_punctual.lights[1]");
     cls_scene_destroy(s);
 }
 

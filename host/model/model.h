@@ -36,6 +36,9 @@ cls_status cls__scene_add_mesh_d(cls_scene *scene, const char *name, const doubl
 cls_status cls__scene_add_left_out(cls_scene *scene, const char *name, const char *why);
 /* Records a warning line for cls_scene_warnings(). */
 cls_status cls__scene_add_warning(cls_scene *scene, const char *line);
+/* Records the file's names of the camera and the sun, for cls_scene_camera_name()
+ * and cls_scene_sun_name(); NULL leaves one as it is. */
+void cls__scene_set_names(cls_scene *scene, const char *camera, const char *sun);
 
 /* ---- the camera's animation (model/camera_anim.c): the glTF animation
  * channels that move the camera's node or one of its ancestors, evaluated
