@@ -256,7 +256,7 @@ static void test_cli_help_lists_every_option(void **state)
         /* render */
         "--res", "--camera", "--sun-color", "--sun-intensity", "--sky", "--no-sky", "--step",
         "--mie-scale", "--iso-scale", "--exposure", "--half", "--transparent", "--method", "--spp",
-        "--pt-seed", "--albedo", "--export-density",
+        "--pt-seed", "--albedo", "--export-density", "--view",
         "--frames", "--orbit", "--fps", "--resume", /* a shot */
         /* mie */
         "--reff", "--veff", "--radius", "--wavelengths", "--mie-step",

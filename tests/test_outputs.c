@@ -18,6 +18,8 @@
 #include <unistd.h>
 
 #define FAST "--res 32x24 --spacing 0.08r --passes 1 --quiet"
+/* saved points take no scene or solve options */
+#define FAST_POINTS "--res 32x24 --quiet"
 
 /* A fresh, empty folder under the test tree for one test. */
 static const char *fresh_dir(const char *name)
@@ -87,9 +89,9 @@ static void test_no_output_names_an_input(void **state)
     char *before = tu_slurp(ply, NULL);
     assert_non_null(before);
     const char *cases[] = {
-        "render --points '%1$s/p.ply' -o '%1$s/x.png' --stats '%1$s/p.ply' " FAST,
-        "render --points '%1$s/p.ply' -o '%1$s/x.exr' --export-density '%1$s/p.ply' " FAST,
-        "render --points '%1$s/sub/../p.ply' -o '%1$s/x.png' --stats '%1$s/./p.ply' " FAST,
+        "render --points '%1$s/p.ply' -o '%1$s/x.png' --stats '%1$s/p.ply' " FAST_POINTS,
+        "render --points '%1$s/p.ply' -o '%1$s/x.exr' --export-density '%1$s/p.ply' " FAST_POINTS,
+        "render --points '%1$s/sub/../p.ply' -o '%1$s/x.png' --stats '%1$s/./p.ply' " FAST_POINTS,
         "render -o '%1$s/x.png' --phase 'table:%1$s/t.csv' --stats '%1$s/t.csv' " FAST,
         "render -o '%1$s/t.csv.png' --phase 'table:%1$s/t.csv' --export-density '%1$s/t' " FAST
         " --stats '%1$s/t.json'",

@@ -489,7 +489,8 @@ static void test_cli_refusals(void **state)
     expect_log(logp, "the built-in cloud: no camera animation");
     char none[4096];
     snprintf(none, sizeof none, "%s", tu_tmp("none.ply"));
-    snprintf(args, sizeof args, "render --points '%s' -o '%s' --frames 0-1 " FAST, none, tu_tmp("y.%d.exr"));
+    snprintf(args, sizeof args, "render --points '%s' -o '%s' --frames 0-1 --res 32x24", none,
+             tu_tmp("y.%d.exr"));
     assert_int_equal(run(args, logp), 2);
     expect_log(logp, "--frames with --points needs --view SCENE (its camera animation) or --orbit N");
 }
