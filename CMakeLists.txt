@@ -18,7 +18,8 @@ option(CLS_FUZZ "Build the libFuzzer targets fuzz_gltf, fuzz_ply, fuzz_csv (clan
 # installs: OpenCL headers and ICD loader (opencl-headers, ocl-icd-opencl-dev;
 # PoCL, pocl-opencl-icd, is the device the tests run on), OpenImageIO
 # (libopenimageio-dev), nlohmann/json under the strict glTF reader
-# (nlohmann-json3-dev) and CMocka for the tests (libcmocka-dev).
+# (nlohmann-json3-dev), OpenVDB for .vdb volumes in and out (libopenvdb-dev)
+# and CMocka for the tests (libcmocka-dev).
 find_package(OpenCL REQUIRED)
 # Debian 12's OpenImageIOConfig.cmake references the command-line tools of a
 # package we do not need (openimageio-tools), so OIIO comes through pkg-config.
@@ -29,6 +30,14 @@ pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 # defaults (a byteOffset of -12 becomes 0), which renders the wrong shape.
 find_package(nlohmann_json CONFIG REQUIRED)
 find_package(Threads REQUIRED)
+# OpenVDB (libopenvdb-dev; its headers need Boost, libboost-iostreams-dev):
+# Debian ships FindOpenVDB.cmake under the library folder, not on CMake's
+# module path. Imath first, so that OpenVDB's Half symbols link.
+file(GLOB CLS_OPENVDB_MODULE_DIRS /usr/lib/*/cmake/OpenVDB /usr/lib/cmake/OpenVDB
+     /usr/local/lib/cmake/OpenVDB)
+list(APPEND CMAKE_MODULE_PATH ${CLS_OPENVDB_MODULE_DIRS})
+find_package(Imath CONFIG REQUIRED)
+find_package(OpenVDB REQUIRED COMPONENTS openvdb)
 
 # Kernels: plain .cl files, embedded into the library as C arrays at build time.
 # The shared header comes first: it is included by host C and by OpenCL C; then
@@ -79,7 +88,7 @@ target_include_directories(clscatter
 target_compile_definitions(clscatter PRIVATE CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(clscatter
   PUBLIC OpenCL::OpenCL Threads::Threads m
-  PRIVATE PkgConfig::OIIO nlohmann_json::nlohmann_json)
+  PRIVATE PkgConfig::OIIO nlohmann_json::nlohmann_json OpenVDB::openvdb Imath::Imath)
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(clscatter PRIVATE -Wall -Wextra -Wno-unused-parameter)
 endif()

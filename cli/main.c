@@ -182,6 +182,12 @@ static void print_warnings(const cls_scene *scene)
     }
 }
 
+static int scene_is_vdb(const char *path)
+{
+    const char *ext = path ? strrchr(path, '.') : NULL;
+    return ext && !strcasecmp(ext, ".vdb");
+}
+
 static cls_status load_scene(const cli_args *a, run *r)
 {
     cls_status s = cls_scene_create(&r->scene);
@@ -190,8 +196,14 @@ static cls_status load_scene(const cli_args *a, run *r)
     if (!a->scene)
         return cls_scene_add_default_cloud(r->scene);
     say("loading %s", a->scene);
-    cls_gltf_options g = {.select = a->select, .max_memory = a->max_memory};
-    s = cls_scene_load_gltf(r->scene, a->scene, &g);
+    /* The extension picks the reader; a .vdb that is not OpenVDB is refused by it. */
+    if (scene_is_vdb(a->scene)) {
+        cls_vdb_options v = {.grid = a->grid};
+        s = cls_scene_load_vdb(r->scene, a->scene, &v);
+    } else {
+        cls_gltf_options g = {.select = a->select, .max_memory = a->max_memory};
+        s = cls_scene_load_gltf(r->scene, a->scene, &g);
+    }
     if (s == CLS_OK)
         print_warnings(r->scene);
     return s;
@@ -229,11 +241,23 @@ static int make_points(cli_args *a, run *r)
         s = cls_points_read_ply(a->points, &r->pts);
         return s == CLS_OK ? 0 : fail_status(a, s);
     }
+    if (a->select && scene_is_vdb(a->scene))
+        return cli_usage_error("--select names meshes of a glTF scene; %s is a volume (--grid "
+                               "NAME picks its grid)", a->scene);
+    if (a->grid && !scene_is_vdb(a->scene))
+        return cli_usage_error("--grid names a grid of a .vdb scene; %s is not one",
+                               a->scene ? a->scene : "the built-in cloud");
+    /* a volume fades as its values do: the meshes' default soft edge is off */
+    if (scene_is_vdb(a->scene) && !cli_given(a, "--edge"))
+        a->popt.edge = a->popt.edge_rel = 0;
     s = load_scene(a, r);
     if (s != CLS_OK)
         return fail_status(a, s);
     apply_scene(a, r->scene);
-    say("%zu triangles; filling with points", cls_scene_triangle_count(r->scene));
+    if (scene_is_vdb(a->scene))
+        say("volume grid '%s'; filling with points", a->grid ? a->grid : "density");
+    else
+        say("%zu triangles; filling with points", cls_scene_triangle_count(r->scene));
     double t0 = now();
     s = cls_points_create(r->scene, &a->popt, &r->pts);
     r->t_points = now() - t0;

@@ -139,7 +139,7 @@ static const char *const k_heading[G_COUNT] = {
     "mie (droplet phase tables for --phase table:FILE):", "general:"};
 
 static const char k_usage[] =
-    "usage: clscatter render [SCENE.gltf|SCENE.glb] -o OUT.exr|OUT.png [options]\n"
+    "usage: clscatter render [SCENE.gltf|SCENE.glb|CLOUD.vdb] -o OUT.exr|OUT.png [options]\n"
     "       clscatter render --points POINTS.ply -o OUT.exr|OUT.png [render options]\n"
     "       clscatter solve [SCENE] -o POINTS.ply [options]\n"
     "       clscatter mie [--reff UM --veff V | --radius UM] [--wavelengths R,G,B]\n"
@@ -158,6 +158,10 @@ static const option k_options[] = {
      .off = AT(select), .fields = "select",
      .help = "comma-separated mesh or node names that are cloud (default: the\n"
              "meshes named *cloud* or with extras clscatter.cloud, else all)"},
+    {.flag = "--grid", .metavar = "NAME", .type = V_STR, .cmds = RS, .group = G_SCENE,
+     .off = AT(grid), .fields = "grid",
+     .help = "a .vdb scene: the float grid that is the cloud's density\n"
+             "(default density); its transform places it in the world"},
     {.flag = "--max-memory", .metavar = "BYTES", .type = V_NONNEG, .cmds = RS, .group = G_SCENE,
      .set = set_max_memory, .zero = Z_ZERO, .fields = "max_memory",
      .help = "most memory the scene file may take to load (default 2 GiB =\n"
@@ -279,7 +283,8 @@ static const option k_options[] = {
      .group = G_RENDER, .off = AT(export_density), .fields = "export_density",
      .help = "also write the density grid the renderer samples: raw\n"
              "little-endian float32 D per node, x fastest, and FILE.json\n"
-             "(dims, world bounds, spacing, sigma_e, sun, sky, camera)"},
+             "(dims, world bounds, spacing, sigma_e, sun, sky, camera); FILE.vdb:\n"
+             "OpenVDB grids density, and when solved direct and scattered"},
     /* mie */
     {.flag = "--reff", .metavar = "UM", .type = V_DOUBLE, .cmds = CLI_MIE, .group = G_MIE,
      .off = AT(mie.r_eff_um), .zero = Z_ZERO, .fields = "r_eff_um",

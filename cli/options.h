@@ -25,6 +25,7 @@ typedef struct cli_args {
     const char *cmd_name;
     const char *scene, *out, *points, *stats, *select, *device, *platform, *build_options;
     const char *export_density;
+    const char *grid;         /* --grid: cls_vdb_options.grid */
     cls_points_options popt;
     cls_solve_options sopt;
     cls_render_options ropt;

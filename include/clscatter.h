@@ -131,6 +131,24 @@ void cls_scene_destroy(cls_scene *scene);
  * strictly; a file whose triangles have no inside (none, all zero-area, or all
  * in one plane) is refused with CLS_ERROR_EMPTY_SCENE. */
 cls_status cls_scene_load_gltf(cls_scene *scene, const char *path, const cls_gltf_options *opt);
+typedef struct cls_vdb_options {
+    const char *grid;         /* the float grid to read; NULL = "density" */
+} cls_vdb_options;
+/* Reads one float grid of an OpenVDB file as the scene's cloud: a density
+ * volume beside (instead of) triangle meshes; a scene holds one. The grid's
+ * transform, any linear (affine) map, places it in the world; a frustum map
+ * is refused. Values are densities: a voxel value of 1 is the renderer's
+ * D = 1 (extinction sigma_e); a grid that peaks above 1 is divided by its peak
+ * (a warning says so and by what: multiply sigma_e by it for the file's
+ * optical depth). Refused, with the file in the message: not a VDB file or a
+ * truncated one (CLS_ERROR_IO), no grid of that name (CLS_ERROR_INVALID_ARGUMENT,
+ * listing the grids), a grid of another type, a level set or a non-zero
+ * background (CLS_ERROR_UNSUPPORTED), a value that is NaN, infinite, negative
+ * or above 1e6 (CLS_ERROR_INVALID_ARGUMENT), no active voxel or only zeros
+ * (CLS_ERROR_EMPTY_SCENE), an active box of more than 2^28 voxels
+ * (CLS_ERROR_OUT_OF_MEMORY). cls_points_create fills the volume: lattice
+ * points over its world bounds where the grid, sampled trilinearly, is > 0. */
+cls_status cls_scene_load_vdb(cls_scene *scene, const char *path, const cls_vdb_options *opt);
 /* Warnings of the files loaded so far, one line each ("FILE: what was skipped
  * or ignored", e.g. a POINTS primitive, an unusable camera), separated by '\n';
  * "" if none or scene is NULL. Valid until the next load or the destruction. */
@@ -460,7 +478,13 @@ cls_status cls_render_check_options(const cls_points *pts, const cls_render_opti
  * dims, the world position of node (0,0,0) (origin), the node spacing, the
  * world bounds of the lattice, sigma_e, the value's meaning, the sun (travel
  * direction, colour), the sky, the camera (eye, target, up, yfov_deg) and
- * the resolution. Both are written through temporary names and renamed. */
+ * the resolution. Both are written through temporary names and renamed.
+ * A path ending in .vdb gets one OpenVDB file instead: a float grid "density"
+ * (D; voxel (i, j, k) is node (i, j, k), the transform the node spacing
+ * translated to node (0,0,0) in world space) and, when the points were solved,
+ * a float grid "direct" (Cd, grey, per unit white sun) and a vec3s grid
+ * "scattered" (Co, linear RGB per unit white sun); file metadata sigma_e and
+ * sun_direction. */
 cls_status cls_export_density(cls_context *ctx, const cls_points *pts,
                               const cls_render_options *opt, const char *path);
 

@@ -5,7 +5,7 @@
 # (libFuzzer and clang's sanitizer runtimes, which clang-14 only recommends).
 set -euo pipefail
 pkgs=(cmake g++ make pkg-config pocl-opencl-icd ocl-icd-opencl-dev opencl-headers
-      libopenimageio-dev nlohmann-json3-dev libcmocka-dev "$@")
+      libopenimageio-dev nlohmann-json3-dev libcmocka-dev libopenvdb-dev libboost-iostreams-dev "$@")
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")

@@ -10,7 +10,27 @@
 extern "C" {
 #endif
 
-/* glTF (io/gltf.cpp) is read by the public cls_scene_load_gltf alone. */
+/* glTF (io/gltf.cpp) is read by the public cls_scene_load_gltf alone; a VDB
+ * density grid (io/vdb.cpp) by cls_scene_load_vdb. */
+
+/* VDB out (io/vdb.cpp): grids over one dense node lattice of dims nodes, node
+ * (i, j, k) at world xf (i j k 1)^T (xf: row-major 3x4, index to world; any
+ * affine map), values x fastest; zeros stay inactive; the first grid is
+ * marked a fog volume. Writes exactly `path` (the caller handles the
+ * temporary name and rename); `shown` (NULL = path) names it in messages. */
+typedef struct cls__vdb_out {
+    const char *name;         /* grid name */
+    int channels;             /* 1: a float grid; 3: a vec3s grid */
+    const float *v;           /* channels floats a node */
+    const char *description;  /* grid metadata "description" (NULL = none) */
+} cls__vdb_out;
+typedef struct cls__vdb_meta {
+    double sigma_e;
+    double sun_dir[3];
+} cls__vdb_meta;
+cls_status cls__vdb_write(const char *path, const char *shown, const cls__vdb_out *grids,
+                          int ngrids, const int dims[3], const double xf[12],
+                          const cls__vdb_meta *meta);
 
 /* Images (io/image_oiio.cpp): writes exactly `path` (the caller handles the
  * temporary name and rename). `format` is "exr" or "png". */

@@ -17,6 +17,21 @@ typedef struct cls__mesh_info {
     size_t first_tri, tri_count;
 } cls__mesh_info;
 
+/* ---- a density volume (a VDB float grid, io/vdb.cpp), held densely over the
+ * index box of its active voxels; sampled by model/volume.c */
+typedef struct cls__volume_grid {
+    int lo[3], n[3];          /* index box: voxels lo .. lo + n - 1 */
+    float *v;                 /* n[0] n[1] n[2] values, x fastest; 0 outside the box */
+    double m[12];             /* index -> world, row-major 3x4: w = M (i j k)^T + t */
+    double inv[12];           /* world -> index, the same layout */
+    double vmax;              /* the largest value (before `scale`) */
+    double scale;             /* D = value x scale: 1, or 1 / vmax when vmax > 1 */
+    double volume;            /* world volume of the voxels with a value > 0 */
+    size_t active;            /* active voxels of the grid */
+    char grid[128];           /* the grid's name */
+    char path[1024];          /* the file */
+} cls__volume_grid;
+
 struct cls_scene {
     size_t ntri, cap_tri;
     double *tri;              /* 9 doubles a triangle */
@@ -26,7 +41,17 @@ struct cls_scene {
     cls_camera camera;
     int has_sun;
     cls_sun sun;
+    cls__volume_grid *volume; /* NULL unless a VDB was loaded (cls_scene_load_vdb) */
 };
+
+/* The volume's world bounds: where its trilinear field can be non-zero, the
+ * active voxels' index box grown by one voxel (voxel centres +- 1) through
+ * the transform, the axis box of its eight corners. */
+void cls__volume_grid_bounds(const cls__volume_grid *g, double lo[3], double hi[3]);
+/* The value D at world position w: trilinear in index space between voxel
+ * centres, 0 beyond the box, times g->scale. */
+double cls__volume_grid_sample(const cls__volume_grid *g, const double w[3]);
+void cls__volume_grid_free(cls__volume_grid *g);
 
 /* Appends a mesh (world-space triangles, 9 doubles each). Rejects non-finite values. */
 cls_status cls__scene_add_mesh_d(cls_scene *scene, const char *name, const double *tri,

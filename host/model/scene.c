@@ -38,6 +38,7 @@ void cls_scene_destroy(cls_scene *scene)
         free(scene->mesh[i].name);
     free(scene->mesh);
     free(scene->tri);
+    cls__volume_grid_free(scene->volume);
     free(box_of(scene)->warnings);
     free(box_of(scene)->left_out);
     free(box_of(scene));
@@ -189,6 +190,8 @@ void cls_scene_bounds(const cls_scene *scene, double lo[3], double hi[3])
 {
     for (int k = 0; k < 3; k++)
         lo[k] = hi[k] = 0.0;
+    if (scene && scene->volume) /* a scene holds meshes or one volume (stages/points.c) */
+        cls__volume_grid_bounds(scene->volume, lo, hi);
     if (!scene || !scene->ntri)
         return;
     for (int k = 0; k < 3; k++)

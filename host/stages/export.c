@@ -34,6 +34,68 @@ static FILE *open_temp(const char *path, char **tmp, cls_status *s)
     return f;
 }
 
+/* The export as OpenVDB (path ends in .vdb): a float grid `density` (D), and
+ * for solved points the light per unit white sun: a float grid `direct` (Cd,
+ * the sun's grey transmittance) and a vec3s grid `scattered` (Co, linear RGB),
+ * both un-premultiplied (the node grid stores D Cd and D Co), 0 where D is 0.
+ * Node (i, j, k) is voxel (i, j, k); the transform (node spacing, translated
+ * to node (0,0,0)) puts each voxel centre on its node in world space. */
+static cls_status write_vdb(cls_context *ctx, const cls__volume *vol, const cls__render_setup *su,
+                            const char *path)
+{
+    const cls_grid *g = &vol->nodes;
+    size_t n = (size_t)g->nx * g->ny * g->nz;
+    int solved = su->pts->solved;
+    float *ga = malloc(n * 16), *gb = solved ? malloc(n * 16) : NULL;
+    float *dens = malloc(n * sizeof *dens);
+    float *cd = solved ? malloc(n * sizeof *cd) : NULL, *co = solved ? malloc(n * 12) : NULL;
+    cls_status s = ga && dens && (!solved || (gb && cd && co))
+                       ? CLS_OK
+                       : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+    if (s == CLS_OK)
+        s = cls__volume_read_dense(ctx, vol, ga, gb, NULL);
+    for (size_t i = 0; s == CLS_OK && i < n; ++i) {
+        float d = ga[4 * i];
+        dens[i] = d;
+        if (!solved)
+            continue;
+        float inv = d > 0 ? 1.0f / d : 0.0f;
+        cd[i] = ga[4 * i + 1] * inv;
+        for (int c = 0; c < 3; ++c)
+            co[3 * i + c] = gb[4 * i + c] * inv;
+    }
+    free(ga);
+    free(gb);
+    if (s == CLS_OK) {
+        const double *o = su->pts->origin;
+        double w0[3] = {o[0] + g->ox, o[1] + g->oy, o[2] + g->oz};
+        int dims[3] = {g->nx, g->ny, g->nz};
+        const double h = g->cell;
+        double xf[12] = {h, 0, 0, w0[0], 0, h, 0, w0[1], 0, 0, h, w0[2]};
+        cls__vdb_out grids[3] = {
+            {"density", 1, dens, "density D in [0, 1]: extinction sigma_e x D"},
+            {"direct", 1, cd, "direct sunlight Cd at the node per unit white sun (grey)"},
+            {"scattered", 3, co, "scattered light Co at the node per unit white sun, linear RGB"}};
+        cls__vdb_meta meta = {su->sigma_e, {su->sun_dir[0], su->sun_dir[1], su->sun_dir[2]}};
+        char *tmp = cls__temp_path(path);
+        if (!tmp)
+            s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+        else {
+            s = cls__vdb_write(tmp, path, grids, solved ? 3 : 1, dims, xf, &meta);
+            if (s == CLS_OK)
+                s = cls__commit_temp(tmp, path);
+            else {
+                remove(tmp);
+                free(tmp);
+            }
+        }
+    }
+    free(dens);
+    free(cd);
+    free(co);
+    return s;
+}
+
 cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
                                      const cls__render_setup *su, const char *path)
 {
@@ -47,6 +109,8 @@ cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
                          "%s: the dense grid would have %dx%dx%d nodes (more "
                          "than 2^28, %.1f GB); export a coarser spacing or one cloud at a time",
                          path, g->nx, g->ny, g->nz, 4.0 * g->nx * g->ny * g->nz / 1e9);
+    if (cls__ends_with_ci(path, ".vdb"))
+        return write_vdb(ctx, vol, su, path);
     float *ga = malloc(n * 16), *dens = malloc(n * sizeof *dens), dmax = 0;
     cls_status s = ga && dens ? CLS_OK
                               : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);

@@ -502,8 +502,13 @@ static cls_status plan_fill(const cls_scene *scene, const cls_points_options *op
 {
     memset(f, 0, sizeof *f);
     f->opt = opt;
-    if (scene->ntri == 0)
+    if (scene->ntri == 0 && !scene->volume)
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "the scene has no cloud triangles");
+    if (scene->ntri && scene->volume)
+        return cls__fail(CLS_ERROR_UNSUPPORTED,
+                         "the scene holds triangle meshes and the volume %s: fill one or the "
+                         "other (one lattice cannot follow both)",
+                         scene->volume->path);
     cls_scene_bounds(scene, f->lo, f->hi);
     for (int c = 0; c < 3; ++c) {
         f->ctr[c] = f->lo[c] + 0.5 * (f->hi[c] - f->lo[c]); /* lo + hi can overflow */
@@ -683,7 +688,13 @@ static double automatic_spacing(const fill_plan *f, const fill_meshes *fm, char 
         double hb = h * pow(pairs / pair_budget, 1.0 / 6.0);
         if (thin > 0)
             hb = fmin(hb, fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality)));
-        if (hb > want) {
+        if (hb > want && thin == 0) { /* a volume, or open meshes: no thinnest part */
+            h = hb;
+            snprintf(rule, cap,
+                     "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: %.3g "
+                     "pairs) / quality %g",
+                     pairs_estimate(volume, h, rc), want, pairs, quality);
+        } else if (hb > want) {
             h = hb;
             snprintf(rule, cap,
                      "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
@@ -842,6 +853,127 @@ static void place_points(const fill_plan *f, const lattice *L, const unsigned ch
             }
 }
 
+/* ---- a density volume (a VDB grid, model/volume.c) instead of meshes */
+
+/* The volume as the one "mesh" of the spacing rules: no thinnest part (the
+ * grid's own falloff is its shape), its volume that of the voxels with a
+ * value, the mean-free-path rule at the base density. */
+static cls_status measure_volume(const cls__volume_grid *g, const fill_plan *f, fill_meshes *fm)
+{
+    memset(fm, 0, sizeof *fm);
+    fm->nparts = 1;
+    fm->parts = calloc(1, sizeof *fm->parts);
+    fm->thick = calloc(1, sizeof *fm->thick);
+    fm->pvol = calloc(1, sizeof *fm->pvol);
+    fm->ppoints = calloc(1, sizeof *fm->ppoints);
+    fm->names.mesh = calloc(1, sizeof *fm->names.mesh);
+    if (!fm->parts || !fm->thick || !fm->pvol || !fm->ppoints || !fm->names.mesh)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
+    fm->pvol[0] = fm->volume = g->volume;
+    cls__points_mesh *e = mesh_entry(&fm->names, g->grid);
+    e->spacing_needed = CLS_SPACING_PER_MFP / (f->sigma * f->dens) / f->quality;
+    e->rule = "mean free path";
+    e->volume = g->volume;
+    return CLS_OK;
+}
+
+/* The density of a lattice node (local position x): the grid's, times the
+ * base density and the noise as on meshes. */
+static double volume_density(const fill_plan *f, const cls__volume_grid *g, const double x[3])
+{
+    double w[3] = {f->ctr[0] + x[0], f->ctr[1] + x[1], f->ctr[2] + x[2]};
+    double d = cls__volume_grid_sample(g, w);
+    if (d <= 0)
+        return 0;
+    d *= f->dens;
+    if (f->noise > 0)
+        d *= (1.0 - f->noise) + f->noise * fbm01(x[0] / f->nscale, x[1] / f->nscale,
+                                                 x[2] / f->nscale, f->opt->seed);
+    return d;
+}
+
+/* The lattice nodes where the volume has density become points (pts NULL:
+ * only counted into *n). */
+static void place_volume(const fill_plan *f, const cls__volume_grid *g, const lattice *L,
+                         cls_points *pts, size_t *n)
+{
+    size_t m = 0;
+    for (int k = 0; k < L->n[2]; ++k)
+        for (int j = 0; j < L->n[1]; ++j)
+            for (int i = 0; i < L->n[0]; ++i) {
+                double x[3] = {L->x0[0] + i * L->h, L->x0[1] + j * L->h, L->x0[2] + k * L->h};
+                double d = volume_density(f, g, x);
+                if (!(d > 0))
+                    continue;
+                if (pts) {
+                    for (int c = 0; c < 3; ++c)
+                        pts->p[3 * m + c] = (float)x[c];
+                    pts->d[m] = (float)fmin(d, 1.0);
+                    pts->r[m] = 1.0f;
+                }
+                m++;
+            }
+    *n = m;
+}
+
+/* cls_points_create for a scene whose cloud is a density volume. */
+static cls_status create_from_volume(const cls_scene *scene, const fill_plan *f, cls_points **out)
+{
+    const cls__volume_grid *g = scene->volume;
+    if (f->edge > 0)
+        return cls__fail(CLS_ERROR_UNSUPPORTED,
+                         "a soft edge (edge, edge_rel) is for meshes: the volume's grid '%s' "
+                         "fades as its values do",
+                         g->grid);
+    fill_meshes fm;
+    cls_status s = measure_volume(g, f, &fm);
+    double h = 0;
+    char rule[sizeof fm.names.spacing_rule];
+    if (s == CLS_OK)
+        s = choose_spacing(f, &fm, &h, rule, sizeof rule);
+    if (s == CLS_OK) {
+        /* name the grid and the file (its base name: the rule has 320 bytes) */
+        const char *base = strrchr(g->path, '/');
+        size_t len = strlen(rule);
+        snprintf(rule + len, sizeof rule - len, " (the volume's grid '%.60s' of %.100s)", g->grid,
+                 base ? base + 1 : g->path);
+    }
+    lattice L;
+    size_t total = 0, n = 0;
+    if (s == CLS_OK)
+        s = make_lattice(f, h, &L, &total);
+    if (s == CLS_OK) {
+        place_volume(f, g, &L, NULL, &n);
+        if (n == 0)
+            s = cls__fail(CLS_ERROR_EMPTY_SCENE,
+                          "no lattice point at spacing %g meets density in the volume's grid '%s'",
+                          h, g->grid);
+        else if (n > f->max_points)
+            s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                          "spacing: %g gives %zu points, more than the limit of %zu", h, n,
+                          f->max_points);
+    }
+    cls_points *pts = NULL;
+    if (s == CLS_OK)
+        s = cls__points_alloc(n, &pts);
+    if (s == CLS_OK) {
+        memcpy(pts->origin, f->ctr, sizeof f->ctr);
+        pts->spacing = h;
+        place_volume(f, g, &L, pts, &n);
+        fm.names.mesh[0].points = n;
+        pts->mesh = fm.names.mesh;
+        pts->nmesh = fm.names.nmesh;
+        fm.names.mesh = NULL;
+        memcpy(pts->spacing_rule, rule, sizeof rule);
+        pts->quality = f->quality;
+        pts->plan_sigma_e = f->sigma;
+        pts->planned_points = fm.volume / (h * h * h);
+        *out = pts;
+    }
+    free_meshes(&fm);
+    return s;
+}
+
 cls_status cls_points_create(const cls_scene *scene, const cls_points_options *opt,
                              cls_points **out)
 {
@@ -854,6 +986,8 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
     cls_status s = plan_fill(scene, opt ? opt : &defaults, &f);
     if (s != CLS_OK)
         return s;
+    if (scene->volume)
+        return create_from_volume(scene, &f, out);
     fill_meshes fm;
     s = measure_meshes(scene, &f, &fm);
     double h = 0;
