@@ -309,7 +309,9 @@ static int plan_outputs(const cli_args *a, run *r)
     r->out_stats = a->stats ? r->out.n : -1;
     cli_outputs_add(&r->out, "--stats", a->stats, 0);
     r->out_density = a->export_density ? r->out.n : -1;
-    cli_outputs_add(&r->out, "--export-density", a->export_density, 1);
+    /* raw floats come with FILE.json; a .vdb carries its description inside */
+    cli_outputs_add(&r->out, "--export-density", a->export_density,
+                    !scene_is_vdb(a->export_density));
     g_outputs = &r->out;
     return cli_outputs_prepare(&r->out, &in);
 }

@@ -208,6 +208,13 @@ void read_grid(const char *path, const char *name, cls__volume_grid *out, std::s
     snprintf(out->path, sizeof out->path, "%s", path);
 }
 
+// Node i of a dense lattice (x fastest) as a voxel coordinate.
+openvdb::Coord node_coord(size_t i, const int dims[3])
+{
+    return openvdb::Coord(int(i % dims[0]), int(i / dims[0] % dims[1]),
+                          int(i / ((size_t)dims[0] * dims[1])));
+}
+
 }  // namespace
 
 extern "C" cls_status cls_scene_load_vdb(cls_scene *scene, const char *path,
@@ -274,27 +281,28 @@ extern "C" cls_status cls__vdb_write(const char *path, const char *shown, const 
             A(3, r) = xf_m[4 * r + 3];
         }
         openvdb::math::Transform::Ptr xf = openvdb::math::Transform::createLinearTransform(A);
-        openvdb::CoordBBox bb(openvdb::Coord(0, 0, 0),
-                              openvdb::Coord(dims[0] - 1, dims[1] - 1, dims[2] - 1));
         size_t n = (size_t)dims[0] * dims[1] * dims[2];
         openvdb::GridPtrVec out;
         for (int q = 0; q < ngrids; ++q) {
             const cls__vdb_out &g = grids[q];
+            // Voxel by voxel, not tools::copyFromDense: that would drop a NaN
+            // as if it were the background, and the file must hold what was given.
             openvdb::GridBase::Ptr made;
             if (g.channels == 1) {
-                // Dense(bbox, data) wants a mutable pointer; copyFromDense only reads it.
-                openvdb::tools::Dense<float, openvdb::tools::LayoutXYZ> dense(
-                    bb, const_cast<float *>(g.v));
                 openvdb::FloatGrid::Ptr fg = openvdb::FloatGrid::create(0.0f);
-                openvdb::tools::copyFromDense(dense, *fg, 0.0f);
+                openvdb::FloatGrid::Accessor acc = fg->getAccessor();
+                for (size_t i = 0; i < n; ++i)
+                    if (g.v[i] != 0.0f)  // NaN too
+                        acc.setValue(node_coord(i, dims), g.v[i]);
                 made = fg;
             } else {
-                std::vector<openvdb::Vec3f> tmp(n);
-                for (size_t i = 0; i < n; ++i)
-                    tmp[i] = openvdb::Vec3f(g.v[3 * i], g.v[3 * i + 1], g.v[3 * i + 2]);
-                openvdb::tools::Dense<openvdb::Vec3f, openvdb::tools::LayoutXYZ> dense(bb, tmp.data());
                 openvdb::Vec3SGrid::Ptr vg = openvdb::Vec3SGrid::create(openvdb::Vec3f(0.0f));
-                openvdb::tools::copyFromDense(dense, *vg, openvdb::Vec3f(0.0f));
+                openvdb::Vec3SGrid::Accessor acc = vg->getAccessor();
+                for (size_t i = 0; i < n; ++i) {
+                    const float *c = g.v + 3 * i;
+                    if (c[0] != 0.0f || c[1] != 0.0f || c[2] != 0.0f)
+                        acc.setValue(node_coord(i, dims), openvdb::Vec3f(c[0], c[1], c[2]));
+                }
                 made = vg;
             }
             made->setName(g.name);
