@@ -412,7 +412,9 @@ static int cmd_render(cli_args *a)
         rc = cli_outputs_commit(&r.out);
     if (!rc) {
         say("wrote %s", a->out);
-        if (a->export_density)
+        if (a->export_density && scene_is_vdb(a->export_density))
+            say("wrote %s", a->export_density);
+        else if (a->export_density)
             say("wrote %s and %s.json", a->export_density, a->export_density);
     }
     run_free(&r);
