@@ -3,6 +3,7 @@
  * non-uniformly scaled one too); the bounds are where the trilinear field
  * can be non-zero, the active voxels' index box grown by one voxel; the density export round-trips through .vdb;
  * broken files are refused with the file named; the CLI renders a .vdb. */
+#define _GNU_SOURCE /* memmem */
 #include "testutil.h"
 #include "io/io.h"
 #include "model/model.h"
@@ -290,6 +291,21 @@ static void test_broken(void **state)
             expect_refused(path, NULL, CLS_ERROR_IO, "not a VDB file");
         else
             expect_refused(path, NULL, CLS_ERROR_IO, "VDB file");
+    }
+    /* a length in the grid descriptors or the metadata OpenVDB would allocate
+     * before reading (3.7 GB: it took minutes) is refused at once */
+    const char *marks[] = {"\x07\0\0\0density", "\x07\0\0\0creator", "\x05\0\0\0class"};
+    for (size_t q = 0; q < sizeof marks / sizeof marks[0]; ++q) {
+        char *copy = malloc(len);
+        assert_non_null(copy);
+        memcpy(copy, bytes, len);
+        char *at = memmem(copy, len, marks[q], 4 + strlen(marks[q] + 4));
+        assert_non_null(at);
+        memcpy(at, "\0\0\0\xdd", 4);
+        snprintf(path, sizeof path, "%s", tu_tmp("long-string.vdb"));
+        assert_int_equal(tu_write_file(path, copy, len), 0);
+        free(copy);
+        expect_refused(path, NULL, CLS_ERROR_IO, "corrupt VDB file");
     }
     /* the magic number and then random bytes; random bytes alone; a text file */
     uint32_t x = 99;

@@ -16,6 +16,9 @@
 
 #include <unistd.h>
 
+#include <cerrno>
+#include <cstdint>
+
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -101,6 +104,100 @@ std::string grid_list(const openvdb::GridPtrVecPtr &all)
     return s.empty() ? "none" : s;
 }
 
+// OpenVDB reads a string or a metadata value by allocating the length the file
+// states before reading a byte: a corrupt length of 3 GB is a 3 GB memset (a
+// fuzzed file took minutes). So the parts it reads that way before any grid
+// data (the header, the file's metadata, the grid descriptors and each grid's
+// metadata, file format 222 and later: OpenVDB 3 onwards) are walked here first,
+// every length checked against the bytes the file has left.
+struct Scan {
+    int fd;
+    long long size, pos;
+    void need(long long n, const char *what)
+    {
+        if (n < 0 || n > size - pos)
+            fail(CLS_ERROR_IO, std::string("corrupt VDB file: ") + what + " at byte " +
+                                   std::to_string(pos) + " runs past its end (" +
+                                   std::to_string(size) + " bytes)");
+    }
+    void bytes(void *out, long long n, const char *what)
+    {
+        need(n, what);
+        if (pread(fd, out, (size_t)n, (off_t)pos) != (ssize_t)n)
+            fail(CLS_ERROR_IO, std::string("cannot read ") + what + ": " + strerror(errno));
+        pos += n;
+    }
+    uint32_t u32(const char *what)
+    {
+        unsigned char b[4];
+        bytes(b, 4, what);
+        return uint32_t(b[0]) | uint32_t(b[1]) << 8 | uint32_t(b[2]) << 16 | uint32_t(b[3]) << 24;
+    }
+    long long i64(const char *what)
+    {
+        unsigned char b[8];
+        bytes(b, 8, what);
+        uint64_t v = 0;
+        for (int k = 7; k >= 0; --k)
+            v = v << 8 | b[k];
+        return (long long)v;
+    }
+    void skip(long long n, const char *what)
+    {
+        need(n, what);
+        pos += n;
+    }
+    void string(const char *what) { skip(u32(what), what); }
+    void meta_map(const char *what)
+    {
+        uint32_t n = u32(what);
+        need((long long)n * 12, what);  // a name, a type and a size: 4 bytes each at least
+        for (uint32_t i = 0; i < n; ++i) {
+            string(what);
+            string(what);
+            skip(u32(what), what);
+        }
+    }
+};
+
+void scan_structure(int fd, long long size)
+{
+    Scan sc{fd, size, 0};
+    sc.skip(8, "the magic number");
+    uint32_t version = sc.u32("the file version");
+    sc.skip(8, "the library version");
+    unsigned char offsets = 0;
+    sc.bytes(&offsets, 1, "the header");
+    if (version < 222)  // older layouts differ: left to OpenVDB
+        return;
+    sc.skip(36, "the file's UUID");
+    sc.meta_map("the file's metadata");
+    uint32_t grids = sc.u32("the grid count");
+    sc.need((long long)grids * 36, "the grid descriptors");
+    std::vector<long long> starts;
+    for (uint32_t g = 0; g < grids; ++g) {
+        sc.string("a grid name");
+        sc.string("a grid type");
+        sc.string("a grid's instance parent");
+        long long grid = sc.i64("a grid offset"), block = sc.i64("a grid offset"),
+                  end = sc.i64("a grid offset");
+        if (!offsets)
+            return;  // grids follow one another: no offsets to check
+        if (grid < sc.pos || grid > block || block > end || end > size)
+            fail(CLS_ERROR_IO, "corrupt VDB file: grid " + std::to_string(g) + "'s offsets (" +
+                                   std::to_string(grid) + ", " + std::to_string(block) + ", " +
+                                   std::to_string(end) + ") lie outside its " +
+                                   std::to_string(size) + " bytes");
+        starts.push_back(grid);
+        sc.pos = end;
+    }
+    for (long long start : starts) {
+        sc.pos = start;
+        sc.skip(4, "a grid's compression flags");
+        sc.meta_map("a grid's metadata");
+    }
+}
+
 void read_grid(const char *path, const char *name, cls__volume_grid *out, std::string &warning)
 {
     // FIFOs, directories and devices are refused before OpenVDB opens the path.
@@ -110,11 +207,19 @@ void read_grid(const char *path, const char *name, cls__volume_grid *out, std::s
         throw Fail{CLS_ERROR_IO, ""};  // the message is recorded already
     unsigned char magic[4] = {0};
     ssize_t got = read(fd, magic, 4);
-    close(fd);
     // The file starts with the int32 magic 0x56444220 ("VDB ", little-endian).
-    if (got != 4 || magic[0] != 0x20 || magic[1] != 0x42 || magic[2] != 0x44 || magic[3] != 0x56)
+    if (got != 4 || magic[0] != 0x20 || magic[1] != 0x42 || magic[2] != 0x44 || magic[3] != 0x56) {
+        close(fd);
         fail(CLS_ERROR_IO, "not a VDB file (no VDB magic number at its start; " +
                                std::to_string(size) + " bytes)");
+    }
+    try {
+        scan_structure(fd, size);
+    } catch (...) {
+        close(fd);
+        throw;
+    }
+    close(fd);
     init_once();
     openvdb::io::File file(path);
     file.open(false);
