@@ -26,6 +26,7 @@ typedef struct cli_args {
     const char *scene, *out, *points, *stats, *select, *device, *platform, *build_options;
     const char *view;         /* --view: a glTF file for the camera and the sun */
     const char *export_density;
+    const char *grid;         /* --grid: cls_vdb_options.grid */
     cls_points_options popt;
     cls_solve_options sopt;
     cls_render_options ropt;

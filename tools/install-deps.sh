@@ -15,7 +15,8 @@ for a in "$@"; do
   esac
 done
 pkgs=(cmake g++ make pkg-config pocl-opencl-icd ocl-icd-opencl-dev opencl-headers
-      libopenimageio-dev nlohmann-json3-dev libcmocka-dev "${extra[@]}")
+      libopenimageio-dev nlohmann-json3-dev libcmocka-dev libopenvdb-dev
+      libboost-iostreams-dev "${extra[@]}")
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q 'install ok installed' || missing+=("$p")
