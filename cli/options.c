@@ -618,6 +618,23 @@ static int parse_camera(const char *flag, const char *s, cls_camera *cam)
         return 2;
     if (up && !(cam->up[0] || cam->up[1] || cam->up[2]))
         return cli_usage_error("%s up: 0,0,0 has no direction (leave it out for the default, +Y)", flag);
+    if (up) { /* typed along the view, it cannot be what was meant (the library turns it to +X) */
+        double f[3], c[3], nf = 0, nu = 0, nc = 0;
+        for (int k = 0; k < 3; ++k)
+            f[k] = cam->target[k] - cam->eye[k];
+        c[0] = f[1] * cam->up[2] - f[2] * cam->up[1];
+        c[1] = f[2] * cam->up[0] - f[0] * cam->up[2];
+        c[2] = f[0] * cam->up[1] - f[1] * cam->up[0];
+        for (int k = 0; k < 3; ++k) {
+            nf += f[k] * f[k];
+            nu += cam->up[k] * cam->up[k];
+            nc += c[k] * c[k];
+        }
+        if (nf > 0 && !(nc > 1e-12 * nf * nu))
+            return cli_usage_error("%s up: %g,%g,%g lies along the view direction (target - eye): "
+                                   "the image would have no up",
+                                   flag, cam->up[0], cam->up[1], cam->up[2]);
+    }
     return 0;
 }
 

@@ -116,8 +116,7 @@ typedef struct cls_scene cls_scene;
 typedef struct cls_camera {
     double eye[3], target[3];
     double up[3];             /* the image's up, projected square to the view; zero =
-                                 +Y (or +X when looking along Y); given, it must not
-                                 be parallel to target - eye                        */
+                                 +Y; one along target - eye turns to +X             */
     double yfov_deg;          /* vertical field of view */
 } cls_camera;
 

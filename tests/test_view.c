@@ -71,13 +71,13 @@ static void test_camera_up_turns_the_image(void **state)
     /* the turned image is the upright one turned, and not the upright one */
     if (!(diff < 0.01 * sum && asym > 0.1 * sum))
         fail_msg("turned vs upright turned: %.4g, vs upright: %.4g (alpha sum %.4g)", diff, asym, sum);
-    /* an up along the view direction leaves the image no up */
+    /* an up along the view direction turns to +X, as the default does */
     ro.camera.up[0] = 0;
     ro.camera.up[2] = -2;
-    cls_image *none = NULL;
-    tu_expect_status(cls_render(tu_context(), pts, &ro, &none, NULL), CLS_ERROR_INVALID_ARGUMENT,
-                     "parallel to the view direction");
-    assert_null(none);
+    cls_image *along;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &along, NULL));
+    assert_memory_equal(cls_image_pixels_const(along), b, sizeof(float) * N * N * CLS_CHANNELS);
+    cls_image_destroy(along);
     ro.camera.up[2] = NAN;
     tu_expect_status(cls_render_check_options(pts, &ro), CLS_ERROR_INVALID_ARGUMENT, "camera.up");
     cls_image_destroy(upright);
@@ -159,8 +159,8 @@ static void test_cli_view_renders_points_from_the_scene_camera(void **state)
     free(c);
 }
 
-/* The command line's --camera EYE:TARGET:FOV:UP: malformed ups refused before
- * any work (exit 2), an up along the view refused naming --camera (exit 1). */
+/* The command line's --camera EYE:TARGET:FOV:UP: malformed ups, and a typed up
+ * along the view, refused before any work (exit 2). */
 static void test_cli_camera_up(void **state)
 {
     (void)state;
@@ -174,7 +174,7 @@ static void test_cli_camera_up(void **state)
         {"0,0,5:0,0,0:40:0,0,0", "has no direction", 2},
         {"0,0,5:0,0,0:40:1,0", "--camera up", 2},
         {"0,0,5:0,0,0:40:0,1,0:1", "EYE:TARGET:FOV:UP", 2},
-        {"0,0,5:0,0,0:40:0,0,3", "--camera: up (0, 0, 3) is parallel to the view direction", 1},
+        {"0,0,5:0,0,0:40:0,0,3", "--camera up: 0,0,3 lies along the view direction", 2},
     };
     for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i) {
         remove(out);

@@ -89,19 +89,10 @@ static cls_status check_camera(const cls_camera *cam)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "camera: eye and target must differ and the field of view lie in "
                          "(0, 179) degrees");
-    /* a given up (zero = the default) must leave the image a direction for it */
-    double up[3] = {cam->up[0], cam->up[1], cam->up[2]}, side[3];
-    if (!isfinite(up[0] + up[1] + up[2]))
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "camera.up: up (%g, %g, %g) is not finite", up[0],
-                         up[1], up[2]);
-    if (normalize3(up)) {
-        cross3(fwd, up, side);
-        if (!(sqrt(side[0] * side[0] + side[1] * side[1] + side[2] * side[2]) > 1e-6))
-            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                             "camera.up: up (%g, %g, %g) is parallel to the view direction (%.3g, %.3g, "
-                             "%.3g): the image has no up",
-                             cam->up[0], cam->up[1], cam->up[2], fwd[0], fwd[1], fwd[2]);
-    }
+    /* an up along the view direction turns to +X (view_camera), as +Y does */
+    if (!isfinite(cam->up[0] + cam->up[1] + cam->up[2]))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "camera.up: up (%g, %g, %g) is not finite",
+                         cam->up[0], cam->up[1], cam->up[2]);
     return CLS_OK;
 }
 
