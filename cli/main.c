@@ -474,17 +474,23 @@ static int solve_points(cli_args *a, run *r)
     return 0;
 }
 
+/* The files render and solve read, which no output may overwrite. */
+static void add_inputs(const cli_args *a, cli_inputs *in)
+{
+    cli_inputs_add(in, "", a->scene);
+    cli_inputs_add(in, "--points", a->points);
+    cli_inputs_add(in, "--view", a->view);
+    const cls_phase *ph[] = {&a->sopt.phase, &a->ropt.phase};
+    for (int k = 0; k < 2; ++k)
+        if (ph[k]->kind == CLS_PHASE_TABLE)
+            cli_inputs_add(in, "--phase table:", ph[k]->path);
+}
+
 /* The outputs of render or solve, checked against the inputs before any work. */
 static int plan_outputs(const cli_args *a, run *r)
 {
     cli_inputs in = {0};
-    cli_inputs_add(&in, "", a->scene);
-    cli_inputs_add(&in, "--points", a->points);
-    cli_inputs_add(&in, "--view", a->view);
-    const cls_phase *ph[] = {&a->sopt.phase, &a->ropt.phase};
-    for (int k = 0; k < 2; ++k)
-        if (ph[k]->kind == CLS_PHASE_TABLE)
-            cli_inputs_add(&in, "--phase table:", ph[k]->path);
+    add_inputs(a, &in);
     cli_outputs_add(&r->out, "-o", a->out, 0);
     r->out_stats = a->stats ? r->out.n : -1;
     cli_outputs_add(&r->out, "--stats", a->stats, 0);
@@ -753,13 +759,7 @@ static int cmd_shot(cli_args *a)
         return 0;
     }
     cli_inputs in = {0};
-    cli_inputs_add(&in, "", a->scene);
-    cli_inputs_add(&in, "--points", a->points);
-    cli_inputs_add(&in, "--view", a->view);
-    const cls_phase *ph[] = {&a->sopt.phase, &a->ropt.phase};
-    for (int k = 0; k < 2; ++k)
-        if (ph[k]->kind == CLS_PHASE_TABLE)
-            cli_inputs_add(&in, "--phase table:", ph[k]->path);
+    add_inputs(a, &in);
     /* the first frame's file checked against the inputs before the solve */
     for (int f = sh.first; f <= sh.last; ++f)
         if (!skip[f - sh.first]) {

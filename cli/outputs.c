@@ -237,6 +237,18 @@ static void remove_stage_dirs(void)
         rmdir(g_stage_dirs[i]);
 }
 
+/* Holds off SIGINT, SIGTERM and SIGHUP (the signals the handler takes) until
+ * sigprocmask(SIG_SETMASK, old, NULL). */
+static void block_signals(sigset_t *old)
+{
+    sigset_t block;
+    sigemptyset(&block);
+    sigaddset(&block, SIGINT);
+    sigaddset(&block, SIGTERM);
+    sigaddset(&block, SIGHUP);
+    sigprocmask(SIG_BLOCK, &block, old);
+}
+
 /* Renames from -> to; 0, or 1 after the message. */
 static int move(const char *flag, const char *from, const char *to)
 {
@@ -251,12 +263,8 @@ int cli_outputs_commit(cli_outputs *o)
 {
     /* No signal between the renames: a run interrupted now ends with all of
      * its outputs (the signal is taken after the last rename) or none. */
-    sigset_t block, old;
-    sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
-    sigaddset(&block, SIGHUP);
-    sigprocmask(SIG_BLOCK, &block, &old);
+    sigset_t old;
+    block_signals(&old);
     int rc = 0;
     for (int i = 0; i < o->n && !rc; ++i) {
         cli_output *out = &o->out[i];
@@ -277,12 +285,8 @@ int cli_outputs_commit(cli_outputs *o)
  * a shot's frames, each staged and committed in turn, never fill it). */
 static void undoom(const char *path)
 {
-    sigset_t block, old;
-    sigemptyset(&block);
-    sigaddset(&block, SIGINT);
-    sigaddset(&block, SIGTERM);
-    sigaddset(&block, SIGHUP);
-    sigprocmask(SIG_BLOCK, &block, &old);
+    sigset_t old;
+    block_signals(&old);
     char *t = cls_temp_path(path);
     for (int i = 0; i < g_ndoomed;) {
         if (!strcmp(g_doomed[i], path) || (t && !strcmp(g_doomed[i], t))) {

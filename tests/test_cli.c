@@ -105,17 +105,7 @@ static void box_buffer_base64(char enc[512])
     unsigned char bin[96 + 72];
     memcpy(bin, pos, 96);
     memcpy(bin + 96, idx, 72);
-    static const char b64[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    size_t o = 0;
-    for (size_t i = 0; i < sizeof bin; i += 3) {
-        unsigned v = (unsigned)bin[i] << 16 | (i + 1 < sizeof bin ? bin[i + 1] : 0) << 8 |
-                     (i + 2 < sizeof bin ? bin[i + 2] : 0);
-        enc[o++] = b64[v >> 18 & 63];
-        enc[o++] = b64[v >> 12 & 63];
-        enc[o++] = i + 1 < sizeof bin ? b64[v >> 6 & 63] : '=';
-        enc[o++] = i + 2 < sizeof bin ? b64[v & 63] : '=';
-    }
-    enc[o] = '\0';
+    tu_base64(bin, sizeof bin, enc);
 }
 
 /* A generated glTF: a box (as two nested nodes with a translation) in a

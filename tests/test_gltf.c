@@ -30,20 +30,6 @@ static size_t bin_add(bin_t *bin, const void *data, size_t len)
     return off;
 }
 
-static void base64(const unsigned char *in, size_t n, char *out)
-{
-    static const char t[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    size_t o = 0;
-    for (size_t i = 0; i < n; i += 3) {
-        unsigned v = in[i] << 16 | (i + 1 < n ? in[i + 1] << 8 : 0) | (i + 2 < n ? in[i + 2] : 0);
-        out[o++] = t[v >> 18 & 63];
-        out[o++] = t[v >> 12 & 63];
-        out[o++] = i + 1 < n ? t[v >> 6 & 63] : '=';
-        out[o++] = i + 2 < n ? t[v & 63] : '=';
-    }
-    out[o] = 0;
-}
-
 enum { EMBEDDED, EXTERNAL, GLB };
 
 static void put_u32(unsigned char *p, uint32_t v)
@@ -65,7 +51,7 @@ static const char *write_gltf(const char *name, const char *body, const bin_t *b
     snprintf(path, sizeof path, "%s", tu_tmp(fname));
 
     if (kind == EMBEDDED) {
-        base64(bin->b, bin->n, b64);
+        tu_base64(bin->b, bin->n, b64);
         snprintf(json, sizeof json,
                  "%s,\"buffers\":[{\"byteLength\":%zu,"
                  "\"uri\":\"data:application/octet-stream;base64,%s\"}]}", body, bin->n, b64);

@@ -74,20 +74,6 @@ static void init_arrays(void)
 #undef ARR
 }
 
-static void base64(const unsigned char *in, size_t n, char *out)
-{
-    static const char t[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-    size_t o = 0;
-    for (size_t i = 0; i < n; i += 3) {
-        unsigned v = in[i] << 16 | (i + 1 < n ? in[i + 1] << 8 : 0) | (i + 2 < n ? in[i + 2] : 0);
-        out[o++] = t[v >> 18 & 63];
-        out[o++] = t[v >> 12 & 63];
-        out[o++] = i + 1 < n ? t[v >> 6 & 63] : '=';
-        out[o++] = i + 2 < n ? t[v & 63] : '=';
-    }
-    out[o] = 0;
-}
-
 /* Writes NAME.gltf: node 0 the cloud, node 1 "rig" (rest pose `rig`, a JSON
  * fragment such as "\"rotation\":[0,1,0,0]") whose child node 2 "cam" holds
  * the camera at translation (0,0,6); `animations` is the JSON array (or NULL). */
@@ -113,7 +99,7 @@ static const char *write_file(const char *name, const char *rig, const char *ani
                  i, a->ctype, a->count, a->type, a->normalized ? ",\"normalized\":true" : "");
         n += a->bytes;
     }
-    base64(bin, n, b64);
+    tu_base64(bin, n, b64);
     snprintf(json, sizeof json,
              "{\"asset\":{\"version\":\"2.0\"},\"scene\":0,\"scenes\":[{\"nodes\":[0,1]}],"
              "\"nodes\":[{\"name\":\"cloud\",\"mesh\":0},{\"name\":\"rig\",\"children\":[2]%s%s},"

@@ -57,4 +57,6 @@ int tu_write_file(const char *path, const void *data, size_t len);
 /* Runs a shell command, returns its exit status (or -1). Output goes to `log` if non-NULL. */
 int tu_run(const char *cmd, const char *log);
 int tu_file_exists(const char *path);
+/* in[0..n) as base64 (for glTF data URIs) into out, 4 (n + 2) / 3 + 1 bytes. */
+void tu_base64(const unsigned char *in, size_t n, char *out);
 #endif

@@ -578,13 +578,7 @@ const Mat kIdentity = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
 Mat mul(const Mat &a, const Mat &b)
 {
     Mat r;
-    for (int c = 0; c < 4; c++)
-        for (int row = 0; row < 4; row++) {
-            double s = 0;
-            for (int k = 0; k < 4; k++)
-                s += a[k * 4 + row] * b[c * 4 + k];
-            r[c * 4 + row] = s;
-        }
+    cls__mat4_mul(a.data(), b.data(), r.data());
     return r;
 }
 
@@ -807,22 +801,32 @@ struct Loader {
         return View{b.p + off, len, stride};
     }
 
+    // What every accessor states: componentType, count, type and normalized.
+    void accessor_head(const json &a, const std::string &what, uint64_t *ct, uint64_t *n, std::string *type,
+                       bool *norm)
+    {
+        *ct = need_uint(a, "componentType", what);
+        *n = need_uint(a, "count", what);
+        if (!get_string(a, "type", type, what))
+            fail(what + ": type is missing");
+        *norm = false;
+        if (a.contains("normalized")) {
+            if (!a["normalized"].is_boolean())
+                fail(what + ": normalized is " + type_name(a["normalized"]) + ", not a boolean");
+            *norm = a["normalized"].get<bool>();
+        }
+    }
+
     // Decodes accessor ai: POSITION (VEC3) or indices (SCALAR), sparse part applied.
     Decoded read(uint64_t ai, bool is_index, const std::string &ctx)
     {
         const std::string role = ctx + (is_index ? ": indices" : ": POSITION");
         const json &a = elem("accessors", "accessor", ai, role);
         const std::string what = role + " accessor " + str(ai);
-        uint64_t ct = need_uint(a, "componentType", what), n = need_uint(a, "count", what);
+        uint64_t ct, n;
         std::string type;
-        if (!get_string(a, "type", &type, what))
-            fail(what + ": type is missing");
-        bool norm = false;
-        if (a.contains("normalized")) {
-            if (!a["normalized"].is_boolean())
-                fail(what + ": normalized is " + type_name(a["normalized"]) + ", not a boolean");
-            norm = a["normalized"].get<bool>();
-        }
+        bool norm;
+        accessor_head(a, what, &ct, &n, &type, &norm);
         if (is_index) {
             if (type != "SCALAR" || (ct != UNSIGNED_BYTE && ct != UNSIGNED_SHORT && ct != UNSIGNED_INT))
                 fail(what + ": indices must be SCALAR UNSIGNED_BYTE, UNSIGNED_SHORT or UNSIGNED_INT, not " +
@@ -1393,16 +1397,10 @@ struct Loader {
         const json &a = elem("accessors", "accessor", ai, role);
         const std::string what = role + " accessor " + str(ai);
         const char *want = ncomp == 1 ? "SCALAR" : ncomp == 3 ? "VEC3" : "VEC4";
-        uint64_t ct = need_uint(a, "componentType", what), n = need_uint(a, "count", what), bv, off = 0;
+        uint64_t ct, n, bv, off = 0;
         std::string type;
-        if (!get_string(a, "type", &type, what))
-            fail(what + ": type is missing");
-        bool norm = false;
-        if (a.contains("normalized")) {
-            if (!a["normalized"].is_boolean())
-                fail(what + ": normalized is " + type_name(a["normalized"]) + ", not a boolean");
-            norm = a["normalized"].get<bool>();
-        }
+        bool norm;
+        accessor_head(a, what, &ct, &n, &type, &norm);
         const bool int_ok = rotation && norm && ct != FLOAT && ct != UNSIGNED_INT && component_size(ct);
         if (type != want || (ct != FLOAT && !int_ok) || (ct == FLOAT && norm))
             fail(what + " must be " + want + " FLOAT" + (rotation ? " (or normalized [UNSIGNED_]BYTE/SHORT)" : "") +

@@ -132,7 +132,7 @@ static void trs_matrix(const double t[3], const double q[4], const double s[3], 
     m[15] = 1;
 }
 
-static void mat_mul(const double a[16], const double b[16], double out[16])
+void cls__mat4_mul(const double a[16], const double b[16], double out[16])
 {
     double r[16];
     for (int c = 0; c < 4; c++)
@@ -178,7 +178,7 @@ cls_status cls__camera_anim_eval(const cls__camera_anim *a, double t, cls_camera
             }
             trs_matrix(tr, q, s, local);
         }
-        mat_mul(w, local, w);
+        cls__mat4_mul(w, local, w);
     }
     double eye[3] = {w[12], w[13], w[14]}, f[3], up[3];
     if (!isfinite(eye[0]) || !isfinite(eye[1]) || !isfinite(eye[2]) || !direction(w, 0, 0, -1, f) ||

@@ -65,6 +65,9 @@ cls_status cls__scene_add_warning(cls_scene *scene, const char *line);
  * and cls_scene_sun_name(); NULL leaves one as it is. */
 void cls__scene_set_names(cls_scene *scene, const char *camera, const char *sun);
 
+/* out = a b, 4x4 column-major as glTF stores node.matrix (out may be a or b). */
+void cls__mat4_mul(const double a[16], const double b[16], double out[16]);
+
 /* ---- the camera's animation (model/camera_anim.c): the glTF animation
  * channels that move the camera's node or one of its ancestors, evaluated
  * at a time. The reader (io/gltf.cpp) checks the data; this only samples. */
