@@ -313,6 +313,9 @@ static void test_blender_scene_exposed_and_framed(void **state)
                  0.5 * ro.width, 0.5 * ro.height);
     if (!(fabs(area / (M_PI * r_px * r_px) - 1) < 0.15))
         fail_msg("cloud covers %.0f pixels, the sphere's disc %.0f", area, M_PI * r_px * r_px);
+    print_message("blender scene: tone-mapped cloud mean %.3f, %d of %d pixels white; centre (%.2f, "
+                  "%.2f) of (%.1f, %.1f); area %.0f px, the disc's %.0f px\n",
+                  mean, white, n, cx, cy, 0.5 * ro.width, 0.5 * ro.height, area, M_PI * r_px * r_px);
     cls_image_destroy(img);
     cls_points_destroy(pts);
     cls_scene_destroy(sc);
