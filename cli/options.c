@@ -268,11 +268,11 @@ static const option k_options[] = {
     {.flag = "--res", .metavar = "WxH", .type = V_RES, .cmds = CLI_RENDER, .group = G_RENDER,
      .set = set_res, .zero = Z_ZERO, .fields = "width x height,width,height",
      .help = "image size (default {width}x{height})"},
-    {.flag = "--camera", .metavar = "EYE:TARGET:FOV[:UP]", .type = V_CAMERA, .cmds = CLI_RENDER,
+    {.flag = "--camera", .metavar = "E:T:FOV[:UP]", .type = V_CAMERA, .cmds = CLI_RENDER,
      .group = G_RENDER, .set = set_camera, .fields = "camera,camera.up",
-     .help = "e.g. 0,1,5:0,0.5,0:40, vertical fov in degrees; UP, e.g. 1,0,0,\n"
-             "turns the image (default +Y) (default --view's or the scene's\n"
-             "camera, or a front view)"},
+     .help = "eye E, target T, vertical fov in degrees, e.g. 0,1,5:0,0.5,0:40;\n"
+             "UP (default +Y), e.g. 1,0,0, turns the image (default --view's\n"
+             "or the scene's camera, or a front view)"},
     {.flag = "--view", .metavar = "SCENE", .type = V_STR, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(view),
      .help = "take the camera and the sun (colour, intensity; its direction for\n"
