@@ -213,7 +213,7 @@ static cls_status load_scene(const cli_args *a, run *r)
 
 /* The scene's sun, camera and size fill in what the command line (and
  * --view, applied first) left open. */
-static void apply_scene(cli_args *a, const cls_scene *scene)
+static void apply_scene(cli_args *a, const cls_scene *scene, int cloud)
 {
     cls_sun sun;
     if (!cli_given(a, "--sun-dir") && !a->sun_dir_set && cls_scene_sun(scene, &sun)) {
@@ -227,7 +227,7 @@ static void apply_scene(cli_args *a, const cls_scene *scene)
     }
     if (!a->ropt.camera_set && cls_scene_camera(scene, &a->ropt.camera))
         a->ropt.camera_set = 1;
-    if (a->noise_scale_rel != 0 && scene != a->view_scene) {
+    if (a->noise_scale_rel != 0 && cloud) { /* the cloud's size, not the view's */
         double lo[3], hi[3], size = 0;
         cls_scene_bounds(scene, lo, hi);
         for (int c = 0; c < 3; ++c)
@@ -252,12 +252,15 @@ static int apply_view(cli_args *a, run *r)
         if (s != CLS_OK)
             return fail_status(a, s);
         print_warnings(r->view);
-        a->view_scene = r->view;
-        apply_scene(a, r->view);
+        apply_scene(a, r->view, 0);
     }
     cls_sun sun;
     double solved[3];
-    if (r->pts && cls_scene_sun(r->view, &sun) && cls_points_sun_dir(r->pts, solved)) {
+    cls_points_view pv;
+    if (r->pts)
+        cls_points_get_view(r->pts, &pv);
+    if (r->pts && pv.solved && cls_scene_sun(r->view, &sun) &&
+        cls_render_view(r->pts, NULL, NULL, solved) == CLS_OK) {
         double dot = 0, n1 = 0, n2 = 0;
         for (int c = 0; c < 3; ++c) {
             dot += sun.direction[c] * solved[c];
@@ -301,7 +304,7 @@ static int make_points(cli_args *a, run *r)
     s = r->scene ? CLS_OK : load_scene(a, r); /* a shot may have loaded it */
     if (s != CLS_OK)
         return fail_status(a, s);
-    apply_scene(a, r->scene);
+    apply_scene(a, r->scene, 1);
     if (scene_is_vdb(a->scene))
         say("volume grid '%s'; filling with points", a->grid ? a->grid : "density");
     else

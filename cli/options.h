@@ -35,7 +35,6 @@ typedef struct cli_args {
     int quiet;
     int have_sun_color;       /* --sun-color given, or the scene's sun */
     int sun_dir_set;          /* sopt.sun_dir came from --view's or the scene's sun */
-    const cls_scene *view_scene; /* --view's scene once loaded (cli/main.c) */
     double sun_intensity;
     double noise_scale_rel;   /* --noise-scale Xr: resolved once the scene is known */
     size_t max_memory;        /* --max-memory: cls_gltf_options.max_memory (0: its default) */

@@ -272,9 +272,6 @@ cls_status cls_points_from_arrays(size_t n, const double *xyz, const float *dens
 void cls_points_destroy(cls_points *pts);
 size_t cls_points_count(const cls_points *pts);
 double cls_points_spacing(const cls_points *pts);
-/* 1 and the sun's travel direction the points were solved for (also when read
- * from a solved PLY), else 0. */
-int cls_points_sun_dir(const cls_points *pts, double out[3]);
 
 /* How cls_points_create chose the spacing, and what each mesh got. */
 typedef struct cls_points_stats {

@@ -154,6 +154,22 @@ static void test_cli_view_renders_points_from_the_scene_camera(void **state)
         fail_msg("%zu of %zu values differ between the scene's render and --view's", differ_view, n);
     /* without --view the default camera and the white sun: another image */
     assert_true(differ_plain > n / 10);
+    /* a view whose sun travels along -Z, not where the points were solved for: told */
+    const char *other = "{\"asset\":{\"version\":\"2.0\"},\"extensionsUsed\":[\"KHR_lights_punctual\"],"
+                        "\"extensions\":{\"KHR_lights_punctual\":{\"lights\":[{\"type\":\"directional\","
+                        "\"intensity\":5464}]}},\"scenes\":[{\"nodes\":[0]}],\"nodes\":[{\"extensions\":"
+                        "{\"KHR_lights_punctual\":{\"light\":0}}}]}";
+    char other_path[4096], log[4096];
+    snprintf(other_path, sizeof other_path, "%s", tu_tmp("other-sun.gltf"));
+    snprintf(log, sizeof log, "%s", tu_tmp("other-sun.log"));
+    assert_int_equal(tu_write_file(other_path, other, strlen(other)), 0);
+    snprintf(args, sizeof args, "render --points '%s' --view '%s' -o '%s' --res 40x30 --quiet", ply,
+             other_path, plain);
+    assert_int_equal(run(args, log), 0);
+    char *msg = tu_slurp(log, NULL);
+    if (!msg || !strstr(msg, "degrees away from the one") || !strstr(msg, "solve again for this sun"))
+        fail_msg("no warning of the view's other sun: %s", msg ? msg : "");
+    free(msg);
     free(a);
     free(b);
     free(c);

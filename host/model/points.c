@@ -51,16 +51,6 @@ size_t cls_points_count(const cls_points *pts) { return pts ? pts->n : 0; }
 
 double cls_points_spacing(const cls_points *pts) { return pts ? pts->spacing : 0.0; }
 
-int cls_points_sun_dir(const cls_points *pts, double out[3])
-{
-    if (!pts || !pts->solved)
-        return 0;
-    if (out)
-        for (int c = 0; c < 3; ++c)
-            out[c] = pts->sun_dir[c];
-    return 1;
-}
-
 cls_status cls_points_get_stats(const cls_points *pts, cls_points_stats *out)
 {
     cls__clear_error();
