@@ -157,7 +157,7 @@ if(CLS_BUILD_TESTS OR CLS_BUILD_TOOLS)
   endif()
 endif()
 if(CLS_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench.c)
-  add_executable(cls_bench tools/bench.c)
+  add_executable(cls_bench tools/bench.c tools/bench_e2e.c)
   target_link_libraries(cls_bench PRIVATE clscatter cls_reference)
   target_include_directories(cls_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host
                              ${CMAKE_CURRENT_SOURCE_DIR}/kernels)

@@ -7,6 +7,7 @@
  *
  *   cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick] [--pathtrace-only]
  *             [--phase-cost-only] [--phase-g G]
+ *   cls_bench --e2e [--assets DIR] [--repeats N] [--no-exact]
  *
  * Progress goes to stderr, the table to stdout. */
 #ifndef _GNU_SOURCE
@@ -22,6 +23,7 @@
 #include "physics/medium.h"
 #include "physics/phase.h"
 #include "reference.h"
+#include "bench_e2e.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -613,7 +615,13 @@ static const char *const usage_text =
     "  --phase-g G    the HG g of that comparison (default 0.85)\n"
     "  --cloop-budget S  time the O(n^2) C loop on every k-th destination when all of\n"
     "                 them would take longer than S seconds (default 45)\n"
-    "  --pathtrace-only  only the path tracer's paths/s and events/s\n";
+    "  --pathtrace-only  only the path tracer's paths/s and events/s\n"
+    "  --e2e          only the clscatter program end to end at 640x480 (tools/bench_e2e.c):\n"
+    "                 the built-in cloud and, with --assets DIR, Box, bunny and teapot from\n"
+    "                 DIR/Box/glTF-Binary/Box.glb, DIR/stanford-bunny/stanford-bunny.glb,\n"
+    "                 DIR/teapot/teapot.glb, beside the exact method\n"
+    "  --assets DIR   the models' directory for --e2e\n"
+    "  --no-exact     --e2e without the exact method's runs\n";
 
 static int parse_int(const char *s, const char *opt, int lo)
 {
@@ -630,7 +638,8 @@ static int parse_int(const char *s, const char *opt, int lo)
 int main(int argc, char **argv)
 {
     const char *bunny = NULL;
-    int repeats = 3, quick = 0, pt_only = 0, phase_only = 0;
+    int repeats = 3, quick = 0, pt_only = 0, phase_only = 0, e2e = 0, with_exact = 1;
+    const char *assets = NULL;
     double phase_g = 0.85;
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int threads = ncpu > 0 ? (int)ncpu : 1;
@@ -655,6 +664,16 @@ int main(int argc, char **argv)
                         v ? v : "nothing", usage_text);
                 return 2;
             }
+        } else if (!strcmp(a, "--e2e")) {
+            e2e = 1;
+        } else if (!strcmp(a, "--no-exact")) {
+            with_exact = 0;
+        } else if (!strcmp(a, "--assets")) {
+            if (++i >= argc) {
+                fprintf(stderr, "cls_bench: error: --assets needs a directory\n%s", usage_text);
+                return 2;
+            }
+            assets = argv[i];
         } else if (!strcmp(a, "--pathtrace-only")) {
             pt_only = 1;
         } else if (!strcmp(a, "--phase-cost-only")) {
@@ -679,6 +698,8 @@ int main(int argc, char **argv)
         }
     }
     const int dens[2] = {quick ? 24 : 32, quick ? 32 : 40};
+    if (e2e)
+        return e2e_report(argv[0], assets, repeats, with_exact);
 
     /* Load the model first: a bad path fails before anything slow runs. */
     cls_scene *cloud = NULL, *model = NULL;
