@@ -129,7 +129,7 @@ static int cmd_devices(const cli_args *a)
     char buf[8];
     for (int i = 0; i < 64; ++i) {
         snprintf(buf, sizeof buf, "%d", i);
-        cls_context_options o = {a->platform, buf, NULL};
+        cls_context_options o = {a->platform, buf, NULL, NULL};
         cls_context *ctx;
         cls_status s = cls_context_create(&o, &ctx);
         if (s == CLS_ERROR_NO_DEVICE && i > 0)
@@ -450,7 +450,8 @@ static void say_meshes(const cli_args *a, const run *r)
 
 static int open_context(const cli_args *a, run *r)
 {
-    cls_context_options copt = {a->platform, a->device, a->build_options};
+    cls_context_options copt = {a->platform, a->device, a->build_options,
+                                a->no_cache ? "" : NULL};
     cls_status s = cls_context_create(&copt, &r->ctx);
     if (s == CLS_ERROR_BUILD_PROGRAM)
         fprintf(stderr, "clscatter: kernel build log:\n%s\n", cls_context_build_log(r->ctx));
@@ -532,7 +533,7 @@ static int write_stats(const cli_args *a, const run *r, int render)
         return 0;
     return cli_write_stats(cli_output_stage(&r->out, r->out_stats), r->have_solve ? &r->ss : NULL, render ? &r->rs : NULL,
                            cls_context_device_name(r->ctx), r->t_points, r->t_write, r->pts,
-                           r->scene);
+                           r->scene, cls_context_phase_note(r->ctx));
 }
 
 /* The render's sun: the given or the scene's colour, times --sun-intensity. */

@@ -391,6 +391,9 @@ static const option k_options[] = {
     {.flag = "--build-options", .metavar = "OPTS", .type = V_STR, .cmds = RS, .group = G_GENERAL,
      .off = AT(build_options), .fields = "build_options",
      .help = "extra OpenCL kernel build options (for driver trouble)"},
+    {.flag = "--no-cache", .type = V_FLAG, .cmds = RS, .group = G_GENERAL, .off = AT(no_cache),
+     .help = "compute the phase table: neither read nor write the cache\n"
+             "(env CLSCATTER_CACHE_DIR, else ~/.cache/clscatter; see README)"},
     {.flag = "--stats", .metavar = "FILE.json", .type = V_STR, .cmds = RS, .group = G_GENERAL,
      .off = AT(stats), .help = "counts and per-stage times"},
     {.flag = "--quiet", .type = V_FLAG, .cmds = RS | CLI_MIE | CLI_DEVICES, .group = G_GENERAL,

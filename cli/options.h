@@ -43,6 +43,7 @@ typedef struct cli_args {
     int orbit;
     double fps;               /* 0 = 24 */
     int resume;
+    int no_cache;             /* --no-cache: cls_context_options.cache_dir = "" */
     /* Per table entry: the spelling the user typed (e.g. "-o"), NULL if not given. */
     const char *typed[CLI_MAX_OPTIONS];
 } cli_args;

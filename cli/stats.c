@@ -114,7 +114,7 @@ static void write_render_stats(FILE *f, const cls_render_stats *rs)
 /* Writes the stats JSON to path (a staged name: cli/outputs.c renames it). */
 int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_render_stats *rs,
                     const char *device, double seconds_points, double seconds_write,
-                    const cls_points *pts, const cls_scene *scene)
+                    const cls_points *pts, const cls_scene *scene, const char *phase_note)
 {
     double spacing = pts ? cls_points_spacing(pts) : 0;
     size_t triangles = scene ? cls_scene_triangle_count(scene) : 0;
@@ -126,6 +126,11 @@ int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_rende
     fprintf(f, "{\n  \"device\": \"%s\",\n  \"triangles\": %zu,\n  \"spacing\": %.9g,\n", device,
             triangles, spacing);
     fprintf(f, "  \"seconds_points\": %.6f,\n", seconds_points);
+    if (phase_note && *phase_note) { /* the phase table: the cache, or computed and why */
+        fputs("  \"phase_table\": ", f);
+        json_str(f, phase_note);
+        fputs(",\n", f);
+    }
     write_model_stats(f, pts, scene);
     if (ss)
         write_solve_stats(f, ss);

@@ -97,6 +97,12 @@ typedef struct cls_context_options {
     const char *device;
     /* Extra OpenCL build options appended to the library's own (NULL = none). */
     const char *build_options;
+    /* The folder of the cache of results that do not change between runs
+     * (the cone-averaged phase tables, keyed by all their inputs): NULL = the
+     * environment: CLSCATTER_CACHE_DIR (set and empty = no cache), else
+     * $XDG_CACHE_HOME/clscatter, else $HOME/.cache/clscatter; "" = no cache.
+     * A folder that cannot be made or written only means computing again. */
+    const char *cache_dir;
 } cls_context_options;
 
 /* On CLS_ERROR_BUILD_PROGRAM *out is still set, so that the build log can be
@@ -107,6 +113,10 @@ void cls_context_destroy(cls_context *ctx);
 int cls_context_cl_error(const cls_context *ctx);
 /* The program build log of the last build ("" if none). */
 const char *cls_context_build_log(const cls_context *ctx);
+/* Where the phase table last made ready came from: "read from the cache
+ * PATH", or "computed in S s (WHY NOT READ), cached in PATH" (or "not
+ * cached: WHY"), or "computed in S s (no cache)"; "" before any. */
+const char *cls_context_phase_note(const cls_context *ctx);
 const char *cls_context_device_name(const cls_context *ctx);
 const char *cls_context_platform_name(const cls_context *ctx);
 

@@ -22,6 +22,9 @@ foreach(src IN LISTS CLS_TEST_SOURCES)
   add_test(NAME ${name} COMMAND ${name})
   # tools/test.sh points POCL_CACHE_DIR at a fresh folder (pocl issues 434, 608).
   set_tests_properties(${name} PROPERTIES TIMEOUT 900)
+  # Never the user's result cache (core/cache.h): none, so each test computes
+  # what it checks; test_cache points it at folders of its own.
+  set_property(TEST ${name} APPEND PROPERTY ENVIRONMENT "CLSCATTER_CACHE_DIR=")
 endforeach()
 # test_assets runs the shared glTF asset set when ../shared/assets exists; without it
 # it exits 77 (skipped).
@@ -50,5 +53,6 @@ if(NOT CLS_FUZZ)
     -DCHECK_PNG=$<TARGET_FILE:cls_check_png> -DPKG_CONFIG=${CLS_PKG_CONFIG}
     -DVERSION=${PROJECT_VERSION} "-DC_FLAGS=${cls_consumer_flags}"
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_consumer.cmake)
-  set_tests_properties(consumer PROPERTIES TIMEOUT 900)  # as the others: ASan, loaded CI
+  set_tests_properties(consumer PROPERTIES TIMEOUT 900)
+  set_property(TEST consumer APPEND PROPERTY ENVIRONMENT "CLSCATTER_CACHE_DIR=")  # as the others: ASan, loaded CI
 endif()

@@ -251,8 +251,8 @@ static void test_cli_help_lists_every_option(void **state)
         /* mie */
         "--reff", "--veff", "--radius", "--wavelengths", "--mie-step",
         /* general */
-        "-o", "--output", "--points", "--device", "--platform", "--build-options", "--stats",
-        "--quiet", "-h", "--help", "--version"};
+        "-o", "--output", "--points", "--device", "--platform", "--build-options", "--no-cache",
+        "--stats", "--quiet", "-h", "--help", "--version"};
     enum { N = sizeof want / sizeof want[0] };
     const char *log = tu_tmp("help-all.log");
     assert_int_equal(run("--help", log), 0);

@@ -50,6 +50,9 @@ struct cls_context {
      * only frees them). */
     char phase_key[1100];            /* the phase spec of the cached table */
     float *phase_table;              /* CLS_PHASE_TABLE_BYTES, built once a spec */
+    char phase_note[1400];           /* where it came from (cache or computed, why) */
+    /* The cache folder (core/cache.h), chosen at creation; "" = none. */
+    char cache_dir[1024];
 };
 
 /* Records a failed OpenCL call (raw code kept in ctx) and returns CLS_ERROR_OPENCL

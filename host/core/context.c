@@ -1,6 +1,7 @@
 /* OpenCL platform/device choice, program build, and checked wrappers. */
 #include "core/cl.h"
 #include "core/embedded.h"
+#include "core/cache.h"
 
 #include <ctype.h>
 #include <stdarg.h>
@@ -218,6 +219,7 @@ cls_status cls_context_create(const cls_context_options *opt, cls_context **out)
     cls_context *ctx = calloc(1, sizeof *ctx);
     if (!ctx)
         return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "cls_context_create: out of host memory");
+    cls__cache_dir(opt->cache_dir, ctx->cache_dir, sizeof ctx->cache_dir);
     cls_status s = pick_device(ctx, choice(opt->platform, "CLSCATTER_PLATFORM"),
                                choice(opt->device, "CLSCATTER_DEVICE"));
     if (s == CLS_OK) {
@@ -272,6 +274,10 @@ int cls_context_cl_error(const cls_context *ctx) { return ctx ? ctx->last_cl_err
 const char *cls_context_build_log(const cls_context *ctx)
 {
     return ctx && ctx->build_log ? ctx->build_log : "";
+}
+const char *cls_context_phase_note(const cls_context *ctx)
+{
+    return ctx ? ctx->phase_note : "";
 }
 const char *cls_context_device_name(const cls_context *ctx) { return ctx ? ctx->device_name : ""; }
 const char *cls_context_platform_name(const cls_context *ctx) { return ctx ? ctx->platform_name : ""; }

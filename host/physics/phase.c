@@ -5,13 +5,17 @@
 #include "physics/phase.h"
 #include "io/io.h"
 #include "core/embedded.h"
+#include "core/cache.h"
 
 #include <errno.h>
 #include <math.h>
 #include <pthread.h>
+#include <stdatomic.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #define PI 3.14159265358979323846
 
@@ -155,15 +159,25 @@ static size_t fine_sorted(const double *fine, double *theta, double *val)
     return m;
 }
 
+/* The fine samples in increasing angle (fine_sorted) with their sines and
+ * cosines, and the three channels' values. */
+typedef struct fine_grid {
+    size_t m;
+    double *th, *sn, *cs, *val[3];
+} fine_grid;
+
 /* Average of f over the spherical cap of half-angle alpha around a direction
  * at angle theta from the axis, as a 1-D integral over the angle t from the
  * axis: the directions at angle t inside the cap form an arc of azimuthal
  * extent 2 phi(t), so the average is int f(t) 2 phi(t) sin t dt over the same
  * integral of 1 (so that a constant is reproduced exactly). The trapezoid runs
  * over the fine samples, every one of them within 3 degrees of the two poles,
- * where the forward peak and the glory are narrower than any cone. */
-static double cone_average(const double *th, const double *f, size_t m, double theta, double alpha)
+ * where the forward peak and the glory are narrower than any cone. The
+ * weights depend on the angles only, so the three channels share them. */
+static void cone_average(const fine_grid *g, double theta, double alpha, double out[3])
 {
+    const double *th = g->th;
+    const size_t m = g->m;
     /* the samples from the last one below theta - alpha to the first above theta + alpha */
     size_t l = 0, r = m - 1;
     while (r - l > 1) {
@@ -181,29 +195,34 @@ static double cone_average(const double *th, const double *f, size_t m, double t
     const double ct = cos(theta), st = sin(theta), ca = cos(alpha);
     const double pole = 3.0 * PI / 180.0;
     const size_t stride = (b - a) / 512 + 1;
-    double num = 0, den = 0, pw = 0, pf = 0, pt = 0;
+    const double *f0 = g->val[0], *f1 = g->val[1], *f2 = g->val[2];
+    double num[3] = {0, 0, 0}, den = 0, pw = 0, pf[3] = {0, 0, 0}, pt = 0;
     for (size_t j = a;;) {
         double t = th[j], w;
         if (st < 1e-12) { /* cap centred on a pole: whole rings */
-            w = fabs(t - theta) <= alpha ? 2.0 * PI * sin(t) : 0.0;
+            w = fabs(t - theta) <= alpha ? 2.0 * PI * g->sn[j] : 0.0;
         } else {
-            double stt = sin(t), cphi = stt > 0 ? (ca - ct * cos(t)) / (st * stt) : 2.0;
+            double stt = g->sn[j], cphi = stt > 0 ? (ca - ct * g->cs[j]) / (st * stt) : 2.0;
             double phi = cphi >= 1 ? 0 : cphi <= -1 ? PI : acos(cphi);
             w = 2.0 * phi * stt;
         }
+        const double fj[3] = {f0[j], f1[j], f2[j]};
         if (j > a) {
-            num += 0.5 * (t - pt) * (pw * pf + w * f[j]);
+            for (int c = 0; c < 3; ++c)
+                num[c] += 0.5 * (t - pt) * (pw * pf[c] + w * fj[c]);
             den += 0.5 * (t - pt) * (pw + w);
         }
         pw = w;
-        pf = f[j];
+        for (int c = 0; c < 3; ++c)
+            pf[c] = fj[c];
         pt = t;
         if (j == b)
             break;
         size_t step = (t < pole || t > PI - pole) ? 1 : stride;
         j = j + step > b ? b : j + step;
     }
-    return den > 0 ? num / den : f[a];
+    for (int c = 0; c < 3; ++c)
+        out[c] = den > 0 ? num[c] / den : g->val[c][a];
 }
 
 /* How the kernels evaluate ph (CLS_PHASE_EVAL_*), and the HG g for the
@@ -212,6 +231,82 @@ static int phase_eval_mode(const cls_phase *ph, float *g)
 {
     *g = ph->kind == CLS_PHASE_HG ? (float)ph->g : 0.0f;
     return ph->kind == CLS_PHASE_HG && !ph->tabulate ? CLS_PHASE_EVAL_HG : CLS_PHASE_EVAL_TABLE;
+}
+
+/* The cone averages of every entry, shared out in chunks among threads;
+ * each entry is computed alone, so the table does not depend on them. */
+#define CONE_THREADS_MAX 8
+#define CONE_CHUNK 64
+typedef struct cone_job {
+    const fine_grid *g;
+    float *table4;
+    atomic_int next; /* the first entry (level x CLS_PHASE_N + i) not yet taken */
+} cone_job;
+
+static void *cone_worker(void *arg)
+{
+    cone_job *job = arg;
+    const int total = CLS_PHASE_LEVELS * CLS_PHASE_N;
+    for (;;) {
+        int e0 = atomic_fetch_add(&job->next, CONE_CHUNK);
+        if (e0 >= total)
+            return NULL;
+        for (int e = e0; e < e0 + CONE_CHUNK && e < total; ++e) {
+            const int l = e / CLS_PHASE_N, i = e % CLS_PHASE_N;
+            double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l), v[3];
+            cone_average(job->g, cls__phase_theta(i), alpha, v);
+            float *out = job->table4 + (size_t)4 * e;
+            for (int c = 0; c < 3; ++c)
+                out[c] = (float)v[c];
+            out[3] = 0.0f;
+        }
+    }
+}
+
+/* The table of ph into table4, from its source t (the table kinds; unread
+ * for the analytic ones). */
+static cls_status build_table(const cls_phase *ph, const cls__phase_csv *t, float *table4)
+{
+    const size_t nf = 2 * FINE_H;
+    double *fine = malloc(3 * nf * sizeof *fine), *th = malloc(3 * nf * sizeof *th),
+           *val = malloc(3 * nf * sizeof *val);
+    if (!fine || !th || !val) {
+        free(fine);
+        free(th);
+        free(val);
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    }
+    for (size_t i = 0; i < nf; ++i) {
+        double v[3];
+        if (is_table(ph))
+            csv_eval(t, fine_theta((int)i), v);
+        else
+            analytic_eval(ph, fine_theta((int)i), v);
+        for (int c = 0; c < 3; ++c)
+            fine[c * nf + i] = v[c];
+    }
+    fine_grid g = {0, th, th + nf, th + 2 * nf, {val, val + nf, val + 2 * nf}};
+    for (int c = 0; c < 3; ++c)
+        g.m = fine_sorted(fine + c * nf, th, g.val[c]);
+    for (size_t j = 0; j < g.m; ++j) {
+        g.sn[j] = sin(th[j]);
+        g.cs[j] = cos(th[j]);
+    }
+    cone_job job = {&g, table4, 0};
+    long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+    int nth = ncpu < 1 ? 1 : ncpu > CONE_THREADS_MAX ? CONE_THREADS_MAX : (int)ncpu;
+    pthread_t tid[CONE_THREADS_MAX];
+    int started[CONE_THREADS_MAX] = {0};
+    for (int k = 1; k < nth; ++k)
+        started[k] = pthread_create(&tid[k], NULL, cone_worker, &job) == 0;
+    cone_worker(&job); /* and whatever threads could not start leave */
+    for (int k = 1; k < nth; ++k)
+        if (started[k])
+            pthread_join(tid[k], NULL);
+    free(th);
+    free(val);
+    free(fine);
+    return CLS_OK;
 }
 
 cls_status cls__phase_table(const cls_phase *ph, float *table4)
@@ -223,51 +318,89 @@ cls_status cls__phase_table(const cls_phase *ph, float *table4)
         if (s != CLS_OK)
             return s;
     }
-    double *fine = malloc(3 * 2 * FINE_H * sizeof *fine);
-    if (!fine) {
-        if (owned)
-            cls__phase_free_csv(&t);
-        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    cls_status s = build_table(ph, &t, table4);
+    if (owned)
+        cls__phase_free_csv(&t);
+    return s;
+}
+
+/* Bump when the table's values would change for the same inputs: the fine
+ * grid, the cone averaging, the evaluation of a kind, the table's layout. */
+#define PHASE_TABLE_ALGORITHM 1
+
+/* The text every input of the table is in: the format and the library, the
+ * kernels' table shape, the fine grid and this code's revision, the host's
+ * float layout, the kind and its parameters (a file's path is not an input,
+ * its values are: two 64-bit hashes of them), so that an entry is used only
+ * where computing would give the same bits. */
+static void cache_key(const cls_phase *ph, const cls__phase_csv *t, char *key, size_t cap)
+{
+    char spec[64];
+    if (ph->kind == CLS_PHASE_TABLE)
+        snprintf(spec, sizeof spec, "table");
+    else
+        cls__phase_format(ph, spec, sizeof spec);
+    char src[96] = "none";
+    if (is_table(ph)) {
+        uint64_t h[2];
+        for (int k = 0; k < 2; ++k) {
+            h[k] = CLS__HASH64_SEED + (uint64_t)k;
+            h[k] = cls__hash64(h[k], &t->n, sizeof t->n);
+            h[k] = cls__hash64(h[k], t->theta, t->n * sizeof *t->theta);
+            h[k] = cls__hash64(h[k], t->val, 3 * t->n * sizeof *t->val);
+        }
+        snprintf(src, sizeof src, "%zu rows %016llx%016llx", t->n, (unsigned long long)h[0],
+                 (unsigned long long)h[1]);
     }
-    for (int i = 0; i < 2 * FINE_H; ++i) {
-        double v[3];
-        if (is_table(ph))
-            csv_eval(&t, fine_theta(i), v);
+    const float one = 1.0f;
+    uint32_t one_bits;
+    memcpy(&one_bits, &one, sizeof one_bits);
+    snprintf(key, cap,
+             "clscatter phase table\nlibrary %s\nalgorithm %d\nN %d\nlevels %d\ncone0 %a\n"
+             "fine %d\nfloat %zu %08x\nspec %s\nsource %s\n",
+             CLS_VERSION, PHASE_TABLE_ALGORITHM, CLS_PHASE_N, CLS_PHASE_LEVELS,
+             (double)CLS_PHASE_CONE0, FINE_H, sizeof(float), (unsigned)one_bits, spec, src);
+}
+
+/* The table of ph into table4: from the cache folder when it holds this
+ * key's entry, else computed (and written there). ctx->phase_note says which. */
+static cls_status cached_table(cls_context *ctx, const cls_phase *ph, float *table4)
+{
+    cls__phase_csv t = {0};
+    int owned = 0;
+    if (is_table(ph)) {
+        cls_status s = load_table(ph, &t, &owned);
+        if (s != CLS_OK)
+            return s;
+    }
+    char key[512], why[1200] = "no cache", where[1200];
+    cache_key(ph, &t, key, sizeof key);
+    const char *dir = ctx->cache_dir;
+    double t0 = cls__now();
+    cls_status s = CLS_OK;
+    if (*dir && cls__cache_load(dir, "phase", key, table4, CLS_PHASE_TABLE_BYTES, why, sizeof why)) {
+        snprintf(ctx->phase_note, sizeof ctx->phase_note, "read from the cache %s", why);
+    } else {
+        s = build_table(ph, &t, table4);
+        double secs = cls__now() - t0;
+        if (s != CLS_OK)
+            ctx->phase_note[0] = '\0';
+        else if (!*dir)
+            snprintf(ctx->phase_note, sizeof ctx->phase_note, "computed in %.2f s (no cache)", secs);
+        else if (cls__cache_store(dir, "phase", key, table4, CLS_PHASE_TABLE_BYTES, where,
+                                  sizeof where))
+            snprintf(ctx->phase_note, sizeof ctx->phase_note,
+                     "computed in %.2f s (%s), cached in %s", secs, why, where);
         else
-            analytic_eval(ph, fine_theta(i), v);
-        for (int c = 0; c < 3; ++c)
-            fine[c * 2 * FINE_H + i] = v[c];
+            snprintf(ctx->phase_note, sizeof ctx->phase_note,
+                     "computed in %.2f s (%s), not cached: %s", secs, why, where);
     }
     if (owned)
         cls__phase_free_csv(&t);
-    double *th = malloc(2 * FINE_H * sizeof *th), *val = malloc(3 * 2 * FINE_H * sizeof *val);
-    if (!th || !val) {
-        free(th);
-        free(val);
-        free(fine);
-        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
-    }
-    size_t m = 0;
-    for (int c = 0; c < 3; ++c)
-        m = fine_sorted(fine + c * 2 * FINE_H, th, val + c * 2 * FINE_H);
-    for (int l = 0; l < CLS_PHASE_LEVELS; ++l) {
-        double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l);
-        float *row = table4 + (size_t)4 * CLS_PHASE_N * l;
-        for (int i = 0; i < CLS_PHASE_N; ++i) {
-            for (int c = 0; c < 3; ++c)
-                row[4 * i + c] =
-                    (float)cone_average(th, val + c * 2 * FINE_H, m, cls__phase_theta(i), alpha);
-            row[4 * i + 3] = 0.0f;
-        }
-    }
-    free(th);
-    free(val);
-    free(fine);
-    return CLS_OK;
+    return s;
 }
 
-/* The tables are cached in the context, keyed by the phase's text form: the
- * cone averages take a CPU-second to build. */
+/* The tables are also kept in the context, keyed by the phase's text form. */
 cls_status cls__context_phase_table(cls_context *ctx, const cls_phase *ph, const float **out)
 {
     char key[sizeof ctx->phase_key];
@@ -276,7 +409,7 @@ cls_status cls__context_phase_table(cls_context *ctx, const cls_phase *ph, const
         if (!ctx->phase_table && !(ctx->phase_table = malloc(CLS_PHASE_TABLE_BYTES)))
             return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
         ctx->phase_key[0] = '\0';
-        cls_status s = cls__phase_table(ph, ctx->phase_table);
+        cls_status s = cached_table(ctx, ph, ctx->phase_table);
         if (s != CLS_OK)
             return s;
         snprintf(ctx->phase_key, sizeof ctx->phase_key, "%s", key);
