@@ -346,6 +346,50 @@ static void test_cache_folder_rules(void **state)
     setenv("CLSCATTER_CACHE_DIR", "", 1);
 }
 
+/* The CLI: a solve computes and caches the table, a view of its points
+ * reads it, --no-cache computes it again, and the images agree bit for bit. */
+static void cli(const char *dir, const char *args, const char *stats, const char *note)
+{
+    char cmd[16384];
+    snprintf(cmd, sizeof cmd, "CLSCATTER_CACHE_DIR='%s' '%s' %s --quiet --stats '%s'", dir,
+             CLS_CLI_PATH, args, stats);
+    assert_int_equal(tu_run(cmd, tu_tmp("cli.log")), 0);
+    char *text = tu_slurp(stats, NULL);
+    assert_non_null(text);
+    const char *p = strstr(text, "\"phase_table\": ");
+    if (!p || !strstr(p, note) || strstr(p, note) > strchr(p, '\n'))
+        fail_msg("clscatter %s: --stats phase_table does not say \"%s\": %s", args, note, text);
+    free(text);
+}
+
+static void test_cache_cli_solve_then_view(void **state)
+{
+    (void)state;
+    char dir[4096], ply[4200], a[4200], b[4200], stats[4200], args[16384];
+    snprintf(dir, sizeof dir, "%s", fresh_dir("cli"));
+    snprintf(ply, sizeof ply, "%s/cloud.ply", dir);
+    snprintf(a, sizeof a, "%s/a.png", dir);
+    snprintf(b, sizeof b, "%s/b.png", dir);
+    snprintf(stats, sizeof stats, "%s/stats.json", dir);
+    char cache[4200];
+    snprintf(cache, sizeof cache, "%s/cache", dir);
+    snprintf(args, sizeof args, "solve -o '%s' --spacing 0.06r --passes 1", ply);
+    cli(cache, args, stats, "cached in");
+    snprintf(args, sizeof args, "render --points '%s' -o '%s' --res 48x32", ply, a);
+    cli(cache, args, stats, "read from the cache");
+    snprintf(args, sizeof args, "render --points '%s' -o '%s' --res 48x32 --no-cache", ply, b);
+    cli(cache, args, stats, "(no cache)");
+    size_t na = 0, nb = 0;
+    char *pa = tu_slurp(a, &na), *pb = tu_slurp(b, &nb);
+    assert_non_null(pa);
+    assert_non_null(pb);
+    assert_int_equal(na, nb);
+    assert_memory_equal(pa, pb, na);
+    free(pa);
+    free(pb);
+    assert_int_equal(count_entries(cache), 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -356,6 +400,7 @@ int main(void)
         cmocka_unit_test(test_cache_each_phase_has_its_entry),
         cmocka_unit_test(test_cache_table_file_keyed_by_contents),
         cmocka_unit_test(test_cache_folder_rules),
+        cmocka_unit_test(test_cache_cli_solve_then_view),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }
