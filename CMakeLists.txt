@@ -51,6 +51,7 @@ set(CLS_KERNEL_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/direct.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/binning.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/scatter.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/farfield.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/update.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/resample.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/march.cl

@@ -409,7 +409,19 @@ typedef struct cls_solve_options {
                                  adds, summed over the points, is below this fraction
                                  of the summed Ci; 0 = CLS_DEFAULT_TOLERANCE            */
     int max_passes;           /* cap of the automatic passes; 0 = 64                  */
+    /* The far field (`orders`): exact pairs in a near block of cells, grouped
+     * sources (summed light, light-weighted centroid, spread and direction)
+     * beyond it, O(N log N) a pass. 0 = on; CLS_FAR_FIELD_OFF = every pair
+     * within r_c exactly. `thesis` always gathers exactly. */
+    int far_field;
+    /* Largest opening angle of a source group (cell edge / distance from the
+     * destination's cell) in [0.25, 1]; the near block is ceil(1 / far_theta)
+     * cells each way. 0 = CLS_DEFAULT_FAR_THETA. */
+    double far_theta;
 } cls_solve_options;
+
+#define CLS_FAR_FIELD_OFF 1
+#define CLS_DEFAULT_FAR_THETA 0.5
 
 /* Measured on the default cloud (200x150, PoCL): the pass that stops at 2e-3
  * (pass 15, added 1.5e-3) leaves the image 0.29 % (mean relative RGB) from 40
@@ -438,6 +450,11 @@ typedef struct cls_solve_stats {
     double added_fraction[CLS_PASS_STATS];
     double d_min;                  /* the density that sized the cutoff            */
     char cutoff_rule[256];         /* how r_c and the cell size followed           */
+    int far_field_used;            /* 1 when grouped far sources were gathered     */
+    int far_levels;                /* levels of grouped sources (0: none needed)   */
+    double far_theta;              /* the opening angle used (1 / near block)      */
+    double far_interactions_per_pass; /* point-group interactions, last pass      */
+    size_t far_device_bytes;       /* device bytes of the pyramid and its lookups  */
 } cls_solve_stats;
 
 cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options *opt,

@@ -21,6 +21,9 @@
     X(BIN_CELL_KEYS, bin_cell_keys)   /* binning.cl   */                \
     X(PERMUTE4, permute4)             /* binning.cl   */                \
     X(SCATTER_PASS, scatter_pass)     /* scatter.cl   */                \
+    X(FAR_LEAF, far_leaf)             /* farfield.cl  */                \
+    X(FAR_UP, far_up)                 /* farfield.cl  */                \
+    X(FAR_GATHER, far_gather)         /* farfield.cl  */                \
     X(PASS_UPDATE, pass_update)       /* update.cl    */                \
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
     X(MARCH, march)                   /* march.cl     */                \
@@ -50,6 +53,9 @@ struct cls_context {
      * only frees them). */
     char phase_key[1100];            /* the phase spec of the cached table */
     float *phase_table;              /* CLS_PHASE_TABLE_BYTES, built once a spec */
+    /* Tests only: a deliberate fault in the far field's grouping
+     * (CLS__FAR_FAULT_*, device/device.h), 0 = none. */
+    int far_fault;
 };
 
 /* Records a failed OpenCL call (raw code kept in ctx) and returns CLS_ERROR_OPENCL

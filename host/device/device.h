@@ -37,6 +37,40 @@ cls_status cls__bin(cls_context *ctx, const cls__buf *pos, int n, const cls_grid
                     cls__bins *b);
 void cls__bins_release(cls_context *ctx, cls__bins *b);
 
+/* ---- the far field (device/farfield.c, kernels/farfield.cl) */
+#define CLS__FAR_MAX_LEVELS 16
+/* Deliberate faults of the grouping, for the tests (cls_context.far_fault):
+ * the cell centre instead of the light's centroid, the coarsest level
+ * dropped, no widening of the lobe by the group's spread. */
+enum { CLS__FAR_FAULT_NONE = 0, CLS__FAR_FAULT_CENTRE = 1, CLS__FAR_FAULT_DROP_LEVEL = 2,
+       CLS__FAR_FAULT_NO_SPREAD = 3 };
+/* The pyramid: `levels` levels over the binning grid (level 0 its cells),
+ * each level's occupied cells in one concatenated coordinate and sum array
+ * (3 float4 a cell), the hashes of levels >= 1 concatenated, and a table of
+ * 8 ints a level (offsets, hash mask, cells, bounds). levels 0: no far field. */
+typedef struct cls__far {
+    int levels, reach;
+    size_t cells, level_cells[CLS__FAR_MAX_LEVELS], bytes;
+    int lv_host[CLS__FAR_MAX_LEVELS * 8];
+    cls__buf coord, hash, lv, agg, count;
+} cls__far;
+/* The near block's half-width in cells for an opening angle theta. */
+int cls__far_reach(double theta);
+/* Levels whose groups cover the cutoff rc beyond a near block of `reach`
+ * cells of `cell` (0 when the near block already does). */
+int cls__far_levels(double rc, double cell, int reach);
+cls_status cls__far_build(cls_context *ctx, const cls__bins *bins, int levels, int reach,
+                          cls__far *f);
+void cls__far_release(cls_context *ctx, cls__far *f);
+/* Sums the pyramid from the light src (cell order) and adds the far groups
+ * into co and lsum, which scatter_pass wrote. Nothing when f->levels is 0. */
+cls_status cls__enqueue_far(cls_context *ctx, const cls__buf *pos, const cls__buf *lr,
+                            const cls__buf *src, const cls__bins *bins, const cls_pass_params *pp,
+                            const cls__buf *table, cls__far *f, cls__buf *co, cls__buf *lsum);
+/* Point-group interactions of the last far gather, over all destinations. */
+cls_status cls__far_interactions(cls_context *ctx, const cls__bins *bins, const cls__far *f,
+                                 double *total);
+
 /* ---- the render grid (device/volume.c) */
 /* The resampled render grid (nodes of spacing h over the points' bounds,
  * with a margin): A = (D, Cd, R), B = (Co), C = (L), all premultiplied by D,

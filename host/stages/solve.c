@@ -15,6 +15,7 @@ typedef struct solve_bufs {
     cls__buf pos, posq, lr, lrq, ci, ciq, cd, c[2], lsum, lacc, pairs, table, zero4, sums;
     cls__volume vol;
     cls__bins bins;
+    cls__far far;
 } solve_bufs;
 
 /* One solve in progress: what was planned, the buffers, and the stats. */
@@ -23,6 +24,8 @@ typedef struct solve_run {
     cls_points *pts;
     const cls_solve_options *o;
     int n, passes, automatic, k_cells;
+    int far_on;               /* the far field is used (orders, not switched off) */
+    double far_theta;
     double tol, rc, dmin, cell, sun[3];
     char cutoff_why[200];
     cls_pass_params pp;
@@ -41,6 +44,7 @@ static void release_all(cls_context *ctx, solve_bufs *b)
         cls__buf_release(ctx, list[i]);
     cls__volume_release(ctx, &b->vol);
     cls__bins_release(ctx, &b->bins);
+    cls__far_release(ctx, &b->far);
 }
 
 /* A device buffer of `bytes` bytes, zeroed. */
@@ -77,6 +81,15 @@ static cls_status plan_passes(solve_run *r)
     r->passes = o->passes == 0 ? (r->automatic ? (o->max_passes ? o->max_passes : 64) : 8)
                 : o->passes == CLS_PASSES_NONE ? 0 : o->passes;
     r->n = (int)r->pts->n;
+    if (o->far_field != 0 && o->far_field != CLS_FAR_FIELD_OFF)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "far_field: %d must be 0 (on) or CLS_FAR_FIELD_OFF (%d)", o->far_field,
+                         CLS_FAR_FIELD_OFF);
+    r->far_theta = o->far_theta == 0.0 ? CLS_DEFAULT_FAR_THETA : o->far_theta;
+    if (!(r->far_theta >= 0.25 && r->far_theta <= 1.0))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "far_theta: %g must lie in [0.25, 1]",
+                         o->far_theta);
+    r->far_on = o->far_field == 0 && o->iteration != CLS_ITER_THESIS;
     return CLS_OK;
 }
 
@@ -170,12 +183,24 @@ static cls_status bin_points(solve_run *r)
     /* and at least 2.5 spacings (about 16 points a full cell): a work-group a
      * cell with one point in it would leave most of its work-items idle */
     r->cell = fmax(r->rc / r->k_cells, 2.5 * r->pts->spacing);
+    /* The far field: cells of 2.5 h (unless cells_per_cutoff is given), exact
+     * pairs in the near block of ceil(1 / theta) cells, groups beyond. */
+    int far_reach = cls__far_reach(r->far_theta), far_levels = 0;
+    if (r->far_on && r->o->cells_per_cutoff == 0)
+        r->cell = 2.5 * r->pts->spacing;
     cls_status s = cls__grid_make(lo, hi, r->cell, &r->g);
     r->pp.reach = (cls_int)ceil(r->rc / r->cell - 1e-6);
     if (r->pp.reach < 1)
         r->pp.reach = 1;
+    if (r->far_on) {
+        far_levels = cls__far_levels(r->rc, r->cell, far_reach);
+        if (far_levels > 0)
+            r->pp.reach = far_reach;
+    }
     if (s == CLS_OK)
         s = cls__bin(ctx, &b->pos, n, &r->g, &b->bins);
+    if (s == CLS_OK)
+        s = cls__far_build(ctx, &b->bins, far_levels, far_reach, &b->far);
     if (s == CLS_OK)
         s = cls__buf_read(ctx, &b->cd, r->pts->cd, (size_t)n * 4);
     if (s == CLS_OK) {
@@ -243,6 +268,9 @@ static cls_status run_passes(solve_run *r)
         cls__buf *dst = orders ? &b->c[(k + 1) & 1] : &b->c[1];
         s = cls__enqueue_scatter(ctx, &b->posq, &b->lrq, src, &b->bins, &r->pp, &b->table, dst,
                                  &b->lsum, &b->pairs);
+        if (s == CLS_OK) /* the grouped sources beyond the near block */
+            s = cls__enqueue_far(ctx, &b->posq, &b->lrq, src, &b->bins, &r->pp, &b->table,
+                                 &b->far, dst, &b->lsum);
         if (s == CLS_OK)
             s = cls__enqueue_update(ctx, &b->ciq, dst, &b->lsum, &b->lrq, &b->lacc, r->n,
                                     r->pp.mode, &b->sums);
@@ -348,6 +376,8 @@ static cls_status download(solve_run *r)
         cls__points_set_phase(pts, &r->o->phase);
         r->st.interactions_per_pass = total_pairs;
     }
+    if (s == CLS_OK && r->passes > 0)
+        s = cls__far_interactions(ctx, &r->b.bins, &r->b.far, &r->st.far_interactions_per_pass);
     r->st.seconds_download = cls__now() - t0;
     free(order);
     free(pairs);
@@ -369,6 +399,15 @@ static void finish_stats(const solve_run *r, cls_solve_stats *out)
     st.sigma_e = r->pp.sigma_e;
     st.seconds_per_pass = st.passes_run ? st.seconds_passes / st.passes_run : 0;
     st.device_bytes = r->ctx->bytes_peak;
+    st.far_field_used = r->b.far.levels > 0;
+    st.far_levels = r->b.far.levels;
+    st.far_theta = r->far_on ? 1.0 / cls__far_reach(r->far_theta) : 0;
+    st.far_device_bytes = r->b.far.bytes;
+    if (st.far_field_used)
+        snprintf(st.cutoff_rule + strlen(st.cutoff_rule),
+                 sizeof st.cutoff_rule - strlen(st.cutoff_rule),
+                 "; far field: exact within %d cells, %d levels of groups beyond",
+                 r->b.far.reach, r->b.far.levels);
     *out = st;
 }
 
