@@ -149,6 +149,8 @@ static const choice k_iteration[] = {
     {"orders", CLS_ITER_ORDERS}, {"thesis", CLS_ITER_THESIS}, {NULL, 0}};
 static const choice k_lsum[] = {
     {"arriving", CLS_LSUM_ARRIVING}, {"printed", CLS_LSUM_PRINTED}, {NULL, 0}};
+static const choice k_far_field[] = {
+    {"on", 0}, {"off", CLS_FAR_FIELD_OFF}, {NULL, 0}};
 static const choice k_method[] = {
     {"points", CLS_METHOD_POINTS}, {"pathtrace", CLS_METHOD_PATHTRACE}, {NULL, 0}};
 
@@ -253,6 +255,16 @@ static const option k_options[] = {
      .off = AT(sopt.cells_per_cutoff), .zero = Z_ZERO, .fields = "cells_per_cutoff",
      .needs = N_SOLVE,
      .help = "binning cells across the cutoff radius, 1..8 (default 2)"},
+    {.flag = "--far-field", .metavar = "on|off", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.far_field), .choices = k_far_field, .fields = "far_field",
+     .needs = N_SOLVE,
+     .help = "orders: exact pairs near each point, grouped sources beyond\n"
+             "(default on); off gathers every pair within the cutoff exactly"},
+    {.flag = "--far-theta", .metavar = "T", .type = V_DOUBLE, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.far_theta), .zero = Z_ZERO, .fields = "far_theta",
+     .needs = N_SOLVE,
+     .help = "largest opening angle of a far group, 0.25..1; the near block\n"
+             "is ceil(1/T) cells each way (default 0.5)"},
     {.flag = "--phase", .metavar = "SPEC", .type = V_PHASE, .cmds = RS, .group = G_SCATTER,
      .set = set_phase, .fields = "phase",
      .help = "mie | hg:G | hg-table:G | draine:D_UM | table:FILE | isotropic\n"

@@ -95,6 +95,11 @@ static void write_solve_stats(FILE *f, const cls_solve_stats *ss)
             ss->sigma_e, ss->interactions_per_pass, ss->passes_run, ss->seconds_upload,
             ss->seconds_direct, ss->seconds_binning, ss->seconds_passes, ss->seconds_per_pass,
             ss->seconds_download, ss->device_bytes);
+    fprintf(f,
+            "  \"far_field\": {\"used\": %s, \"levels\": %d, \"theta\": %.6g, "
+            "\"interactions_per_pass\": %.0f, \"device_bytes\": %zu},\n",
+            ss->far_field_used ? "true" : "false", ss->far_levels, ss->far_theta,
+            ss->far_interactions_per_pass, ss->far_device_bytes);
 }
 
 /* The render's counts and times. */

@@ -40,7 +40,8 @@
  * extent over the mean free path. The exact gather drops a pair beyond
  * r_pair = min(r_c, -ln(eps) / (sigma_e (D_src + D_dst) / 2)); a group
  * straddling r_pair counts the fraction of its light inside, taken as linear
- * over a radial width 2 s_g (a uniform slab of RMS half-width s_g / sqrt 3).
+ * over a radial width 2 s_g (a uniform slab of RMS half-width s_g / sqrt 3),
+ * evaluated at that part's mean distance d - s_g (1 - fraction).
  *
  * Each work-group is a destination cell (as in scatter.cl); the candidate
  * cells of a level are looked up a tile at a time by the group, compacted in
@@ -144,7 +145,7 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
 {
     /* the tile: centroid and D_g; E and W; Lg and R_g; spread s_g */
     __local float4 tp[CLS_WG_SCATTER], te[CLS_WG_SCATTER], tl[CLS_WG_SCATTER];
-    __local float ts[CLS_WG_SCATTER];
+    __local float ts[2 * CLS_WG_SCATTER];
     __local int slot[CLS_WG_SCATTER], nvalid;
     const int c = get_group_id(0);
     const int lid = get_local_id(0);
@@ -164,10 +165,11 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
         const float4 pd = active ? pos[di] : (float4)(0.0f);
         float3 co = (float3)(0.0f), lsum = (float3)(0.0f);
         float lw = 0.0f;
+        const float kd = 0.5f * pp.sigma_e * pd.w;
 
         for (int l = 0; l < levels; ++l) {
-            if (fault == FAR_FAULT_DROP_LEVEL && l == levels - 1)
-                break; /* uniform: the whole group */
+            if (fault == FAR_FAULT_DROP_LEVEL && l == 0)
+                continue; /* uniform: the whole group */
             __global const int *me = lv + FAR_LV * l;
             __global const uint4 *tab = l == 0 ? hash0 : hash + me[1];
             const float s = g.cell * (float)(1 << l);
@@ -199,7 +201,15 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                     b2 = agg[3 * gk + 2];
                 }
                 const float w = lum3(b0.xyz);
-                k = w > 0.0f ? k : -1; /* dark groups send nothing */
+                const float iw = 1.0f / w;
+                const float3 x = b1.xyz * iw;
+                const float sg = sqrt(fmax(b1.w * iw - dot(x, x), 0.0f));
+                const float3 cen = far_centre(g, q, s) + (fault == FAR_FAULT_CENTRE ? 0.0f : x);
+                /* nothing of a group beyond r_c + 2 s_g from the destination cell
+                 * arrives (the ramp below); dark groups send nothing */
+                const float3 gp = fmax(fmax(cen - (dlo + g.cell), dlo - cen), 0.0f);
+                const float rm = rc + 2.0f * sg;
+                k = w > 0.0f && dot(gp, gp) < rm * rm ? k : -1;
                 barrier(CLK_LOCAL_MEM_FENCE);
                 slot[lid] = k;
                 barrier(CLK_LOCAL_MEM_FENCE);
@@ -214,17 +224,16 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                 }
                 barrier(CLK_LOCAL_MEM_FENCE);
                 if (k >= 0) {
-                    const float iw = 1.0f / w;
-                    const float3 pc = far_centre(g, q, s);
-                    const float3 x = b1.xyz * iw;
-                    const float var = fmax(b1.w * iw - dot(x, x), 0.0f);
                     const float3 m = b2.xyz * iw;
-                    const float rg = fmin(length(m), 1.0f);
+                    const float lm = length(m), rg = fmin(lm, 1.0f);
                     const int u = slot[lid];
-                    tp[u] = (float4)(fault == FAR_FAULT_CENTRE ? pc : pc + x, b0.w * iw);
-                    te[u] = (float4)(b0.xyz, w);
-                    tl[u] = (float4)(rg > 0.0f ? m / length(m) : (float3)(0.0f, 0.0f, 1.0f), rg);
-                    ts[u] = fault == FAR_FAULT_NO_SPREAD ? 0.0f : sqrt(var);
+                    /* per group once: centroid, half the extinction of D_g, the
+                     * direction, R_g, acos R_g, the spread, the spread cone's radius */
+                    tp[u] = (float4)(cen, 0.5f * pp.sigma_e * b0.w * iw);
+                    te[u] = (float4)(b0.xyz, acos(rg));
+                    tl[u] = (float4)(lm > 0.0f ? m / lm : (float3)(0.0f, 0.0f, 1.0f), rg);
+                    ts[2 * u] = sg;
+                    ts[2 * u + 1] = fmax(pp.a, fault == FAR_FAULT_NO_SPREAD ? 0.0f : 1.41421356f * sg);
                 }
                 barrier(CLK_LOCAL_MEM_FENCE);
                 const int m = nvalid;
@@ -233,20 +242,24 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                     continue;
                 for (int j = 0; j < m; ++j) {
                     const float4 pg = tp[j], lg = tl[j];
-                    const float sg = ts[j];
+                    const float sg = ts[2 * j];
                     float3 w = pd.xyz - pg.xyz; /* group -> destination */
                     const float d2 = fmax(dot(w, w), pp.a2);
                     const float d = sqrt(d2);
-                    const float kx = 0.5f * pp.sigma_e * (pg.w + pd.w);
-                    const float ad = exp(-kx * d);
+                    const float kx = pg.w + kd;
                     /* the part of the group within the exact gather's cutoff */
                     const float rp = fmin(rc, lneps / fmax(kx, 1e-30f));
                     const float inside = clamp(0.5f + (rp - d) / fmax(2.0f * sg, 1e-30f), 0.0f, 1.0f);
+                    if (inside <= 0.0f)
+                        continue;
+                    /* and that part's mean distance, nearer than the centroid */
+                    const float de = fmax(d - sg * (1.0f - inside), pp.a);
+                    const float ad = exp(-kx * de) / (de * de);
                     w /= d;
-                    const float cone = fmax(fmax(pp.a, 1.41421356f * sg) / d, acos(lg.w));
+                    const float cone = fmax(ts[2 * j + 1] / d, te[j].w);
                     const float3 am = phase_eval_cone(table, pp.phase_eval, pp.hg_g, dot(lg.xyz, w), cone);
                     const float3 blend = am * lg.w + (1.0f - lg.w);
-                    const float3 add = (ad * inside / d2) * blend * te[j].xyz;
+                    const float3 add = (ad * inside) * blend * te[j].xyz;
                     co += add;
                     const float wl = lum3(add);
                     lsum += wl * (pp.lsum_form == CLS_LSUMF_PRINTED ? lg.xyz : w);

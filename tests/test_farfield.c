@@ -5,18 +5,24 @@
  * |Co_i^exact|^2) over the points (rgb), which weighs every point by its
  * light, and the same restricted to the brighter half of the points.
  *
- * The bound, FAR_BOUND = 2 % at theta = 1/2 (and theta^2 scaling below it):
- * a group replaced by its light-weighted centroid has no first-order error,
- * so a group of extent s at distance d errs by about (s / d)^2 / 12 times the
- * transfer's relative second derivative, (2 + k d)^2 + 2 for exp(-k d) / d^2,
- * where k d <= -ln(eps) = 3 (the cutoff): about 2.1 theta^2 for the worst
- * (nearest) groups, 0.5 at theta = 1/2. The near block gathers the pairs
- * closer than R cells exactly, and the far groups carry the part of the light
- * beyond it: at the default spacing about a third, and the errors of the
- * groups (the farthest side of one cancelling the nearest of the next) add
- * as a random sum, not in line. Measured: 0.5-1 % on the built-in cloud; the
- * bound leaves twice that. A wrong grouping (the cell centre for the
- * centroid, or one level dropped) must exceed it. */
+ * The bounds at theta = 1/2, with theta^2 scaling below it:
+ *  - isotropic phase, first order: FAR_BOUND_ISO = 0.1 %. A group replaced by
+ *    its light-weighted centroid has no first-order error; a group of extent
+ *    s at distance d errs by about (s / d)^2 / 12 times the relative second
+ *    derivative of exp(-k d) / d^2, (2 + k d)^2 + 2 with k d <= -ln(eps) = 3:
+ *    at most 2.25 theta^2 = 56 % for the nearest groups, a few % on average
+ *    over the groups (most are further than one cell in R). The far groups
+ *    carry what the near block leaves, 0.7 % of Co at spacing 1/32 (measured
+ *    by dropping them), so the expected error is a few % of 0.7 %, and the
+ *    bound allows 14 %. Measured 0.045 %; the cell centre for the centroid
+ *    (first order in the offset) 0.17 %, one level dropped 0.73 %: both fail.
+ *  - the default (Mie) phase: FAR_BOUND = 1.5 %. The forward lobe is narrower
+ *    than a group seen from its destination (a / d against s / d): the exact
+ *    sum samples the peak at each source, the group averages it over its
+ *    angular spread (the cone widened by sqrt 2 s_g / d), which is right on
+ *    average and not per point. Measured 0.5 % (first order, 1/32) to 0.9 %
+ *    (four passes, 1/48); without the widening 1.8 %.
+ */
 #include "testutil.h"
 
 #include "core/cl.h"
@@ -26,7 +32,8 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define FAR_BOUND 0.02
+#define FAR_BOUND 0.015
+#define FAR_BOUND_ISO 0.001
 
 typedef struct solved {
     size_t n;
@@ -153,15 +160,17 @@ static void compare(double spacing_rel, int passes, double theta, int isotropic,
 static void test_far_matches_exact_cloud(void **state)
 {
     (void)state;
+    compare(1.0 / 32, 1, 0.5, 1, FAR_BOUND_ISO);
     compare(1.0 / 32, 1, 0.5, 0, FAR_BOUND);
     compare(1.0 / 32, 8, 0.5, 0, FAR_BOUND);
 }
 
-/* theta = 1/3: the bound shrinks as theta^2 (2 % x (2/3)^2). */
+/* theta = 1/3 on the denser cloud (at 1/32 its near block reaches r_c): the
+ * bound shrinks as theta^2. */
 static void test_far_matches_exact_theta_third(void **state)
 {
     (void)state;
-    compare(1.0 / 32, 8, 1.0 / 3, 0, FAR_BOUND * 4.0 / 9.0);
+    compare(1.0 / 48, 1, 1.0 / 3, 1, FAR_BOUND_ISO * 4.0 / 9.0);
 }
 
 /* A denser cloud: more levels of groups. */
@@ -171,20 +180,21 @@ static void test_far_matches_exact_dense(void **state)
     compare(1.0 / 48, 4, 0.5, 0, FAR_BOUND);
 }
 
-/* A wrong grouping must exceed the bound. */
+/* A wrong grouping must exceed the bound (isotropic, first order: the
+ * grouping's own error, no phase lobe). */
 static void check_fault(int fault, const char *what)
 {
     cls_points *pts = cloud_points(1.0 / 32);
     solved ex, fa, bad;
-    solve(pts, 8, 0, 0, 0, 0, &ex);
-    solve(pts, 8, 1, 0.5, 0, 0, &fa);
-    solve(pts, 8, 1, 0.5, fault, 0, &bad);
+    solve(pts, 1, 0, 0, 0, 1, &ex);
+    solve(pts, 1, 1, 0.5, 0, 1, &fa);
+    solve(pts, 1, 1, 0.5, fault, 1, &bad);
     double r = rel_rms(&fa, &ex, NULL), rb = rel_rms(&bad, &ex, NULL);
-    print_message("%s: rel RMS of Co %.4f (right grouping %.4f, bound %.4f)\n", what, rb, r,
-                  FAR_BOUND);
-    if (!(rb > FAR_BOUND))
-        fail_msg("%s: rel RMS %.4f stays within the bound %.4f: the test cannot tell it",
-                 what, rb, FAR_BOUND);
+    print_message("%s: rel RMS of Co %.5f (right grouping %.5f, bound %.5f)\n", what, rb, r,
+                  FAR_BOUND_ISO);
+    if (!(r <= FAR_BOUND_ISO) || !(rb > FAR_BOUND_ISO))
+        fail_msg("%s: rel RMS %.5f (right %.5f) does not exceed the bound %.5f", what, rb, r,
+                 FAR_BOUND_ISO);
     solved_free(&ex);
     solved_free(&fa);
     solved_free(&bad);
@@ -200,7 +210,7 @@ static void test_far_fault_centre_detected(void **state)
 static void test_far_fault_level_detected(void **state)
 {
     (void)state;
-    check_fault(CLS__FAR_FAULT_DROP_LEVEL, "coarsest level dropped");
+    check_fault(CLS__FAR_FAULT_DROP_LEVEL, "finest far level dropped");
 }
 
 /* Energy with the far field: no order intercepts more than the order before

@@ -515,6 +515,107 @@ static void phase_cost_report(cls_context *ctx, const cls_scene *scene, int rel_
     cls_points_destroy(pts);
 }
 
+/* ------------------------------------------------ far field: scaling in N */
+
+/* Seconds per pass against the number of points on the built-in cloud: the
+ * spacing set so that N is about 10k, 30k, 100k, 300k, 1M (up to max_n),
+ * each solved with `passes` passes (median of `repeats` solves of seconds per
+ * pass), far field on; the exact gather beside it while N <= exact_max. The
+ * exponent is the least-squares slope of log s/pass against log N. */
+static void scaling_report(cls_context *ctx, const cls_scene *cloud, int repeats, double max_n,
+                           double exact_max, int passes)
+{
+    const double targets[] = {1e4, 3e4, 1e5, 3e5, 1e6};
+    printf("\nFar field scaling (built-in cloud, %d pass%s a solve, median of %d; exact gather "
+           "while N <= %.0f):\n", passes, passes > 1 ? "es" : "", repeats, exact_max);
+    printf("%8s %9s %10s %10s %10s %7s %9s %10s %10s %10s\n", "points", "h", "s/pass", "near/pt",
+           "far/pt", "levels", "pyr B/pt", "dev B/pt", "exact s", "exact/pt");
+    {
+        /* warm_up's cloud needs no far field: compile its kernels here */
+        progress("scaling: warm-up of the far field's kernels");
+        cls_points_options popt = {0};
+        popt.spacing_rel = 1.0 / 32;
+        cls_points *pts = NULL;
+        check(cls_points_create(cloud, &popt, &pts), "cls_points_create (warm-up)");
+        cls_solve_options so = {0};
+        so.passes = 1;
+        cls_solve_stats st;
+        check(cls_solve(ctx, pts, &so, &st), "cls_solve (warm-up)");
+        if (!st.far_field_used)
+            die("scaling: the warm-up solve did not use the far field");
+        cls_points_destroy(pts);
+    }
+    double lx[5], ly[5];
+    int m = 0;
+    double *tv = xmalloc(sizeof(double) * (size_t)repeats);
+    for (int t = 0; t < 5 && targets[t] <= max_n * 1.0001; ++t) {
+        /* N ~ 4950 (den / 32)^3 on this cloud; corrected once by the count seen */
+        double den = 32.0 * cbrt(targets[t] / 4950.0);
+        cls_points *pts = NULL;
+        for (int it = 0; it < 2; ++it) {
+            cls_points_options popt = {0};
+            popt.spacing_rel = 1.0 / den;
+            cls_points_destroy(pts);
+            pts = NULL;
+            progress("scaling: points at spacing 1/%.1f", den);
+            check(cls_points_create(cloud, &popt, &pts), "cls_points_create (scaling)");
+            den *= cbrt(targets[t] / (double)cls_points_count(pts));
+        }
+        const double n = (double)cls_points_count(pts);
+        cls_solve_stats st = {0}, ex = {0};
+        for (int r = 0; r < repeats; ++r) {
+            progress("scaling: %.0f points, far field, solve %d/%d", n, r + 1, repeats);
+            cls_solve_options so = {0};
+            so.passes = passes;
+            check(cls_solve(ctx, pts, &so, &st), "cls_solve (far field)");
+            tv[r] = st.seconds_per_pass;
+        }
+        double sp = median(tv, repeats), se = 0;
+        if (n <= exact_max) {
+            for (int r = 0; r < repeats; ++r) {
+                progress("scaling: %.0f points, exact gather, solve %d/%d", n, r + 1, repeats);
+                cls_solve_options so = {0};
+                so.passes = passes;
+                so.far_field = CLS_FAR_FIELD_OFF;
+                check(cls_solve(ctx, pts, &so, &ex), "cls_solve (exact)");
+                tv[r] = ex.seconds_per_pass;
+            }
+            se = median(tv, repeats);
+        }
+        char es[16] = "-", ep[16] = "-";
+        if (se > 0) {
+            snprintf(es, sizeof es, "%.3f", se);
+            snprintf(ep, sizeof ep, "%.0f", ex.interactions_per_pass / n);
+        }
+        printf("%8.0f %9.5f %10.3f %10.0f %10.0f %7d %9.1f %10.1f %10s %10s\n", n,
+               cls_points_spacing(pts), sp, st.interactions_per_pass / n,
+               st.far_interactions_per_pass / n, st.far_levels,
+               (double)st.far_device_bytes / n, (double)st.device_bytes / n, es, ep);
+        fflush(stdout);
+        lx[m] = log(n);
+        ly[m] = log(sp);
+        ++m;
+        cls_points_destroy(pts);
+    }
+    free(tv);
+    if (m >= 2) {
+        double mx = 0, my = 0, sxx = 0, sxy = 0;
+        for (int i = 0; i < m; ++i) {
+            mx += lx[i] / m;
+            my += ly[i] / m;
+        }
+        for (int i = 0; i < m; ++i) {
+            sxx += (lx[i] - mx) * (lx[i] - mx);
+            sxy += (lx[i] - mx) * (ly[i] - my);
+        }
+        printf("seconds per pass grow as N^%.3f (least squares over %d sizes, %.0f to %.0f "
+               "points; target <= 1.2)\n", sxy / sxx, m, exp(lx[0]), exp(lx[m - 1]));
+    }
+    printf("near/pt: exact pairs a point in the near block; far/pt: groups a point gathers; "
+           "pyr B/pt: device bytes of the far field's pyramid and lookups a point; dev B/pt: "
+           "peak device bytes of the whole solve a point\n");
+}
+
 /* ------------------------------------------------------------------ main */
 
 /* The Lorenz-Mie table: the solver's time for the default table, the memory
@@ -613,7 +714,12 @@ static const char *const usage_text =
     "  --phase-g G    the HG g of that comparison (default 0.85)\n"
     "  --cloop-budget S  time the O(n^2) C loop on every k-th destination when all of\n"
     "                 them would take longer than S seconds (default 45)\n"
-    "  --pathtrace-only  only the path tracer's paths/s and events/s\n";
+    "  --pathtrace-only  only the path tracer's paths/s and events/s\n"
+    "  --scaling      only the far field's seconds per pass against N (10k to 1M points\n"
+    "                 of the built-in cloud) with its fitted exponent\n"
+    "  --scaling-max N    largest point count of --scaling (default 1000000)\n"
+    "  --scaling-exact N  also time the exact gather up to N points (default 30000)\n"
+    "  --scaling-passes P passes a solve in --scaling (default 2)\n";
 
 static int parse_int(const char *s, const char *opt, int lo)
 {
@@ -630,7 +736,8 @@ static int parse_int(const char *s, const char *opt, int lo)
 int main(int argc, char **argv)
 {
     const char *bunny = NULL;
-    int repeats = 3, quick = 0, pt_only = 0, phase_only = 0;
+    int repeats = 3, quick = 0, pt_only = 0, phase_only = 0, scaling = 0, scaling_passes = 2;
+    double scaling_max = 1e6, scaling_exact = 3e4;
     double phase_g = 0.85;
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int threads = ncpu > 0 ? (int)ncpu : 1;
@@ -668,6 +775,14 @@ int main(int argc, char **argv)
                         v ? v : "nothing", usage_text);
                 return 2;
             }
+        } else if (!strcmp(a, "--scaling")) {
+            scaling = 1;
+        } else if (!strcmp(a, "--scaling-max")) {
+            scaling_max = parse_int(++i < argc ? argv[i] : NULL, a, 10000);
+        } else if (!strcmp(a, "--scaling-exact")) {
+            scaling_exact = parse_int(++i < argc ? argv[i] : NULL, a, 0);
+        } else if (!strcmp(a, "--scaling-passes")) {
+            scaling_passes = parse_int(++i < argc ? argv[i] : NULL, a, 1);
         } else if (!strcmp(a, "--quick")) {
             quick = 1;
         } else if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
@@ -709,6 +824,16 @@ int main(int argc, char **argv)
         return 0;
     }
     warm_up(ctx);
+    if (scaling) {
+        printf("clscatter benchmark: device %s (%s)\n", cls_context_device_name(ctx),
+               cls_context_platform_name(ctx));
+        scaling_report(ctx, cloud, repeats, scaling_max, scaling_exact, scaling_passes);
+        fflush(stdout);
+        cls_context_destroy(ctx);
+        cls_scene_destroy(model);
+        cls_scene_destroy(cloud);
+        return 0;
+    }
 
     if (phase_only) {
         printf("clscatter benchmark: device %s (%s)\n", cls_context_device_name(ctx),

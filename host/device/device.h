@@ -40,7 +40,7 @@ void cls__bins_release(cls_context *ctx, cls__bins *b);
 /* ---- the far field (device/farfield.c, kernels/farfield.cl) */
 #define CLS__FAR_MAX_LEVELS 16
 /* Deliberate faults of the grouping, for the tests (cls_context.far_fault):
- * the cell centre instead of the light's centroid, the coarsest level
+ * the cell centre instead of the light's centroid, the finest level
  * dropped, no widening of the lobe by the group's spread. */
 enum { CLS__FAR_FAULT_NONE = 0, CLS__FAR_FAULT_CENTRE = 1, CLS__FAR_FAULT_DROP_LEVEL = 2,
        CLS__FAR_FAULT_NO_SPREAD = 3 };

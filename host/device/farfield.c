@@ -28,12 +28,13 @@ int cls__far_reach(double theta)
 int cls__far_levels(double rc, double cell, int reach)
 {
     /* Level l's list reaches R c0 2^l beyond the destination's ancestor cell,
-     * its groups a half cell of their own further (the partial group at the
-     * cutoff); levels 0..L-1 cover r_c once c0 2^(L-1) (2R - 1) >= r_c. */
+     * and a group's light reaches s_g beyond r_c (the ramp at the cutoff,
+     * farfield.cl; s_g = half a cell for a full one): levels 0..L-1 cover
+     * r_c once c0 2^(L-1) (2R - 1/2) >= r_c. */
     if (reach * cell >= rc)
         return 0;
     int l = 1;
-    while (l < CLS__FAR_MAX_LEVELS && cell * ldexp(1.0, l - 1) * (2 * reach - 1) < rc)
+    while (l < CLS__FAR_MAX_LEVELS && cell * ldexp(1.0, l - 1) * (2 * reach - 0.5) < rc)
         ++l;
     return l;
 }

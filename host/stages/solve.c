@@ -406,8 +406,8 @@ static void finish_stats(const solve_run *r, cls_solve_stats *out)
     if (st.far_field_used)
         snprintf(st.cutoff_rule + strlen(st.cutoff_rule),
                  sizeof st.cutoff_rule - strlen(st.cutoff_rule),
-                 "; far field: exact within %d cells, %d levels of groups beyond",
-                 r->b.far.reach, r->b.far.levels);
+                 "; far field: cell %s, exact within %d cells, %d levels of groups beyond",
+                 r->o->cells_per_cutoff ? "as above" : "2.5 h", r->b.far.reach, r->b.far.levels);
     *out = st;
 }
 
