@@ -20,8 +20,9 @@
  *    than a group seen from its destination (a / d against s / d): the exact
  *    sum samples the peak at each source, the group averages it over its
  *    angular spread (the cone widened by sqrt 2 s_g / d), which is right on
- *    average and not per point. Measured 0.5 % (first order, 1/32) to 0.9 %
- *    (four passes, 1/48); without the widening 1.8 %.
+ *    average and not per point. Measured 0.36 % (eight passes, 1/32) to
+ *    0.48 % (first order, 1/32) and 0.60 % (four passes, 1/48); without the
+ *    widening 1.3 %.
  */
 #include "testutil.h"
 
