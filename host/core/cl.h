@@ -21,6 +21,9 @@
     X(BIN_CELL_KEYS, bin_cell_keys)   /* binning.cl   */                \
     X(PERMUTE4, permute4)             /* binning.cl   */                \
     X(SCATTER_PASS, scatter_pass)     /* scatter.cl   */                \
+    X(FAR_LEAF, far_leaf)             /* farfield.cl  */                \
+    X(FAR_UP, far_up)                 /* farfield.cl  */                \
+    X(FAR_GATHER, far_gather)         /* farfield.cl  */                \
     X(PASS_UPDATE, pass_update)       /* update.cl    */                \
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
     X(MARCH, march)                   /* march.cl     */                \
@@ -53,6 +56,9 @@ struct cls_context {
     char phase_note[1400];           /* where it came from (cache or computed, why) */
     /* The cache folder (core/cache.h), chosen at creation; "" = none. */
     char cache_dir[1024];
+    /* Tests only: a deliberate fault in the far field's grouping
+     * (CLS__FAR_FAULT_*, device/device.h), 0 = none. */
+    int far_fault;
 };
 
 /* Records a failed OpenCL call (raw code kept in ctx) and returns CLS_ERROR_OPENCL
