@@ -330,6 +330,11 @@ static const option k_options[] = {
      .off = AT(ropt.albedo), .zero = Z_ZERO, .fields = "albedo",
      .needs = N_PATHTRACE,
      .help = "pathtrace: single-scattering albedo in (0, 1] (default 1)"},
+    {.flag = "--max-depth", .metavar = "N", .type = V_INT, .cmds = CLI_RENDER, .group = G_RENDER,
+     .off = AT(ropt.max_depth), .fields = "max_depth",
+     .needs = N_PATHTRACE,
+     .help = "pathtrace: at most N scatterings a path (1: single scattering;\n"
+             "default 0: unlimited)"},
     {.flag = "--export-density", .metavar = "FILE", .type = V_STR, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(export_density), .fields = "export_density",
      .help = "also write the density grid the renderer samples: raw\n"

@@ -30,8 +30,8 @@ static void write_model_stats(FILE *f, const cls_points *pts, const cls_scene *s
     if (pts && cls_points_get_stats(pts, &ps) == CLS_OK) {
         fputs("  \"spacing_rule\": ", f);
         json_str(f, ps.rule);
-        fprintf(f, ",\n  \"quality\": %.6g,\n  \"planned_points\": %.0f,\n  \"meshes\": [", ps.quality,
-                ps.planned_points);
+        fprintf(f, ",\n  \"quality\": %.6g,\n  \"planned_points\": %.0f,\n  \"plan_sigma_e\": %.9g,"
+                   "\n  \"meshes\": [", ps.quality, ps.planned_points, ps.sigma_e);
         for (size_t i = 0; i < ps.meshes; ++i) {
             cls_points_mesh_stats m;
             if (cls_points_get_mesh_stats(pts, i, &m) != CLS_OK)
@@ -105,10 +105,10 @@ static void write_render_stats(FILE *f, const cls_render_stats *rs)
             "\"seconds_resample\": %.6f, \"seconds_march\": %.6f, \"seconds_download\": %.6f, "
             "\"device_bytes\": %zu, \"bricks_occupied\": %zu, \"bricks_total\": %.0f, "
             "\"rays_marched\": %zu, \"steps_per_pixel\": %.3f, \"paths\": %.0f, "
-            "\"scatter_events\": %.0f},\n",
+            "\"scatter_events\": %.0f, \"sigma_e\": %.9g},\n",
             rs->width, rs->height, rs->grid_cells, rs->seconds_resample, rs->seconds_march,
             rs->seconds_download, rs->device_bytes, rs->bricks_occupied, rs->bricks_total,
-            rs->rays_marched, rs->steps_per_pixel, rs->paths, rs->scatter_events);
+            rs->rays_marched, rs->steps_per_pixel, rs->paths, rs->scatter_events, rs->sigma_e);
 }
 
 /* Writes the stats JSON to path (a staged name: cli/outputs.c renames it). */

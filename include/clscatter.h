@@ -459,12 +459,14 @@ enum {
 /* Render methods. POINTS ray-marches the solved points (§5). PATHTRACE is the
  * reference: a Monte Carlo path tracer (delta tracking, next-event estimation
  * of the sun with ratio tracking, phase sampling, Russian roulette, unlimited
- * depth) through exactly the density field the march samples (the points
+ * depth unless max_depth says otherwise) through exactly the density field the march samples (the points
  * resampled to the node grid, sigma = sigma_e D), with the same camera rays,
  * sun, sky and channels. Its DIRECT layer is the sun after one scattering,
  * MIE the sun after two or more, ISO is 0, AMBIENT the sky after one or more,
  * RGB their sum and A the fraction of primary rays that scatter (1 - T). It
- * needs no solve. */
+ * needs no solve. Against POINTS: DIRECT is the same quantity (one scattering
+ * of the sun), MIE is what POINTS splits into MIE + ISO, and AMBIENT matches
+ * POINTS' sky * (1 - T) only at unlimited depth and albedo 1. */
 enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
 
 /* The most samples a ray may take across the cloud's grid (cls_render_options.step). */
@@ -473,6 +475,8 @@ enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
  * unit sun reaches 1e20 in `thesis` (CLS_LIGHT_MAX), phase values 1e5, and
  * their product with the sun must stay inside float range (3.4e38). */
 #define CLS_MAX_RADIANCE 1e12
+/* The largest cls_render_options.max_depth (the path tracer's safety bound). */
+#define CLS_PT_MAX_DEPTH 100000
 /* The most scattering passes a solve may be asked for (cls_solve_options.passes). */
 #define CLS_MAX_PASSES 100000
 
@@ -505,6 +509,9 @@ typedef struct cls_render_options {
     int spp_offset;           /* index of the first sample, >= 0                       */
     uint32_t seed;            /* random sequence                                      */
     double albedo;            /* single-scattering albedo in (0, 1]; 0 = 1            */
+    int max_depth;            /* PATHTRACE: at most this many scatterings a path (sun and
+                                 sky light scattered more often is left out; 1 = single
+                                 scattering only), 0..CLS_PT_MAX_DEPTH; 0 = unlimited  */
     /* PATHTRACE and cls_export_density on points that were never solved: the
      * medium's sigma_e (sigma_e / sigma_e_rel), sun direction and phase
      * function (when `phase` above is the default) come from these solve
@@ -530,6 +537,7 @@ typedef struct cls_render_stats {
                                  space and rays that miss the cloud cost next to nothing */
     double paths;             /* PATHTRACE: paths traced (pixels x spp)               */
     double scatter_events;    /* PATHTRACE: real collisions of all paths             */
+    double sigma_e;           /* the medium's extinction at D = 1 the image was made with */
 } cls_render_stats;
 
 cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,

@@ -20,8 +20,10 @@
  *    channel mean of the level-0 table, each channel weighted by
  *    p_c / pdf (exact for the table's own values, so unbiased);
  *  - unlimited depth: from the 4th event on, Russian roulette with survival
- *    min(1, max channel weight); a path alive after max_events events is
- *    dropped (a safety bound for the watchdog, never reached by a cloud that
+ *    min(1, max channel weight); a path is cut at its max_events-th event:
+ *    it still gathers the sky if it leaves the box, but a further collision
+ *    ends it (the host's max_depth, light scattered at most that often; by
+ *    default a safety bound for the watchdog, never reached by a cloud that
  *    a grid of this size can hold at albedo < 1 or in practice at albedo 1);
  *  - a path that leaves the box after >= 1 collision gathers the uniform sky.
  * Channels: DIRECT = first-collision sun, MIE = sun after >= 2 collisions,
@@ -256,12 +258,12 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
                     break;
                 w /= q;
             }
-            if (depth >= pp.max_events)
-                break;
             if (!pt_track(g, bricks, dens, pp, mp.sigma_e, x, d, grid_clip(g, x, d).y, &r, &tc)) {
                 ambient += w * sky;
                 break;
             }
+            if (depth >= pp.max_events)
+                break; /* the next scattering would exceed the depth */
             x += d * tc;
         }
     }

@@ -52,3 +52,15 @@ if(NOT CLS_FUZZ)
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_consumer.cmake)
   set_tests_properties(consumer PROPERTIES TIMEOUT 900)  # as the others: ASan, loaded CI
 endif()
+
+# The trade's scoring functions (tools/trade.py --self-test) on synthetic images:
+# only where the system python has numpy (tools/trade.sh installs it).
+find_program(CLS_PYTHON3 NAMES python3 HINTS /usr/bin)
+if(CLS_PYTHON3)
+  execute_process(COMMAND ${CLS_PYTHON3} -c "import numpy" RESULT_VARIABLE cls_numpy_rc
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(cls_numpy_rc EQUAL 0)
+    add_test(NAME trade_selftest
+             COMMAND ${CLS_PYTHON3} ${CMAKE_SOURCE_DIR}/tools/trade.py --self-test)
+  endif()
+endif()

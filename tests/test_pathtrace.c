@@ -608,6 +608,13 @@ static void test_bad_pathtrace_options_name_the_option(void **state)
     tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
                   "albedo:");
     ro.albedo = 0;
+    ro.max_depth = -1;
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+                  "max_depth:");
+    ro.max_depth = CLS_PT_MAX_DEPTH + 1;
+    tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
+                  "max_depth:");
+    ro.max_depth = 0;
     ro.method = 7;
     tu_expect_status(cls_render(tu_context(), pts, &ro, &img, NULL), CLS_ERROR_INVALID_ARGUMENT,
                   "method:");
@@ -622,6 +629,147 @@ static void test_bad_pathtrace_options_name_the_option(void **state)
     tu_expect_status(cls_export_density(tu_context(), pts, &ro, tu_tmp("no/such/dir/d.raw")),
                   CLS_ERROR_IO, "no/such/dir/d.raw");
     cls_points_destroy(pts);
+}
+
+/* max_depth cuts paths after that many scatterings. The random numbers a
+ * path draws up to its cut are the unlimited path's, so DIRECT (one
+ * scattering) and A are the same bits at every depth; at depth 1 MIE is 0;
+ * at depth 2 every pixel's MIE and AMBIENT lie between depth 1's and the
+ * unlimited ones (light scattered a third time and more is left out, and
+ * a sum of non-negative terms only grows in float too) and strictly below
+ * the unlimited image's in sum (at optical thickness 12 most of the light
+ * is scattered more than twice). */
+static void test_max_depth(void **state)
+{
+    (void)state;
+    cls_points *pts = box_points(16, 16, 16, 0.08, lumpy);
+    cls_solve_options med = {0};
+    med.sigma_e = 12;
+    med.phase.kind = CLS_PHASE_HG;
+    med.phase.g = 0.6;
+    cls_render_options ro = {0};
+    ro.width = W;
+    ro.height = H;
+    front_camera(&ro, 3.5, 30);
+    ro.method = CLS_METHOD_PATHTRACE;
+    ro.medium = &med;
+    ro.seed = 5;
+    ro.spp = 8;
+    ro.sky[0] = 0.2; ro.sky[1] = 0.3; ro.sky[2] = 0.5;
+    cls_image *img[3];
+    const int depth[3] = {0, 1, 2};
+    for (int k = 0; k < 3; ++k) {
+        ro.max_depth = depth[k];
+        img[k] = render(pts, &ro);
+    }
+    const float *pu = cls_image_pixels_const(img[0]), *p1 = cls_image_pixels_const(img[1]),
+                *p2 = cls_image_pixels_const(img[2]);
+    double mie[3] = {0, 0, 0}, amb[3] = {0, 0, 0};
+    for (int i = 0; i < NPIX; ++i) {
+        const size_t o = (size_t)i * CLS_CHANNELS;
+        assert_true(p1[o + CLS_CH_A] == pu[o + CLS_CH_A] && p2[o + CLS_CH_A] == pu[o + CLS_CH_A]);
+        for (int c = 0; c < 3; ++c) {
+            float du = pu[o + CLS_CH_DIRECT_R + c];
+            if (!(p1[o + CLS_CH_DIRECT_R + c] == du && p2[o + CLS_CH_DIRECT_R + c] == du))
+                fail_msg("pixel %d: direct %g (depth 1), %g (depth 2), %g (unlimited)", i,
+                         p1[o + CLS_CH_DIRECT_R + c], p2[o + CLS_CH_DIRECT_R + c], du);
+            assert_true(p1[o + CLS_CH_MIE_R + c] == 0.0f);
+            const int lay[2] = {CLS_CH_MIE_R + c, CLS_CH_AMBIENT_R + c};
+            for (int l = 0; l < 2; ++l)
+                if (!(p1[o + lay[l]] <= p2[o + lay[l]] && p2[o + lay[l]] <= pu[o + lay[l]]))
+                    fail_msg("pixel %d channel %d: %g (depth 1), %g (depth 2), %g (unlimited)",
+                             i, lay[l], p1[o + lay[l]], p2[o + lay[l]], pu[o + lay[l]]);
+            const float *pk[3] = {pu, p1, p2};
+            for (int k = 0; k < 3; ++k) {
+                mie[k] += pk[k][o + CLS_CH_MIE_R + c];
+                amb[k] += pk[k][o + CLS_CH_AMBIENT_R + c];
+            }
+        }
+    }
+    print_message("max_depth: MIE sums %.4g (2), %.4g (unlimited); sky %.4g (1), %.4g (2), %.4g "
+                  "(unlimited)\n", mie[2], mie[0], amb[1], amb[2], amb[0]);
+    assert_true(amb[1] > 0 && mie[2] > 0);
+    assert_true(mie[2] < 0.9 * mie[0] && amb[2] < amb[0]);
+    for (int k = 0; k < 3; ++k)
+        cls_image_destroy(img[k]);
+    cls_points_destroy(pts);
+}
+
+/* One extinction for the cloud: --sigma-e 12r (and the default, 12 across)
+ * is relative to the scene's extent, which the user sees, in the spacing
+ * plan, the solve and the path tracer alike, and after a PLY round trip;
+ * the lattice's own extent (2.6 % smaller on the default cloud, and
+ * changing with the spacing) must not stand in for it. */
+static void test_one_extinction(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    double lo[3], hi[3], extent = 0;
+    cls_scene_bounds(sc, lo, hi);
+    for (int c = 0; c < 3; ++c)
+        extent = fmax(extent, hi[c] - lo[c]);
+    const double rel[2] = {12, 0}; /* 0: the default optical thickness, 12 */
+    for (int k = 0; k < 2; ++k) {
+        cls_points_options po = {0};
+        po.spacing_rel = 1.0 / 16;
+        po.sigma_e_rel = rel[k];
+        cls_points *pts;
+        tu_assert_ok(cls_points_create(sc, &po, &pts));
+        const double want = 12.0 / extent;
+        /* the lattice spans less than the scene: the test tells them apart */
+        cls_points_view v;
+        cls_points_get_view(pts, &v);
+        double plo[3] = {INFINITY, INFINITY, INFINITY}, phi[3] = {-INFINITY, -INFINITY, -INFINITY};
+        double span = 0;
+        for (size_t i = 0; i < v.n; ++i)
+            for (int c = 0; c < 3; ++c) {
+                plo[c] = fmin(plo[c], v.p[3 * i + c]);
+                phi[c] = fmax(phi[c], v.p[3 * i + c]);
+            }
+        for (int c = 0; c < 3; ++c)
+            span = fmax(span, phi[c] - plo[c]);
+        assert_true(span < 0.99 * extent);
+        cls_points_stats ps;
+        tu_assert_ok(cls_points_get_stats(pts, &ps));
+        cls_solve_options so = {0};
+        so.sigma_e_rel = rel[k];
+        so.passes = CLS_PASSES_NONE;
+        cls_render_options ro = {0};
+        ro.width = 8;
+        ro.height = 6;
+        ro.method = CLS_METHOD_PATHTRACE;
+        ro.medium = &so;
+        ro.spp = 1;
+        cls_image *img;
+        cls_render_stats rs;
+        tu_assert_ok(cls_render(tu_context(), pts, &ro, &img, &rs)); /* unsolved */
+        cls_image_destroy(img);
+        cls_solve_stats ss, sb;
+        tu_assert_ok(cls_solve(tu_context(), pts, &so, &ss));
+        cls_render_stats rsolved;
+        tu_assert_ok(cls_render(tu_context(), pts, &ro, &img, &rsolved));
+        cls_image_destroy(img);
+        /* a saved copy solved again keeps the scene's extent */
+        const char *ply = tu_tmp("extent.ply");
+        tu_assert_ok(cls_points_write_ply(pts, ply));
+        cls_points *back;
+        tu_assert_ok(cls_points_read_ply(ply, &back));
+        tu_assert_ok(cls_solve(tu_context(), back, &so, &sb));
+        print_message("sigma_e_rel %g: want %.7g; plan %.7g, solve %.7g (from PLY %.7g), path "
+                      "tracer %.7g (solved %.7g); lattice span %.4g, scene %.4g\n",
+                      rel[k], want, ps.sigma_e, ss.sigma_e, sb.sigma_e, rs.sigma_e,
+                      rsolved.sigma_e, span, extent);
+        const double got[5] = {ps.sigma_e, ss.sigma_e, sb.sigma_e, rs.sigma_e, rsolved.sigma_e};
+        for (int j = 0; j < 5; ++j)
+            if (!tu_near(got[j], want, 0, 1e-6)) /* the solve keeps a float */
+                fail_msg("sigma_e_rel %g: value %d is %.9g, not 12 / extent %.9g", rel[k], j,
+                         got[j], want);
+        cls_points_destroy(back);
+        cls_points_destroy(pts);
+    }
+    cls_scene_destroy(sc);
 }
 
 static int run_cli(const char *args, const char *log)
@@ -658,6 +806,9 @@ static void test_cli_pathtrace(void **state)
     expect_cli_error("--method pathtrace --albedo 2", "--albedo");
     expect_cli_error("--method pathtrace --albedo 0", "--albedo");
     expect_cli_error("--method pathtrace --pt-seed -1", "--pt-seed");
+    expect_cli_error("--method pathtrace --max-depth -1", "--max-depth");
+    expect_cli_error("--method pathtrace --max-depth 1.5", "--max-depth");
+    expect_cli_error("--max-depth 1", "--max-depth");
     expect_cli_error("--export-density", "--export-density");
 
     /* a render that skips the solve, and the export beside it */
@@ -673,7 +824,7 @@ static void test_cli_pathtrace(void **state)
     remove(json);
     snprintf(args, sizeof args,
              "render -o '%s' --res 24x18 --spacing 0.1r --method pathtrace --spp 2 --pt-seed 9 "
-             "--albedo 0.9 --export-density '%s' --stats '%s' --quiet",
+             "--albedo 0.9 --max-depth 3 --export-density '%s' --stats '%s' --quiet",
              out, raw, stats);
     assert_int_equal(run_cli(args, log), 0);
     assert_true(tu_file_exists(out));
@@ -697,6 +848,8 @@ int main(void)
         cmocka_unit_test(test_same_medium_as_points),
         cmocka_unit_test(test_deterministic_and_progressive),
         cmocka_unit_test(test_export_round_trip),
+        cmocka_unit_test(test_max_depth),
+        cmocka_unit_test(test_one_extinction),
         cmocka_unit_test(test_bad_pathtrace_options_name_the_option),
         cmocka_unit_test(test_cli_pathtrace),
     };

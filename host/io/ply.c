@@ -92,10 +92,14 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
             "ply\nformat binary_little_endian 1.0\ncomment clscatter 1\n"
             "comment origin %.17g %.17g %.17g\ncomment spacing %.17g\ncomment sigma_e %.17g\n"
             "comment iteration %d\ncomment solved %d\ncomment sun_dir %.17g %.17g %.17g\n"
-            "comment phase %s\ncomment values are per unit white sun\nelement vertex %zu\n",
+            "comment phase %s\ncomment values are per unit white sun\n",
             pts->origin[0], pts->origin[1], pts->origin[2], pts->spacing, pts->sigma_e,
             pts->iteration, pts->solved ? 1 : 0, pts->sun_dir[0], pts->sun_dir[1],
-            pts->sun_dir[2], phase, pts->n);
+            pts->sun_dir[2], phase);
+    /* the scene's extent that sigma_e_rel is relative to (cls__points_extent) */
+    if (pts->extent > 0)
+        fprintf(f, "comment extent %.17g\n", pts->extent);
+    fprintf(f, "element vertex %zu\n", pts->n);
     for (int k = 0; k < F_COUNT; k++)
         fprintf(f, "property float %s\n", k_field[k]);
     fputs("end_header\n", f);
@@ -137,7 +141,7 @@ typedef struct ply_header {
     const char *pname[MAX_PROPS];                    /* the file's name of a field */
     int have_field[F_COUNT];
     int have_origin, have_spacing, iteration, solved;
-    double origin[3], spacing, sigma_e, sun_dir[3];
+    double origin[3], spacing, sigma_e, sun_dir[3], extent;
     char phase_spec[1100];
 } ply_header;
 
@@ -248,6 +252,11 @@ static cls_status parse_comment(ply_header *h, const char *s, const char *path)
                              path);
         h->spacing = v[0];
         h->have_spacing = 1;
+    } else if ((a = word(s, "extent"))) {
+        if (parse_nums(a, v, 1) || !(v[0] > 0))
+            return cls__fail(CLS_ERROR_IO, "%s: malformed 'comment extent' (need a number > 0)",
+                             path);
+        h->extent = v[0];
     } else if ((a = word(s, "sigma_e"))) {
         if (parse_nums(a, v, 1) || v[0] < 0)
             return cls__fail(CLS_ERROR_IO, "%s: malformed 'comment sigma_e' (need a number >= 0)",
@@ -622,6 +631,16 @@ static cls_status check_set(const ply_header *h, const cls_points *pts, int solv
                                              : "add a 'comment spacing' line with a larger one");
         size = fmax(size, hi[c] - lo[c]);
     }
+    /* The scene held its points: its extent is at least their span (float
+     * positions: a relative 1e-5 of rounding). */
+    double span = 0;
+    for (int c = 0; c < 3; c++)
+        span = fmax(span, hi[c] - lo[c]);
+    if (h->extent > 0 && h->extent < span * (1 - 1e-5))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: 'comment extent' = %g is smaller than the points' span %g: it is "
+                         "the extent of the scene that held them",
+                         path, h->extent, span);
     if (solved && !(h->sigma_e > 0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "%s: 'comment sigma_e' = %g: solved points need the solve's "
@@ -723,6 +742,7 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
     memcpy(pts->sun_dir, h.sun_dir, sizeof h.sun_dir);
     pts->spacing = h.spacing;
     pts->sigma_e = h.sigma_e;
+    pts->extent = h.extent;
     if (h.phase_spec[0]) {
         cls_phase ph;
         if (cls_phase_parse(h.phase_spec, &ph) == CLS_OK)

@@ -128,12 +128,22 @@ struct cls_points {
     char spacing_rule[320];
     char source[1024];        /* the PLY file the points were read from; empty otherwise */
     double quality, plan_sigma_e, planned_points;
+    /* The largest extent of the scene the points were filled from (its meshes'
+     * or volume's bounds, the size the user gave sigma_e_rel against and the
+     * spacing plan used); 0 = unknown (arrays, a foreign PLY): the points' own
+     * bounds stand in (cls__points_extent). */
+    double extent;
     size_t nmesh;
     cls__points_mesh *mesh;
 };
 cls_status cls__points_alloc(size_t n, cls_points **out);
 /* Local-frame bounds of the points (lo/hi over positions; zeros when empty). */
 void cls__points_bounds(const cls_points *pts, double lo[3], double hi[3]);
+/* The cloud's largest extent, the one size that sigma_e_rel and the default
+ * extinction are relative to (the spacing plan, the solve, the path tracer):
+ * pts->extent, else the largest side of the points' bounds, at least the
+ * spacing. */
+double cls__points_extent(const cls_points *pts);
 
 /* ---- the phase function as a value (model/phase_spec.c) */
 /* Records the solve's phase in pts (copying a table path). */

@@ -148,6 +148,17 @@ cls_status cls_points_from_arrays(size_t n, const double *xyz, const float *dens
     return CLS_OK;
 }
 
+double cls__points_extent(const cls_points *pts)
+{
+    if (pts->extent > 0)
+        return pts->extent;
+    double lo[3], hi[3], size = 0;
+    cls__points_bounds(pts, lo, hi);
+    for (int c = 0; c < 3; ++c)
+        size = fmax(size, hi[c] - lo[c]);
+    return fmax(size, pts->spacing);
+}
+
 void cls__points_bounds(const cls_points *pts, double lo[3], double hi[3])
 {
     for (int c = 0; c < 3; ++c) {

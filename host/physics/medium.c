@@ -59,11 +59,9 @@ cls_status cls__solve_settings_why(const cls_points *pts, const cls_solve_option
                                    cls_pass_params *pp, double *cutoff, double *d_min,
                                    char *why, size_t why_cap)
 {
-    double lo[3], hi[3], size = 0;
-    cls__points_bounds(pts, lo, hi);
-    for (int c = 0; c < 3; ++c)
-        size = fmax(size, hi[c] - lo[c]);
-    size = fmax(size, pts->spacing);
+    /* the scene's extent the spacing was planned with, not the lattice's
+     * (which shrinks and grows with the spacing) */
+    const double size = cls__points_extent(pts);
     double sigma;
     cls_status s = cls__extinction(o->sigma_e, o->sigma_e_rel, size, &sigma);
     if (s != CLS_OK)

@@ -14,7 +14,7 @@
 #define PT_BATCH_MAX 4
 #define PT_LAUNCH_PATHS 262144
 /* Safety bound on scattering events a path; see pathtrace.cl. */
-#define PT_MAX_EVENTS 100000
+#define PT_MAX_EVENTS CLS_PT_MAX_DEPTH
 
 cls_status cls__pathtrace_check(const cls_render_options *o)
 {
@@ -28,6 +28,11 @@ cls_status cls__pathtrace_check(const cls_render_options *o)
     if (o->albedo != 0.0 && !(o->albedo > 0.0 && o->albedo <= 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
                          "albedo: %g must lie in (0, 1] (single-scattering albedo)", o->albedo);
+    if (o->max_depth < 0 || o->max_depth > CLS_PT_MAX_DEPTH)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "max_depth: %d scatterings a path must lie in 0..%d (0: unlimited, 1: "
+                         "single scattering)",
+                         o->max_depth, CLS_PT_MAX_DEPTH);
     return CLS_OK;
 }
 
@@ -122,7 +127,7 @@ cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__b
     memset(&pp, 0, sizeof pp);
     pp.albedo = (float)(o->albedo == 0.0 ? 1.0 : o->albedo);
     pp.seed = o->seed;
-    pp.max_events = PT_MAX_EVENTS;
+    pp.max_events = o->max_depth > 0 ? o->max_depth : PT_MAX_EVENTS;
     const cls_phase *ph = su->phase;
     pp.phase_mode = ph->kind == CLS_PHASE_HG           ? CLS_PHASE_EVAL_HG
                     : ph->kind == CLS_PHASE_ISOTROPIC ? CLS_PHASE_EVAL_ISO

@@ -967,6 +967,7 @@ static cls_status create_from_volume(const cls_scene *scene, const fill_plan *f,
         memcpy(pts->spacing_rule, rule, sizeof rule);
         pts->quality = f->quality;
         pts->plan_sigma_e = f->sigma;
+        pts->extent = f->size;
         pts->planned_points = fm.volume / (h * h * h);
         *out = pts;
     }
@@ -1026,6 +1027,7 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         memcpy(pts->spacing_rule, rule, sizeof rule);
         pts->quality = f.quality;
         pts->plan_sigma_e = f.sigma;
+        pts->extent = f.size;
         pts->planned_points = fm.volume / (h * h * h);
         *out = pts;
     }

@@ -454,6 +454,7 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
     memset(&rs, 0, sizeof rs);
     rs.width = p.su.width;
     rs.height = p.su.height;
+    rs.sigma_e = p.su.sigma_e;
     ctx->bytes_peak = ctx->bytes_live;
     render_bufs b;
     memset(&b, 0, sizeof b);
