@@ -11,8 +11,11 @@ double cls__phase_theta(int i);
 /* Fills the CLS_PHASE_LEVELS x CLS_PHASE_N float4 entries (cls_shared.h). */
 cls_status cls__phase_table(const cls_phase *ph, float *table4);
 
-/* The phase table for ph, built on first use and cached in the context (a
- * table file is read again when its path changes, not when its contents do). */
+/* The phase table for ph, kept in the context (a table file is read again
+ * when its path changes, not when its contents do); on first use read from
+ * the cache folder (core/cache.h, ctx->cache_dir) when it holds the entry of
+ * exactly these inputs, else computed and written there. ctx->phase_note
+ * says which. */
 cls_status cls__context_phase_table(cls_context *ctx, const cls_phase *ph, const float **out);
 /* Checks ph and says how the kernels evaluate it (CLS_PHASE_EVAL_*, HG g); the
  * table (cached per context) only when they read it, else *table = NULL. */
