@@ -139,3 +139,366 @@ void scatter_pass(__global const float4 *pos, __global const float4 *lr,
         }
     }
 }
+
+/* ---- `orders`: the same pass in explicit SIMD.
+ *
+ * scatter_pass above keeps each destination's loop over a tile's sources
+ * inside the work-item, and a CPU OpenCL (PoCL 3.1) runs that one pair at a
+ * time: it vectorises across work-items only in barrier-free regions without
+ * an inner loop, and its loop vectoriser takes no vector-typed (float3)
+ * values. scatter_orders therefore does the vectorising itself: each of the
+ * group's first CLS_WG_SCATTER / SCATTER_LANES work-items takes SCATTER_LANES
+ * destinations at once in floatN vectors (8 for AVX, 4 for SSE, 1 for
+ * other devices, e.g. GPUs, where the work-items are the lanes), so the
+ * group still covers CLS_WG_SCATTER destinations a round, and every
+ * work-item loads the tiles. The pair body is branch-free: a pair beyond the
+ * cutoff, below eps, the destination itself or a padding slot adds with
+ * weight 0 (select, so that no NaN or inf of a masked pair leaks in).
+ *
+ * What depends on the source alone is computed once a tile at load, into
+ * structure-of-arrays local memory: sigma_e D / 2 of Eq 3, the light
+ * premultiplied by the transfer's sigma_e D h^3 / 4 pi, R and 1 - R, and the
+ * cone level of acos(R) (log2 of it over CLS_PHASE_CONE0). A pair takes the
+ * cone level as the larger of that and the level of a/d, which is
+ * log2(a / CONE0) - log2(d^2) / 2: no acos, no division by d but one, and
+ * exp2 and log2 as polynomials (a few ulps). The maths is scatter_pass's up
+ * to float rounding. The HG formula's cone enters as cos(cone) = min(cos(a/d),
+ * R) clamped to the level range, cos(a/d) by its Taylor series in (a/d)^2. */
+
+#ifndef SCATTER_LANES
+#if defined(__AVX__)
+#define SCATTER_LANES 8
+#elif defined(__SSE2__)
+#define SCATTER_LANES 4
+#else
+#define SCATTER_LANES 1
+#endif
+#endif
+
+#if SCATTER_LANES == 8
+typedef float8 sv;
+typedef int8 si;
+#define SV_AS_INT as_int8
+#define SV_AS_FLOAT as_float8
+#define SV_INT convert_int8_rtz
+#define SV_FLOAT convert_float8
+#define SV_GATHER(p, i) \
+    (sv)((p)[(i).s0], (p)[(i).s1], (p)[(i).s2], (p)[(i).s3], (p)[(i).s4], (p)[(i).s5], \
+         (p)[(i).s6], (p)[(i).s7])
+#elif SCATTER_LANES == 4
+typedef float4 sv;
+typedef int4 si;
+#define SV_AS_INT as_int4
+#define SV_AS_FLOAT as_float4
+#define SV_INT convert_int4_rtz
+#define SV_FLOAT convert_float4
+#define SV_GATHER(p, i) (sv)((p)[(i).s0], (p)[(i).s1], (p)[(i).s2], (p)[(i).s3])
+#elif SCATTER_LANES == 1
+typedef float sv;
+typedef int si;
+#define SV_AS_INT as_int
+#define SV_AS_FLOAT as_float
+#define SV_INT convert_int_rtz
+#define SV_FLOAT convert_float
+#define SV_GATHER(p, i) ((p)[(i)])
+#else
+#error "SCATTER_LANES must be 1, 4 or 8"
+#endif
+#define SCATTER_WI (CLS_WG_SCATTER / SCATTER_LANES) /* work-items that compute */
+
+/* 2^x for x <= 0 (clamped at -125: below that 0 in all but name): a degree-7
+ * Taylor polynomial of 2^f on |f| <= 1/2, relative error below 1e-8 plus
+ * float rounding. */
+static inline sv scatter_exp2(sv x)
+{
+    x = fmax(x, (sv)(-125.0f));
+    sv n = rint(x), f = (x - n) * 0.69314718056f;
+    sv p = (sv)(1.0f / 5040.0f);
+    p = fma(p, f, (sv)(1.0f / 720.0f));
+    p = fma(p, f, (sv)(1.0f / 120.0f));
+    p = fma(p, f, (sv)(1.0f / 24.0f));
+    p = fma(p, f, (sv)(1.0f / 6.0f));
+    p = fma(p, f, (sv)(0.5f));
+    p = fma(p, f, (sv)(1.0f));
+    p = fma(p, f, (sv)(1.0f));
+    return SV_AS_FLOAT(SV_AS_INT(p) + (SV_INT(n) << 23));
+}
+
+/* log2(x) for normal x > 0: the exponent plus log2 of the mantissa m in
+ * [sqrt(1/2), sqrt(2)) by the series of 2 atanh(s), s = (m - 1) / (m + 1),
+ * |s| < 0.172, to s^11: absolute error below 1e-9 plus float rounding.
+ * (x = 0 gives a finite, meaningless value; the caller masks it.) */
+static inline sv scatter_log2(sv x)
+{
+    si ix = SV_AS_INT(x);
+    si e = ((ix >> 23) & 0xff) - 127;
+    sv m = SV_AS_FLOAT((ix & 0x007fffff) | 0x3f800000);
+    si big = m > 1.41421356f;
+    m = select(m, 0.5f * m, big);
+    e = select(e, e + 1, big);
+    sv s = (m - 1.0f) / (m + 1.0f), s2 = s * s;
+    sv p = (sv)(1.0f / 11.0f);
+    p = fma(p, s2, (sv)(1.0f / 9.0f));
+    p = fma(p, s2, (sv)(1.0f / 7.0f));
+    p = fma(p, s2, (sv)(1.0f / 5.0f));
+    p = fma(p, s2, (sv)(1.0f / 3.0f));
+    p = fma(p, s2, (sv)(1.0f));
+    return SV_FLOAT(e) + (2.0f * 1.44269504089f) * s * p;
+}
+
+/* The source tile, structure of arrays. */
+typedef struct scatter_tile {
+    float x[CLS_WG_SCATTER], y[CLS_WG_SCATTER], z[CLS_WG_SCATTER];
+    float k[CLS_WG_SCATTER];            /* sigma_e D / 2 (Eq 3)                   */
+    float lx[CLS_WG_SCATTER], ly[CLS_WG_SCATTER], lz[CLS_WG_SCATTER];
+    float r[CLS_WG_SCATTER], q[CLS_WG_SCATTER]; /* R, 1 - R                       */
+    float b[CLS_WG_SCATTER];            /* cone level of acos R (table); R (HG)   */
+    float cr[CLS_WG_SCATTER], cg[CLS_WG_SCATTER], cb[CLS_WG_SCATTER];
+} scatter_tile;
+
+/* A work-item's destinations and sums, a lane each. */
+typedef struct scatter_acc {
+    sv px, py, pz, hd;        /* position, sigma_e D / 2                        */
+    si di;                    /* point index (-1: no destination in this lane)  */
+    sv cr, cg, cb;            /* Co                                             */
+    sv lx, ly, lz, lw;        /* Lsum                                           */
+    si pairs;
+} scatter_acc;
+
+/* One source (tile slot j, point index sj) into a work-item's lanes. */
+static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
+                                const cls_pass_params pp, __global const float *tf,
+                                const int hg, float lvl_a, scatter_acc *a)
+{
+    sv wx = a->px - ts->x[j], wy = a->py - ts->y[j], wz = a->pz - ts->z[j];
+    sv d2 = wx * wx + wy * wy + wz * wz;
+    sv d = sqrt(d2);
+    sv ad = scatter_exp2(-d * (ts->k[j] + a->hd) * 1.44269504089f); /* Eq 3 */
+    si use = (d2 <= pp.cutoff2) & (ad >= pp.eps) & (a->di != sj);
+    si far = d2 > 0.0f;
+    sv inv = select((sv)(0.0f), 1.0f / d, far);
+    wx *= inv;
+    wy *= inv;
+    wz *= inv;
+    const float lx = ts->lx[j], ly = ts->ly[j], lz = ts->lz[j];
+    sv c = clamp(lx * wx + ly * wy + lz * wz, -1.0f, 1.0f);
+    sv ar, ag, ab;
+    if (hg) {
+        /* cos of the cone clamp(max(a/d, acos R), CONE0, its widest level) */
+        const float cmax = CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1));
+        sv x2 = fmin(pp.a2 / d2, (sv)(cmax * cmax));
+        sv cs = fma(x2, (sv)(-1.0f / 3628800.0f), (sv)(1.0f / 40320.0f));
+        cs = fma(cs, x2, (sv)(-1.0f / 720.0f));
+        cs = fma(cs, x2, (sv)(1.0f / 24.0f));
+        cs = fma(cs, x2, (sv)(-0.5f));
+        cs = fma(cs, x2, (sv)(1.0f));
+        cs = clamp(fmin(cs, (sv)(ts->b[j])), (sv)(cos(cmax)), (sv)(cos(CLS_PHASE_CONE0)));
+        sv gg = pp.hg_g * 0.5f * (1.0f + cs);
+        sv dd = fmax(1.0f + gg * gg - 2.0f * gg * c, (sv)(1e-12f)); /* hg_rel */
+        ar = ag = ab = (1.0f - gg * gg) / (dd * sqrt(dd));
+    } else {
+        /* phase_cone and phase_level (phase.cl): both cone levels at one angle */
+        sv lf = fmax(lvl_a - 0.5f * scatter_log2(d2), (sv)(ts->b[j]));
+        lf = clamp(lf, 0.0f, (float)(CLS_PHASE_LEVELS - 1) - 1e-4f);
+        const int H = CLS_PHASE_N / 2;
+        si back = c < 0.0f;
+        sv u = sqrt(select(1.0f - c, 1.0f + c, back)) * (float)(H - 1);
+        si i = min(SV_INT(u), H - 2);
+        sv t = u - SV_FLOAT(i);
+        si l = SV_INT(lf);
+        sv tl = lf - SV_FLOAT(l);
+        si o = 4 * (l * CLS_PHASE_N + (back & H) + i), o1 = o + 4 * CLS_PHASE_N;
+        sv a0 = mix(SV_GATHER(tf, o), SV_GATHER(tf, o + 4), t);
+        sv b0 = mix(SV_GATHER(tf, o1), SV_GATHER(tf, o1 + 4), t);
+        ar = mix(a0, b0, tl);
+        a0 = mix(SV_GATHER(tf, o + 1), SV_GATHER(tf, o + 5), t);
+        b0 = mix(SV_GATHER(tf, o1 + 1), SV_GATHER(tf, o1 + 5), t);
+        ag = mix(a0, b0, tl);
+        a0 = mix(SV_GATHER(tf, o + 2), SV_GATHER(tf, o + 6), t);
+        b0 = mix(SV_GATHER(tf, o1 + 2), SV_GATHER(tf, o1 + 6), t);
+        ab = mix(a0, b0, tl);
+    }
+    /* coincident: no direction, isotropic */
+    ar = select((sv)(1.0f), ar, far);
+    ag = select((sv)(1.0f), ag, far);
+    ab = select((sv)(1.0f), ab, far);
+    const float r = ts->r[j], q = ts->q[j];
+    sv g = select((sv)(0.0f), ad / fmax(d2, (sv)(pp.a2)), use);
+    sv addr = g * (ar * r + q) * ts->cr[j];
+    sv addg = g * (ag * r + q) * ts->cg[j];
+    sv addb = g * (ab * r + q) * ts->cb[j];
+    a->cr += addr;
+    a->cg += addg;
+    a->cb += addb;
+    sv wl = CLS_LUM_R * addr + CLS_LUM_G * addg + CLS_LUM_B * addb;
+    if (pp.lsum_form == CLS_LSUMF_PRINTED) {
+        wx = (sv)(lx);
+        wy = (sv)(ly);
+        wz = (sv)(lz);
+    }
+    a->lx += wl * wx;
+    a->ly += wl * wy;
+    a->lz += wl * wz;
+    a->lw += wl;
+    a->pairs += select((si)(0), (si)(1), use);
+}
+
+/* Lane k of a vector (a constant k after unrolling). */
+#if SCATTER_LANES == 1
+#define SV_LANE(v, k) (v)
+#else
+#define SV_LANE(v, k) ((v)[k])
+#endif
+
+static void scatter_orders_body(__global const float4 *pos, __global const float4 *lr,
+                                __global const float4 *csrc, __global const uint *cell_start,
+                                __global const uint *cell_count,
+                                __global const int4 *cell_coord,
+                                __global const uint4 *cell_hash, const cls_grid g,
+                                const cls_pass_params pp, __global const float4 *table,
+                                __global float4 *co_out, __global float4 *lsum_out,
+                                __global uint *pairs_out, __local scatter_tile *ts, const int hg)
+{
+    const int c = get_group_id(0);
+    const int lid = get_local_id(0);
+    const uint dstart = cell_start[c], dcount = cell_count[c];
+    if (dcount == 0)
+        return; /* the whole group leaves together */
+    const int4 cc = cell_coord[c];
+    const float lvl_a = log2(pp.a * (1.0f / CLS_PHASE_CONE0)); /* the level of a/d at d = 1 */
+    const float gsrc = pp.sigma_e * pp.volume * CLS_INV_4PI;
+    __global const float *tf = (__global const float *)table;
+    const int computes = lid < SCATTER_WI;
+    /* The destination cell's box, widened by a margin for points that float
+     * rounding binned across a face. */
+    const float3 box_lo = (float3)(g.ox, g.oy, g.oz) + convert_float3(cc.xyz) * g.cell -
+                          1e-3f * g.cell;
+    const float3 box_hi = box_lo + 1.002f * g.cell;
+
+    for (uint base = 0; base < dcount; base += CLS_WG_SCATTER) {
+        scatter_acc acc;
+        {
+            float px[SCATTER_LANES], py[SCATTER_LANES], pz[SCATTER_LANES], hd[SCATTER_LANES];
+            int di[SCATTER_LANES];
+            for (int k = 0; k < SCATTER_LANES; ++k) {
+                uint e = base + (uint)(lid * SCATTER_LANES + k);
+                int on = computes && e < dcount;
+                float4 p = on ? pos[dstart + e] : (float4)(0.0f);
+                px[k] = p.x;
+                py[k] = p.y;
+                pz[k] = p.z;
+                hd[k] = 0.5f * pp.sigma_e * p.w;
+                di[k] = on ? (int)(dstart + e) : -1;
+            }
+#if SCATTER_LANES == 1
+            acc.px = px[0], acc.py = py[0], acc.pz = pz[0], acc.hd = hd[0], acc.di = di[0];
+#elif SCATTER_LANES == 4
+            acc.px = vload4(0, px), acc.py = vload4(0, py), acc.pz = vload4(0, pz);
+            acc.hd = vload4(0, hd), acc.di = vload4(0, di);
+#else
+            acc.px = vload8(0, px), acc.py = vload8(0, py), acc.pz = vload8(0, pz);
+            acc.hd = vload8(0, hd), acc.di = vload8(0, di);
+#endif
+        }
+        acc.cr = acc.cg = acc.cb = (sv)(0.0f);
+        acc.lx = acc.ly = acc.lz = acc.lw = (sv)(0.0f);
+        acc.pairs = (si)(0);
+
+        for (int dz = -pp.reach; dz <= pp.reach; ++dz)
+        for (int dy = -pp.reach; dy <= pp.reach; ++dy)
+        for (int dx = -pp.reach; dx <= pp.reach; ++dx) {
+            int nx = cc.x + dx, ny = cc.y + dy, nz = cc.z + dz;
+            if (nx < 0 || ny < 0 || nz < 0 || nx >= g.nx || ny >= g.ny || nz >= g.nz)
+                continue;
+            float gx = fmax(fabs((float)dx) - 1.0f, 0.0f), gy = fmax(fabs((float)dy) - 1.0f, 0.0f),
+                  gz = fmax(fabs((float)dz) - 1.0f, 0.0f);
+            if ((gx * gx + gy * gy + gz * gz) * g.cell * g.cell > pp.cutoff2)
+                continue;
+            const int nc = grid_find(g, cell_hash, (int3)(nx, ny, nz));
+            if (nc < 0)
+                continue; /* uniform over the group, like the tests above */
+            const uint sstart = cell_start[nc], scount = cell_count[nc];
+            for (uint sb = 0; sb < scount; sb += CLS_WG_SCATTER) {
+                barrier(CLK_LOCAL_MEM_FENCE);
+                if (sb + (uint)lid < scount) {
+                    const uint si_ = sstart + sb + (uint)lid;
+                    const float4 ps = pos[si_], ls = lr[si_], cs = csrc[si_];
+                    ts->x[lid] = ps.x;
+                    ts->y[lid] = ps.y;
+                    ts->z[lid] = ps.z;
+                    ts->k[lid] = 0.5f * pp.sigma_e * ps.w;
+                    ts->lx[lid] = ls.x;
+                    ts->ly[lid] = ls.y;
+                    ts->lz[lid] = ls.z;
+                    ts->r[lid] = ls.w;
+                    ts->q[lid] = 1.0f - ls.w;
+                    /* -inf for R = 1: the level of a/d decides */
+                    ts->b[lid] = hg ? ls.w : log2(acos(ls.w) * (1.0f / CLS_PHASE_CONE0));
+                    const float gs = gsrc * ps.w;
+                    ts->cr[lid] = gs * cs.x;
+                    ts->cg[lid] = gs * cs.y;
+                    ts->cb[lid] = gs * cs.z;
+                }
+                barrier(CLK_LOCAL_MEM_FENCE);
+                if (computes) {
+                    const uint m = min((uint)CLS_WG_SCATTER, scount - sb);
+                    for (uint j = 0; j < m; ++j) {
+                        /* A source beyond the cutoff from the whole destination
+                         * cell meets none of its points: skip it (uniform). */
+                        float bx = fmax(fmax(box_lo.x - ts->x[j], ts->x[j] - box_hi.x), 0.0f);
+                        float by = fmax(fmax(box_lo.y - ts->y[j], ts->y[j] - box_hi.y), 0.0f);
+                        float bz = fmax(fmax(box_lo.z - ts->z[j], ts->z[j] - box_hi.z), 0.0f);
+                        if (bx * bx + by * by + bz * bz > pp.cutoff2)
+                            continue;
+                        scatter_pair(ts, (int)j, (int)(sstart + sb + j), pp, tf, hg, lvl_a,
+                                     &acc);
+                    }
+                }
+            }
+        }
+        if (computes) {
+            for (int k = 0; k < SCATTER_LANES; ++k) {
+                const int di = SV_LANE(acc.di, k);
+                if (di < 0)
+                    continue;
+                /* Self-cell term, as in scatter_pass. */
+                const float4 pd = pos[di];
+                float3 self = (1.0f - exp(-pp.sigma_e * pd.w * pp.a)) * csrc[di].xyz;
+                float3 co = (float3)(SV_LANE(acc.cr, k), SV_LANE(acc.cg, k), SV_LANE(acc.cb, k));
+                co_out[di] = (float4)(co + self, 0.0f);
+                lsum_out[di] = (float4)(SV_LANE(acc.lx, k), SV_LANE(acc.ly, k), SV_LANE(acc.lz, k),
+                                        SV_LANE(acc.lw, k) + lum3(self));
+                pairs_out[di] = (uint)SV_LANE(acc.pairs, k);
+            }
+        }
+    }
+}
+
+/* `orders` with the phase table (CLS_PHASE_EVAL_TABLE, _ISO). */
+__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
+void scatter_orders(__global const float4 *pos, __global const float4 *lr,
+                    __global const float4 *csrc, __global const uint *cell_start,
+                    __global const uint *cell_count, __global const int4 *cell_coord,
+                    __global const uint4 *cell_hash, const cls_grid g, const cls_pass_params pp,
+                    __global const float4 *table, __global float4 *co_out,
+                    __global float4 *lsum_out, __global uint *pairs_out)
+{
+    __local scatter_tile ts;
+    scatter_orders_body(pos, lr, csrc, cell_start, cell_count, cell_coord, cell_hash, g, pp,
+                        table, co_out, lsum_out, pairs_out, &ts, 0);
+}
+
+/* `orders` with the HG formula (CLS_PHASE_EVAL_HG). */
+__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
+void scatter_orders_hg(__global const float4 *pos, __global const float4 *lr,
+                       __global const float4 *csrc, __global const uint *cell_start,
+                       __global const uint *cell_count, __global const int4 *cell_coord,
+                       __global const uint4 *cell_hash, const cls_grid g,
+                       const cls_pass_params pp, __global const float4 *table,
+                       __global float4 *co_out, __global float4 *lsum_out,
+                       __global uint *pairs_out)
+{
+    __local scatter_tile ts;
+    scatter_orders_body(pos, lr, csrc, cell_start, cell_count, cell_coord, cell_hash, g, pp,
+                        table, co_out, lsum_out, pairs_out, &ts, 1);
+}

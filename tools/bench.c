@@ -6,7 +6,7 @@
  * worthless.
  *
  *   cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick] [--pathtrace-only]
- *             [--phase-cost-only] [--phase-g G]
+ *             [--phase-cost-only] [--phase-g G] [--kernel [--dense]]
  *
  * Progress goes to stderr, the table to stdout. */
 #ifndef _GNU_SOURCE
@@ -515,6 +515,175 @@ static void phase_cost_report(cls_context *ctx, const cls_scene *scene, int rel_
     cls_points_destroy(pts);
 }
 
+/* ------------------------------------------------ kernel throughput */
+
+/* Floating-point operations of one useful pair in the `orders` pass with the
+ * phase table (kernels/scatter.cl, scatter_orders), counted from its source:
+ * an add, a multiply or an FMA each count as the flops they do (FMA 2), a
+ * compare or select 1, sqrt, the reciprocal and each polynomial term as
+ * written. Used only for the peak estimate below. */
+#define KERNEL_FLOPS_PAIR 80.0
+/* Two Zen 3 cores at AVX2 + FMA: 2 cores x 2 FMA pipes x 8 lanes x 2 flops x
+ * 2.45 GHz (the clock the machine's cores sustain under this load). */
+#define PEAK_GFLOPS 157.0
+
+typedef struct kernel_case {
+    const char *name;
+    double h, rc, cell;
+    int n, reach;
+    double pairs, s_kernel, cpu_kernel, s_cloop, cpu_cloop, cloop_pairs, max_rel_co, max_rel_ls;
+} kernel_case;
+
+/* CPU seconds of the whole process (PoCL's worker threads included). */
+static double cpu_now(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
+
+/* One pass's input from `pts`: the direct light Cd to scatter, with L = the
+ * sun and R = 1 (the first pass) or, with `later`, L and R of a solve of 3
+ * passes (the light's spread of later passes, where R < 1 widens the cone). */
+static void kernel_input(cls_context *ctx, cls_points *pts, int later, float **pos4,
+                         float **lr4, float **c4)
+{
+    first_pass_input(ctx, pts, pos4, lr4, c4);
+    if (!later)
+        return;
+    cls_solve_options so = {0};
+    so.passes = 3;
+    check(cls_solve(ctx, pts, &so, NULL), "cls_solve (3 passes, for L and R)");
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    for (size_t i = 0; i < v.n; ++i) {
+        for (int k = 0; k < 3; ++k)
+            (*lr4)[4 * i + k] = v.l[3 * i + k];
+        (*lr4)[4 * i + 3] = v.r[i];
+    }
+}
+
+static void kernel_case_run(cls_context *ctx, const cls_scene *scene, double spacing_scale,
+                            int later, int repeats, int threads, kernel_case *kc)
+{
+    cls_points_options popt = {0};
+    cls_points *pts = NULL;
+    if (spacing_scale != 1.0) {
+        check(cls_points_create(scene, &popt, &pts), "cls_points_create");
+        popt.spacing = cls_points_spacing(pts) * spacing_scale;
+        cls_points_destroy(pts);
+        pts = NULL;
+    }
+    check(cls_points_create(scene, &popt, &pts), "cls_points_create");
+    const int n = (int)cls_points_count(pts);
+    kc->n = n;
+    kc->h = cls_points_spacing(pts);
+    float *pos4, *lr4, *c4;
+    kernel_input(ctx, pts, later, &pos4, &lr4, &c4);
+    cls_solve_options sopt = {0};
+    cls_pass_params pp;
+    check(cls__solve_settings(pts, &sopt, &pp, &kc->rc), "pass settings");
+    float *table = xmalloc(CLS_PHASE_TABLE_BYTES);
+    check(cls__phase_table(&sopt.phase, table), "phase table");
+    /* the solve's binning (stages/solve.c, bin_points): cells of r_c / 2, at
+     * least 2.5 spacings */
+    kc->cell = fmax(kc->rc / 2, 2.5 * kc->h);
+    pp.reach = (cls_int)ceil(kc->rc / kc->cell - 1e-6);
+    if (pp.reach < 1)
+        pp.reach = 1;
+    kc->reach = pp.reach;
+    float *kco = xmalloc((size_t)n * 16), *kls = xmalloc((size_t)n * 16);
+    uint32_t *kp = xmalloc((size_t)n * 4);
+    double *tv = xmalloc(sizeof(double) * (size_t)repeats);
+    double *tc = xmalloc(sizeof(double) * (size_t)repeats);
+    for (int r = 0; r < repeats; ++r) {
+        progress("kernel %s: pass %d/%d", kc->name, r + 1, repeats);
+        double c0 = cpu_now();
+        check(cls__scatter_pass_host(ctx, n, pos4, lr4, c4, &pp, kc->cell, table, kco, kls, kp,
+                                     &tv[r]),
+              "kernel pass (cls__scatter_pass_host)");
+        tc[r] = cpu_now() - c0;
+    }
+    kc->s_kernel = median(tv, repeats);
+    kc->cpu_kernel = median(tc, repeats);
+    free(tc);
+    kc->pairs = 0;
+    for (int i = 0; i < n; ++i)
+        kc->pairs += kp[i];
+    /* The C loop on every k-th destination, sized to about 10 s. */
+    float *cco = xmalloc((size_t)n * 16), *cls4 = xmalloc((size_t)n * 16);
+    uint32_t *cp = xmalloc((size_t)n * 4);
+    int *dst = xmalloc(sizeof(int) * (size_t)n);
+    cloop_job job = {.pass = {n, pos4, lr4, c4, table, &pp}, .dst = dst, .co4 = cco,
+                     .lsum4 = cls4, .pairs = cp};
+    int kprobe = n / (32 * threads) > 1 ? n / (32 * threads) : 1;
+    job.ndst = stride_list(n, kprobe, kprobe / 2, dst);
+    double tprobe = cloop_run(&job, threads);
+    int k = (int)ceil(tprobe * (double)n / job.ndst / 10.0);
+    job.ndst = stride_list(n, k < 1 ? 1 : k, 0, dst);
+    progress("kernel %s: C loop on %d destinations", kc->name, job.ndst);
+    double c0 = cpu_now();
+    kc->s_cloop = cloop_run(&job, threads);
+    kc->cpu_cloop = cpu_now() - c0;
+    kc->cloop_pairs = 0;
+    for (int q = 0; q < job.ndst; ++q)
+        kc->cloop_pairs += cp[dst[q]];
+    kc->max_rel_co = max_rel_diff(cco, kco, dst, job.ndst, 3, NULL);
+    kc->max_rel_ls = max_rel_diff(cls4, kls, dst, job.ndst, 4, NULL);
+    free(dst);
+    free(cp);
+    free(cls4);
+    free(cco);
+    free(tv);
+    free(kp);
+    free(kls);
+    free(kco);
+    free(table);
+    free(c4);
+    free(lr4);
+    free(pos4);
+    cls_points_destroy(pts);
+}
+
+/* The scattering pass's pairs a second (cls__scatter_pass_host, default
+ * settings of a solve, table phase) beside the O(n^2) C loop and the peak
+ * estimate: the built-in cloud at the default spacing, first and later
+ * passes, and with `dense` at half the spacing. */
+static void kernel_report(cls_context *ctx, const cls_scene *cloud, int repeats, int threads,
+                          int dense)
+{
+    kernel_case kc[3] = {{.name = "cloud, pass 1"}, {.name = "cloud, pass 4"},
+                         {.name = "cloud h/2, pass 1"}};
+    int nk = dense ? 3 : 2;
+    for (int c = 0; c < nk; ++c)
+        kernel_case_run(ctx, cloud, c == 2 ? 0.5 : 1.0, c == 1, repeats, threads, &kc[c]);
+    const double peak = PEAK_GFLOPS * 1e9 / KERNEL_FLOPS_PAIR;
+    printf("\nKernel throughput: device %s (%s); the built-in cloud, default solve settings\n"
+           "(orders, Mie table), one scattering pass (cls__scatter_pass_host), median of %d;\n"
+           "C loop: the O(n^2) reference (double, %d threads) on a stride of destinations;\n"
+           "peak: %.0f GFLOP/s / %.0f flops a pair = %.3g pairs/s (an estimate, see bench.c).\n"
+           "The machine may be shared: p/s wall = pairs / wall seconds; p/s 2 CPU = pairs /\n"
+           "(CPU seconds / 2), the rate of two cores had they been free (the kernel's CPU\n"
+           "seconds include the call's binning and copies, under 1 %%).\n"
+           "Max rel diff: C loop against the kernel, |a-b| / max(|a|,|b|,%g).\n\n",
+           cls_context_device_name(ctx), cls_context_platform_name(ctx), repeats, threads,
+           PEAK_GFLOPS, KERNEL_FLOPS_PAIR, peak, AGREE_ABS / AGREE_REL);
+    printf("%-18s %7s %8s %5s %11s %9s %9s %11s %11s %11s %11s %7s %8s %9s %9s\n", "case",
+           "points", "h", "reach", "pairs/pass", "kernel s", "CPU s", "kernel p/s",
+           "k p/s 2CPU", "C-loop p/s", "C p/s 2CPU", "k / C", "of peak", "Co diff",
+           "Lsum diff");
+    for (int c = 0; c < nk; ++c) {
+        const kernel_case *r = &kc[c];
+        double kps = r->pairs / r->s_kernel, cps = r->cloop_pairs / r->s_cloop;
+        double kcpu = r->pairs / (r->cpu_kernel / 2), ccpu = r->cloop_pairs / (r->cpu_cloop / 2);
+        printf("%-18s %7d %8.5f %5d %11.4g %9.4f %9.4f %11.4g %11.4g %11.4g %11.4g %7.2f %7.1f%% "
+               "%9.3g %9.3g\n",
+               r->name, r->n, r->h, r->reach, r->pairs, r->s_kernel, r->cpu_kernel, kps, kcpu,
+               cps, ccpu, kcpu / ccpu, 100.0 * kcpu / peak, r->max_rel_co, r->max_rel_ls);
+    }
+    printf("(k / C and of peak use the 2-CPU rates)\n");
+}
+
 /* ------------------------------------------------------------------ main */
 
 /* The Lorenz-Mie table: the solver's time for the default table, the memory
@@ -604,6 +773,7 @@ static void pathtrace_report(cls_context *ctx, const cls_scene *cloud, int repea
 static const char *const usage_text =
     "usage: cls_bench [--bunny PATH.glb] [--repeats N] [--threads T] [--quick]\n"
     "                 [--cloop-budget S] [--phase-cost-only] [--phase-g G] [--pathtrace-only]\n"
+    "                 [--kernel [--dense]]\n"
     "  --bunny PATH   also benchmark a glTF model (e.g. the Stanford bunny .glb)\n"
     "  --repeats N    runs of each timed stage; the median is reported (default 3)\n"
     "  --threads T    threads of the reference C loop (default: online CPUs)\n"
@@ -613,7 +783,10 @@ static const char *const usage_text =
     "  --phase-g G    the HG g of that comparison (default 0.85)\n"
     "  --cloop-budget S  time the O(n^2) C loop on every k-th destination when all of\n"
     "                 them would take longer than S seconds (default 45)\n"
-    "  --pathtrace-only  only the path tracer's paths/s and events/s\n";
+    "  --pathtrace-only  only the path tracer's paths/s and events/s\n"
+    "  --kernel       only the scattering kernel's pairs/s beside the C loop and the peak\n"
+    "                 estimate (the built-in cloud at its default spacing)\n"
+    "  --dense        with --kernel: also at half the default spacing (8x the points)\n";
 
 static int parse_int(const char *s, const char *opt, int lo)
 {
@@ -630,7 +803,7 @@ static int parse_int(const char *s, const char *opt, int lo)
 int main(int argc, char **argv)
 {
     const char *bunny = NULL;
-    int repeats = 3, quick = 0, pt_only = 0, phase_only = 0;
+    int repeats = 3, quick = 0, pt_only = 0, phase_only = 0, kernel_only = 0, dense = 0;
     double phase_g = 0.85;
     long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
     int threads = ncpu > 0 ? (int)ncpu : 1;
@@ -657,6 +830,10 @@ int main(int argc, char **argv)
             }
         } else if (!strcmp(a, "--pathtrace-only")) {
             pt_only = 1;
+        } else if (!strcmp(a, "--kernel")) {
+            kernel_only = 1;
+        } else if (!strcmp(a, "--dense")) {
+            dense = 1;
         } else if (!strcmp(a, "--phase-cost-only")) {
             phase_only = 1;
         } else if (!strcmp(a, "--phase-g")) {
@@ -710,6 +887,14 @@ int main(int argc, char **argv)
     }
     warm_up(ctx);
 
+    if (kernel_only) {
+        kernel_report(ctx, cloud, repeats, threads, dense);
+        fflush(stdout);
+        cls_context_destroy(ctx);
+        cls_scene_destroy(model);
+        cls_scene_destroy(cloud);
+        return 0;
+    }
     if (phase_only) {
         printf("clscatter benchmark: device %s (%s)\n", cls_context_device_name(ctx),
                cls_context_platform_name(ctx));

@@ -21,6 +21,8 @@
     X(BIN_CELL_KEYS, bin_cell_keys)   /* binning.cl   */                \
     X(PERMUTE4, permute4)             /* binning.cl   */                \
     X(SCATTER_PASS, scatter_pass)     /* scatter.cl   */                \
+    X(SCATTER_ORDERS, scatter_orders) /* scatter.cl   */                \
+    X(SCATTER_ORDERS_HG, scatter_orders_hg) /* scatter.cl */            \
     X(PASS_UPDATE, pass_update)       /* update.cl    */                \
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
     X(MARCH, march)                   /* march.cl     */                \

@@ -10,7 +10,12 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
                                 const cls_pass_params *pp, const cls__buf *table, cls__buf *co,
                                 cls__buf *lsum, cls__buf *pairs)
 {
-    cls_status s = cls__set_args(ctx, CLS_K_SCATTER_PASS, sizeof(cl_mem), &pos->mem,
+    /* `orders` has kernels shaped for vectorising compilers, one a phase
+     * evaluation; `thesis` keeps the plain one (kernels/scatter.cl). */
+    const int k = pp->mode != CLS_MODE_ORDERS           ? CLS_K_SCATTER_PASS
+                  : pp->phase_eval == CLS_PHASE_EVAL_HG ? CLS_K_SCATTER_ORDERS_HG
+                                                        : CLS_K_SCATTER_ORDERS;
+    cls_status s = cls__set_args(ctx, k, sizeof(cl_mem), &pos->mem,
                                  sizeof(cl_mem), &lr->mem, sizeof(cl_mem), &src->mem,
                                  sizeof(cl_mem), &bins->start.mem, sizeof(cl_mem),
                                  &bins->count.mem, sizeof(cl_mem), &bins->coord.mem,
@@ -22,7 +27,7 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
         return s;
     /* One work-group an occupied cell: the group shares the cell's neighbour tiles. */
     size_t local = CLS_WG_SCATTER, global = (size_t)bins->grid.ncells * CLS_WG_SCATTER;
-    cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[CLS_K_SCATTER_PASS], 1, NULL, &global,
+    cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[k], 1, NULL, &global,
                                         &local, 0, NULL, NULL);
     return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(scatter_pass)");
 }
