@@ -15,7 +15,10 @@
  * `orders` uses the physical transfer and a light-weighted direction sum whose
  * w component is the total weight: |Lsum.xyz| / Lsum.w is the mean resultant
  * length of the arriving light (§4.2), 1 for a beam and 0 for light from all
- * sides, which does not depend on the spacing as Eq 1 does. */
+ * sides, which does not depend on the spacing as Eq 1 does.
+ *
+ * scatter_pass runs `thesis`; `orders` runs scatter_orders (below), the same
+ * maths in explicit SIMD, several destinations a work-item. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
 #include "grid.cl"
@@ -206,6 +209,20 @@ typedef int si;
 #endif
 #define SCATTER_WI (CLS_WG_SCATTER / SCATTER_LANES) /* work-items that compute */
 
+/* Lane k of a vector (a constant k after unrolling), and a vector from
+ * component c of SCATTER_LANES float4s. */
+#if SCATTER_LANES == 1
+#define SV_LANE(v, k) (v)
+#define SV_FROM_LANES(a, c) ((a)[0].c)
+#elif SCATTER_LANES == 4
+#define SV_LANE(v, k) ((v)[k])
+#define SV_FROM_LANES(a, c) ((sv)((a)[0].c, (a)[1].c, (a)[2].c, (a)[3].c))
+#else
+#define SV_LANE(v, k) ((v)[k])
+#define SV_FROM_LANES(a, c) \
+    ((sv)((a)[0].c, (a)[1].c, (a)[2].c, (a)[3].c, (a)[4].c, (a)[5].c, (a)[6].c, (a)[7].c))
+#endif
+
 /* 2^x for x <= 0 (clamped at -125: below that 0 in all but name): a degree-7
  * Taylor polynomial of 2^f on |f| <= 1/2, relative error below 1e-8 plus
  * float rounding. */
@@ -307,16 +324,19 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
         sv t = u - SV_FLOAT(i);
         si l = SV_INT(lf);
         sv tl = lf - SV_FLOAT(l);
-        si o = 4 * (l * CLS_PHASE_N + (back & H) + i), o1 = o + 4 * CLS_PHASE_N;
-        sv a0 = mix(SV_GATHER(tf, o), SV_GATHER(tf, o + 4), t);
-        sv b0 = mix(SV_GATHER(tf, o1), SV_GATHER(tf, o1 + 4), t);
-        ar = mix(a0, b0, tl);
-        a0 = mix(SV_GATHER(tf, o + 1), SV_GATHER(tf, o + 5), t);
-        b0 = mix(SV_GATHER(tf, o1 + 1), SV_GATHER(tf, o1 + 5), t);
-        ag = mix(a0, b0, tl);
-        a0 = mix(SV_GATHER(tf, o + 2), SV_GATHER(tf, o + 6), t);
-        b0 = mix(SV_GATHER(tf, o1 + 2), SV_GATHER(tf, o1 + 6), t);
-        ab = mix(a0, b0, tl);
+        /* a lane at a time: entries i and i + 1 of a level are 8 adjacent
+         * floats (r, g, b, 0 twice), one load a level; blend the levels, then
+         * the samples, and gather the lanes' rgb into vectors */
+        si o = 4 * (l * CLS_PHASE_N + select((si)(0), (si)(H), back) + i);
+        float4 res[SCATTER_LANES];
+        for (int k = 0; k < SCATTER_LANES; ++k) {
+            __global const float *e = tf + SV_LANE(o, k);
+            float8 m = mix(vload8(0, e), vload8(0, e + 4 * CLS_PHASE_N), SV_LANE(tl, k));
+            res[k] = mix(m.lo, m.hi, SV_LANE(t, k));
+        }
+        ar = SV_FROM_LANES(res, x);
+        ag = SV_FROM_LANES(res, y);
+        ab = SV_FROM_LANES(res, z);
     }
     /* coincident: no direction, isotropic */
     ar = select((sv)(1.0f), ar, far);
@@ -343,12 +363,6 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
     a->pairs += select((si)(0), (si)(1), use);
 }
 
-/* Lane k of a vector (a constant k after unrolling). */
-#if SCATTER_LANES == 1
-#define SV_LANE(v, k) (v)
-#else
-#define SV_LANE(v, k) ((v)[k])
-#endif
 
 static void scatter_orders_body(__global const float4 *pos, __global const float4 *lr,
                                 __global const float4 *csrc, __global const uint *cell_start,
@@ -368,7 +382,6 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
     const float lvl_a = log2(pp.a * (1.0f / CLS_PHASE_CONE0)); /* the level of a/d at d = 1 */
     const float gsrc = pp.sigma_e * pp.volume * CLS_INV_4PI;
     __global const float *tf = (__global const float *)table;
-    const int computes = lid < SCATTER_WI;
     /* The destination cell's box, widened by a margin for points that float
      * rounding binned across a face. */
     const float3 box_lo = (float3)(g.ox, g.oy, g.oz) + convert_float3(cc.xyz) * g.cell -
@@ -376,6 +389,8 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
     const float3 box_hi = box_lo + 1.002f * g.cell;
 
     for (uint base = 0; base < dcount; base += CLS_WG_SCATTER) {
+        /* the work-items with a destination in some lane (the rest only load) */
+        const int computes = lid < SCATTER_WI && base + (uint)(lid * SCATTER_LANES) < dcount;
         scatter_acc acc;
         {
             float px[SCATTER_LANES], py[SCATTER_LANES], pz[SCATTER_LANES], hd[SCATTER_LANES];

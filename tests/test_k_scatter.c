@@ -8,7 +8,9 @@
  * rounding in the kernel; tolerances are absolute plus relative and say why
  * they have the size they have. A pair exactly at the cutoff or at eps may go
  * either way in float: the reference finds those and accepts either outcome
- * there - only there. */
+ * there - only there. `orders` runs scatter_orders (explicit SIMD), `thesis`
+ * scatter_pass; a last test checks scatter_orders' lane counts against each
+ * other and a rerun, bit for bit. */
 #include "testutil_kernels.h"
 #include "device/device.h"
 
@@ -221,11 +223,86 @@ static void test_scatter_pass_matches_brute_force_orders(void **state)
     run_scatter_mode(CLS_MODE_ORDERS);
 }
 
+/* scatter_orders is written for SCATTER_LANES destinations a work-item (8 on
+ * an AVX CPU, 1 on a GPU, where it must run unchanged): each lane does the
+ * same arithmetic in the same order, so every lane count gives bit-identical
+ * sums, and a second run the same again (determinism). The default build
+ * is checked against the reference above; this builds the program for 1
+ * and 4 lanes and compares them bit for bit with it, table and HG formula. */
+static void test_scatter_orders_lanes_and_reruns_identical(void **state)
+{
+    (void)state;
+    scatter_case sc;
+    make_scatter_case(&sc);
+    const int n = sc.n;
+    const float *table = tu_phase_table(TU_TAB_DEFAULT);
+    static const char *const opts[3] = {NULL, "-DSCATTER_LANES=1", "-DSCATTER_LANES=4"};
+    float *co[3][2], *ls[3][2];
+    uint32_t *pr[3][2];
+    for (int v = 0; v < 3; ++v) {
+        cls_context *ctx = tu_context();
+        if (opts[v]) {
+            cls_context_options o = {0};
+            o.build_options = opts[v];
+            tu_assert_ok(cls_context_create(&o, &ctx));
+        }
+        for (int e = 0; e < 2; ++e) {
+            cls_pass_params pp = sc.pp;
+            pp.mode = CLS_MODE_ORDERS;
+            pp.phase_eval = e ? CLS_PHASE_EVAL_HG : CLS_PHASE_EVAL_TABLE;
+            pp.hg_g = e ? 0.7f : 0.0f;
+            pp.reach = 2;
+            co[v][e] = tu_xcalloc((size_t)n, 16);
+            ls[v][e] = tu_xcalloc((size_t)n, 16);
+            pr[v][e] = tu_xcalloc((size_t)n, 4);
+            double secs;
+            tu_assert_ok(cls__scatter_pass_host(ctx, n, sc.pos, sc.lr, sc.c, &pp, sc.rc / 2, table,
+                                                co[v][e], ls[v][e], pr[v][e], &secs));
+            if (v == 0) { /* a rerun on the same context */
+                float *co2 = tu_xcalloc((size_t)n, 16), *ls2 = tu_xcalloc((size_t)n, 16);
+                uint32_t *pr2 = tu_xcalloc((size_t)n, 4);
+                tu_assert_ok(cls__scatter_pass_host(ctx, n, sc.pos, sc.lr, sc.c, &pp, sc.rc / 2,
+                                                    table, co2, ls2, pr2, &secs));
+                assert_memory_equal(co2, co[0][e], (size_t)n * 16);
+                assert_memory_equal(ls2, ls[0][e], (size_t)n * 16);
+                assert_memory_equal(pr2, pr[0][e], (size_t)n * 4);
+                free(co2);
+                free(ls2);
+                free(pr2);
+            } else {
+                if (memcmp(co[v][e], co[0][e], (size_t)n * 16) != 0 ||
+                    memcmp(ls[v][e], ls[0][e], (size_t)n * 16) != 0 ||
+                    memcmp(pr[v][e], pr[0][e], (size_t)n * 4) != 0) {
+                    for (int i = 0; i < 4 * n; ++i)
+                        if (co[v][e][i] != co[0][e][i] || ls[v][e][i] != ls[0][e][i]) {
+                            fail_msg("%s, %s: point %d component %d: Co %.9g vs %.9g, Lsum %.9g "
+                                     "vs %.9g (default lanes)", opts[v], e ? "HG" : "table",
+                                     i / 4, i % 4, co[v][e][i], co[0][e][i], ls[v][e][i],
+                                     ls[0][e][i]);
+                        }
+                    fail_msg("%s, %s: pair counts differ from the default lanes", opts[v],
+                             e ? "HG" : "table");
+                }
+            }
+        }
+        if (opts[v])
+            cls_context_destroy(ctx);
+    }
+    for (int v = 0; v < 3; ++v)
+        for (int e = 0; e < 2; ++e) {
+            free(co[v][e]);
+            free(ls[v][e]);
+            free(pr[v][e]);
+        }
+    free_scatter_case(&sc);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_scatter_pass_matches_brute_force_thesis),
         cmocka_unit_test(test_scatter_pass_matches_brute_force_orders),
+        cmocka_unit_test(test_scatter_orders_lanes_and_reruns_identical),
     };
     return cmocka_run_group_tests_name("kernels: scattering pass", tests, tu_kernel_setup,
                                        tu_kernel_teardown);

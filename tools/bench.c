@@ -517,12 +517,18 @@ static void phase_cost_report(cls_context *ctx, const cls_scene *scene, int rel_
 
 /* ------------------------------------------------ kernel throughput */
 
-/* Floating-point operations of one useful pair in the `orders` pass with the
- * phase table (kernels/scatter.cl, scatter_orders), counted from its source:
- * an add, a multiply or an FMA each count as the flops they do (FMA 2), a
- * compare or select 1, sqrt, the reciprocal and each polynomial term as
- * written. Used only for the peak estimate below. */
-#define KERNEL_FLOPS_PAIR 80.0
+/* Floating-point operations of one pair in the `orders` pass with the phase
+ * table (kernels/scatter.cl, scatter_pair), counted from its source with an
+ * FMA as 2 and a compare, select, min/max, conversion, sqrt or division as 1:
+ * offset and d^2 8, sqrt 1, Eq 3's exponent 3 and exp2 18, the masks and
+ * 1/d 6, the direction 3 and its cosine 7, log2 of d^2 20, the cone level 5,
+ * the table index and blend factors 11, the two-level, two-sample blend of
+ * rgb 18, isotropic fallback 3, the weight 3, the transfer 12, Co 3, the
+ * luminance 5, Lsum 7: about 130 (integer index arithmetic not counted).
+ * The kernel also spends them on the candidate pairs that the cutoff, eps
+ * or an idle lane then mask, so the fraction of this peak that useful pairs
+ * reach understates how busy the arithmetic is. */
+#define KERNEL_FLOPS_PAIR 130.0
 /* Two Zen 3 cores at AVX2 + FMA: 2 cores x 2 FMA pipes x 8 lanes x 2 flops x
  * 2.45 GHz (the clock the machine's cores sustain under this load). */
 #define PEAK_GFLOPS 157.0

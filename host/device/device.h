@@ -75,7 +75,8 @@ cls_status cls__enqueue_permute(cls_context *ctx, const cls__buf *src, const cls
 /* The direct light of dp->n points towards the sun through vol (kernels/direct.cl). */
 cls_status cls__enqueue_direct(cls_context *ctx, const cls__buf *pos, const cls_direct_params *dp,
                                const cls__volume *vol, cls__buf *cd);
-/* One scattering pass over points in cell order (kernels/scatter.cl). */
+/* One scattering pass over points in cell order (kernels/scatter.cl):
+ * scatter_pass for `thesis`, scatter_orders(_hg) for `orders`. */
 cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls__buf *lr,
                                 const cls__buf *src, const cls__bins *bins,
                                 const cls_pass_params *pp, const cls__buf *table, cls__buf *co,

@@ -29,7 +29,10 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
     size_t local = CLS_WG_SCATTER, global = (size_t)bins->grid.ncells * CLS_WG_SCATTER;
     cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[k], 1, NULL, &global,
                                         &local, 0, NULL, NULL);
-    return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(scatter_pass)");
+    return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err,
+                                                       k == CLS_K_SCATTER_PASS
+                                                           ? "clEnqueueNDRangeKernel(scatter_pass)"
+                                                           : "clEnqueueNDRangeKernel(scatter_orders)");
 }
 
 /* The update's work-group size and count for n points. */
