@@ -24,6 +24,8 @@
     X(FAR_LEAF, far_leaf)             /* farfield.cl  */                \
     X(FAR_UP, far_up)                 /* farfield.cl  */                \
     X(FAR_GATHER, far_gather)         /* farfield.cl  */                \
+    X(SCATTER_ORDERS, scatter_orders) /* scatter.cl   */                \
+    X(SCATTER_ORDERS_HG, scatter_orders_hg) /* scatter.cl */            \
     X(PASS_UPDATE, pass_update)       /* update.cl    */                \
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
     X(MARCH, march)                   /* march.cl     */                \
