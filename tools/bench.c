@@ -617,6 +617,8 @@ static void scaling_report(cls_context *ctx, const cls_scene *cloud, int repeats
     printf("near/pt: exact pairs a point in the near block; far/pt: groups a point gathers; "
            "pyr B/pt: device bytes of the far field's pyramid and lookups a point; dev B/pt: "
            "peak device bytes of the whole solve a point\n");
+}
+
 /* ------------------------------------------------ kernel throughput */
 
 /* Floating-point operations of one pair in the `orders` pass with the phase
