@@ -391,6 +391,10 @@ typedef enum cls_lsum_form { CLS_LSUM_DEFAULT = 0, CLS_LSUM_ARRIVING, CLS_LSUM_P
 typedef struct cls_solve_options {
     double sigma_e;           /* extinction per scene unit at D = 1; 0 = 12 / size   */
     double sigma_e_rel;       /* if > 0: sigma_e = sigma_e_rel / largest extent       */
+                              /* (size and extent: of the scene the points were filled
+                                 from, its meshes' or volume's bounds, the same the
+                                 spacing plan uses; for points from arrays or another
+                                 tool's PLY, the points' own bounds)                  */
     double eps;               /* Ad threshold eps_Ad; 0 = 0.05                        */
     double d_min;             /* density that sizes the cutoff r_c; 0 = median D      */
     /* 0 = automatic: `orders` runs passes until one adds less than `tolerance`
@@ -459,8 +463,9 @@ enum {
 /* Render methods. POINTS ray-marches the solved points (§5). PATHTRACE is the
  * reference: a Monte Carlo path tracer (delta tracking, next-event estimation
  * of the sun with ratio tracking, phase sampling, Russian roulette, unlimited
- * depth unless max_depth says otherwise) through exactly the density field the march samples (the points
- * resampled to the node grid, sigma = sigma_e D), with the same camera rays,
+ * depth unless max_depth says otherwise) through exactly the density field
+ * the march samples (the points resampled to the node grid, sigma =
+ * sigma_e D), with the same camera rays,
  * sun, sky and channels. Its DIRECT layer is the sun after one scattering,
  * MIE the sun after two or more, ISO is 0, AMBIENT the sky after one or more,
  * RGB their sum and A the fraction of primary rays that scatter (1 - T). It

@@ -51,7 +51,8 @@ plot) and summary.json. It calibrates `thesis` mode's two free scales (--mie-sca
 --iso-scale) by least squares against the reference on the first view, then checks
 that calibration on a second view and on the second scene.
 
-Usage: tools/trade.sh [--bunny FILE.glb] [--out DIR] [--res WxH[,WxH...]] [--quick]
+Usage: tools/trade.sh [--bunny FILE.glb] [--out DIR] [--res WxH[,WxH...]] [--phase SPEC]
+                      [--ref-spp N] [--alpha-min A] [--quick]
        tools/trade.py --self-test   (the scoring functions on synthetic images)
 """
 import argparse
@@ -234,9 +235,11 @@ def render_reference(scene, path, res, args, spp, spacing, alpha_min, tmp):
     return make_reference(lays[0], lays[1], alpha_min), secs
 
 
-def sweep(quick):
+def sweep(quick, phase=None):
     """(method, knob, value, extra CLI arguments) for every run of one scene.
-    Each point-method run changes one knob from the defaults."""
+    Each point-method run changes one knob from the defaults (with --phase
+    given, every run and the reference use that phase, and the phase knob is
+    not swept)."""
     runs = [("points-orders", "default", "", [])]
     spacings = ["0.04r", "0.033r", "0.02r"] if not quick else ["0.04r"]
     for s in spacings:
@@ -247,7 +250,7 @@ def sweep(quick):
         runs.append(("points-orders", "passes", p, ["--passes", p]))
     for st in (["2", "1", "0.25"] if not quick else ["1"]):
         runs.append(("points-orders", "step", st, ["--step", st]))
-    for ph in (["draine:20", "hg:0.86"] if not quick else ["hg:0.86"]):
+    for ph in [] if phase else (["draine:20", "hg:0.86"] if not quick else ["hg:0.86"]):
         runs.append(("points-orders", "phase", ph, ["--phase", ph]))
     # Coarse and fine together: the cheapest useful point runs.
     runs.append(("points-orders", "spacing+eps", "0.04r,0.2", ["--spacing", "0.04r", "--eps", "0.2"]))
@@ -372,7 +375,7 @@ def run_res(o, res, scenes, tmp, ref_spp):
         print("trade: %s %s: reference took %.1f s, %d cloud pixels (alpha > %g), its noise "
               "%.4f relative RMS" % (res, sname, rsec, m.sum(), o.alpha_min,
                                      refinfo[sname]["noise_rel_rms_rgb"] or 0), flush=True)
-        for i, (method, knob, value, args) in enumerate(sweep(o.quick)):
+        for i, (method, knob, value, args) in enumerate(sweep(o.quick, o.phase)):
             path = os.path.join(tmp, "%s-%s-%02d.exr" % (tag, sname, i))
             px, names, stats, wall = render(scene, path, res, base + args, tmp)
             sc = score(px, names, ref)
@@ -480,13 +483,17 @@ def main():
     ap.add_argument("--res", default="160x120",
                     help="image size WxH, or several separated by commas (a plot each; "
                          "default 160x120)")
-    ap.add_argument("--ref-spp", type=int, default=1024,
-                    help="the reference's samples per pixel, split over two seeds (default 1024)")
+    ap.add_argument("--ref-spp", type=int,
+                    help="the reference's samples per pixel, split over two seeds (default "
+                         "1024; 16 with --quick)")
     ap.add_argument("--ref-spacing", default="0.0125r",
                     help="spacing of the reference's density field (finer than any run)")
     ap.add_argument("--alpha-min", type=float, default=ALPHA_MIN,
                     help="a pixel is the cloud's where the reference's alpha exceeds this "
                          "(default %g)" % ALPHA_MIN)
+    ap.add_argument("--phase", help="the phase function of every run and of the reference "
+                                    "(e.g. hg:0.85, isotropic; default: the CLI's, the Mie "
+                                    "table, with the phase models swept against it)")
     ap.add_argument("--quick", action="store_true", help="a few runs only (smoke test)")
     ap.add_argument("--self-test", action="store_true",
                     help="check the scoring functions on synthetic images, then exit")
@@ -500,16 +507,17 @@ def main():
             ap.error("--res: \"%s\" is not WxH (e.g. 640x480)" % r)
     if not (0 <= o.alpha_min < 1):
         ap.error("--alpha-min: %g must lie in [0, 1)" % o.alpha_min)
-    if o.ref_spp < 2:
-        ap.error("--ref-spp: %d: the reference needs at least 2 samples (two seeds)" % o.ref_spp)
+    ref_spp = o.ref_spp if o.ref_spp is not None else 16 if o.quick else 1024
+    if ref_spp < 2:
+        ap.error("--ref-spp: %d: the reference needs at least 2 samples (two seeds)" % ref_spp)
     os.makedirs(o.out, exist_ok=True)
     tmp = os.path.join(o.out, "runs")
     os.makedirs(tmp, exist_ok=True)
-    ref_spp = 16 if o.quick else o.ref_spp
 
-    scenes = [("cloud", None, [])]
+    base = ["--phase", o.phase] if o.phase else []
+    scenes = [("cloud", None, base)]
     if o.bunny:
-        scenes.append(("bunny", o.bunny, []))
+        scenes.append(("bunny", o.bunny, base))
     names = [s[0] for s in scenes]
 
     rows, by_res = [], {}
@@ -531,6 +539,7 @@ def main():
 
     first = by_res[resolutions[0]]
     summary = {"alpha_min": o.alpha_min, "rms_floor": RMS_FLOOR, "resolutions": resolutions,
+               "phase": o.phase or "default",
                "calibration": first["calibration"], "reach": first["reach"], "by_res": by_res}
     with open(os.path.join(o.out, "summary.json") + ".tmp", "w") as f:
         json.dump(summary, f, indent=2)
