@@ -8,6 +8,9 @@
 #include <string.h>
 
 #define FAR_LV 8 /* ints a level in the level table (farfield.cl) */
+/* A cell's sums (3 float4) and, after all the cells' sums, its prepared
+ * group (4 float4), farfield.cl */
+#define FAR_AGG_BYTES (7 * 16)
 
 void cls__far_release(cls_context *ctx, cls__far *f)
 {
@@ -140,7 +143,8 @@ cls_status cls__far_build(cls_context *ctx, const cls__bins *bins, int levels, i
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &f->lv, sizeof lv, lv, "far field: levels");
     if (s == CLS_OK)
-        s = cls__buf_create(ctx, &f->agg, total * 48, NULL, "far field: cell sums");
+        s = cls__buf_create(ctx, &f->agg, total * FAR_AGG_BYTES, NULL,
+                            "far field: cell sums");
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &f->count, (n0 ? n0 : 1) * 4, NULL, "far field: group counts");
     f->cells = total;
@@ -165,28 +169,30 @@ cls_status cls__enqueue_far(cls_context *ctx, const cls__buf *pos, const cls__bu
     if (f->levels <= 0)
         return CLS_OK;
     const cls_grid *g = &bins->grid;
+    int fault = ctx->far_fault, pofs = (int)(3 * f->cells); /* prepared groups, in float4 */
     cls_status s = cls__set_args(ctx, CLS_K_FAR_LEAF, sizeof(cl_mem), &pos->mem, sizeof(cl_mem),
                                  &lr->mem, sizeof(cl_mem), &src->mem, sizeof(cl_mem),
                                  &bins->start.mem, sizeof(cl_mem), &bins->count.mem,
                                  sizeof(cl_mem), &bins->coord.mem, sizeof(cls_grid), g,
-                                 sizeof *pp, pp, sizeof(cl_mem), &f->agg.mem, (size_t)0);
+                                 sizeof *pp, pp, sizeof(int), &pofs, sizeof(int), &fault,
+                                 sizeof(cl_mem), &f->agg.mem, (size_t)0);
     if (s == CLS_OK)
         s = cls__run1d(ctx, CLS_K_FAR_LEAF, (size_t)g->ncells, 0);
     for (int l = 1; l < f->levels && s == CLS_OK; ++l) {
         s = cls__set_args(ctx, CLS_K_FAR_UP, sizeof(cl_mem), &f->coord.mem, sizeof(cl_mem),
                           &f->lv.mem, sizeof(cl_mem), &bins->hash.mem, sizeof(cl_mem),
-                          &f->hash.mem, sizeof(cls_grid), g, sizeof(int), &l, sizeof(cl_mem),
-                          &f->agg.mem, (size_t)0);
+                          &f->hash.mem, sizeof(cls_grid), g, sizeof *pp, pp, sizeof(int), &l,
+                          sizeof(int), &pofs, sizeof(int), &fault, sizeof(cl_mem), &f->agg.mem,
+                          (size_t)0);
         if (s == CLS_OK)
             s = cls__run1d(ctx, CLS_K_FAR_UP, f->level_cells[l], 0);
     }
-    int fault = ctx->far_fault;
     if (s == CLS_OK)
         s = cls__set_args(ctx, CLS_K_FAR_GATHER, sizeof(cl_mem), &pos->mem, sizeof(cl_mem),
                           &bins->start.mem, sizeof(cl_mem), &bins->count.mem, sizeof(cl_mem),
                           &bins->coord.mem, sizeof(cl_mem), &bins->hash.mem, sizeof(cl_mem),
                           &f->hash.mem, sizeof(cl_mem), &f->lv.mem, sizeof(cl_mem), &f->agg.mem,
-                          sizeof(cls_grid), g, sizeof *pp, pp, sizeof(int), &f->levels,
+                          sizeof(int), &pofs, sizeof(cls_grid), g, sizeof *pp, pp, sizeof(int), &f->levels,
                           sizeof(int), &f->reach, sizeof(int), &fault, sizeof(cl_mem),
                           &table->mem, sizeof(cl_mem), &co->mem, sizeof(cl_mem), &lsum->mem,
                           sizeof(cl_mem), &f->count.mem, (size_t)0);
