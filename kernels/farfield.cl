@@ -43,11 +43,17 @@
  * over a radial width 2 s_g (a uniform slab of RMS half-width s_g / sqrt 3),
  * evaluated at that part's mean distance d - s_g (1 - fraction).
  *
- * Each work-group is a destination cell (as in scatter.cl); the candidate
- * cells of a level are looked up a tile at a time by the group, compacted in
- * a fixed order into local memory, and every work-item adds them to its own
- * point: deterministic and free of atomics. The far kernel runs after
- * scatter_pass and adds into its Co and Lsum. */
+ * What does not depend on the destination (the centroid, sigma_e D_g / 2,
+ * acos R_g, the spread's cone, 1 / (2 s_g)) is prepared once a pass per cell
+ * with its sums (far_prep). Each work-group of far_gather is a destination
+ * cell (as in scatter.cl); the candidate cells of a level, only those within
+ * r_c + s of the cell's box along each axis, are looked up a tile at a time
+ * by the group, culled, compacted in a fixed order and staged in local memory
+ * as structure of arrays; every work-item then applies the stage to its own
+ * point 8 groups at a time in float8 lanes, branch-free (exp and log2 by
+ * polynomials, the phase table's rows loaded per lane): deterministic and
+ * free of atomics. The far kernel runs after scatter_pass and adds into its
+ * Co and Lsum. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
 #include "grid.cl"
