@@ -460,6 +460,28 @@ static int open_context(const cli_args *a, run *r)
     return 0;
 }
 
+/* The solve's cost: a line before the first pass (pairs a pass from the
+ * binning, passes expected), and one after pass 1 with the time at its rate. */
+static void solve_estimate(void *user, const cls_solve_stats *st)
+{
+    (void)user;
+    int pass1 = st->seconds_first_pass > 0;
+    static int told;
+    if (!pass1)
+        told = 0;
+    if (told > pass1)
+        return;
+    told = pass1 + 1;
+    char t[32];
+    if (!pass1)
+        say("solve: %.3g pairs a pass x about %d passes", st->estimated_pairs_per_pass,
+            st->estimated_passes);
+    else if (st->estimated_passes > 1)
+        say("solve: about %s for about %d passes at the rate of pass 1 (%.3g pairs/s)",
+            duration(st->estimated_seconds, t, sizeof t), st->estimated_passes,
+            st->estimated_pairs_per_pass / st->seconds_first_pass);
+}
+
 /* Stage 2: the scattering passes. */
 static int solve_points(cli_args *a, run *r)
 {
@@ -467,6 +489,7 @@ static int solve_points(cli_args *a, run *r)
     if (cls_points_get_stats(r->pts, &ps) == CLS_OK)
         say("%zu points, spacing %g (%s)", cls_points_count(r->pts), ps.spacing, ps.rule);
     a->sopt.progress = progress;
+    a->sopt.estimate = solve_estimate;
     cls_status s = cls_solve(r->ctx, r->pts, &a->sopt, &r->ss);
     if (s != CLS_OK)
         return fail_status(a, s);

@@ -149,6 +149,7 @@ static const choice k_iteration[] = {
     {"orders", CLS_ITER_ORDERS}, {"thesis", CLS_ITER_THESIS}, {NULL, 0}};
 static const choice k_lsum[] = {
     {"arriving", CLS_LSUM_ARRIVING}, {"printed", CLS_LSUM_PRINTED}, {NULL, 0}};
+static const choice k_tail[] = {{"on", CLS_TAIL_GLOBAL}, {"off", CLS_TAIL_OFF}, {NULL, 0}};
 static const choice k_method[] = {
     {"points", CLS_METHOD_POINTS}, {"pathtrace", CLS_METHOD_PATHTRACE}, {NULL, 0}};
 
@@ -239,6 +240,11 @@ static const option k_options[] = {
      .needs = N_SOLVE | N_AUTO,
      .help = "orders: stop when a pass adds less than this fraction of the\n"
              "summed luminance (default {tolerance})"},
+    {.flag = "--tail", .metavar = "on|off", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.tail), .choices = k_tail, .fields = "tail",
+     .needs = N_SOLVE | N_AUTO,
+     .help = "orders: on (default) sums the rest of the series once the\n"
+             "ratio between orders is steady; off runs every order as a pass"},
     {.flag = "--iteration", .metavar = "MODEL", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.iteration), .choices = k_iteration, .fields = "iteration",
      .needs = N_SOLVE,

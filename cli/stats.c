@@ -86,6 +86,16 @@ static void write_solve_stats(FILE *f, const cls_solve_stats *ss)
     json_str(f, ss->cutoff_rule);
     fputs("},\n", f);
     fprintf(f,
+            "  \"tail\": {\"used\": %s, \"ratio\": %.6g, \"fraction\": %.6g, "
+            "\"estimated_error\": %.6g},\n",
+            ss->tail_used ? "true" : "false", ss->tail_ratio, ss->tail_fraction,
+            ss->tail_used ? ss->tail_error : 0.0);
+    fprintf(f,
+            "  \"estimate\": {\"pairs_per_pass\": %.0f, \"passes\": %d, "
+            "\"seconds_first_pass\": %.6f, \"seconds\": %.6f},\n",
+            ss->estimated_pairs_per_pass, ss->estimated_passes, ss->seconds_first_pass,
+            ss->estimated_seconds);
+    fprintf(f,
             "  \"solve\": {\"points\": %zu, \"cells\": %zu, \"cells_occupied\": %zu, "
             "\"cutoff_radius\": %.9g, \"cell_size\": %.9g, \"sigma_e\": %.9g, "
             "\"interactions_per_pass\": %.0f, \"passes\": %d, \"seconds_upload\": %.6f, "

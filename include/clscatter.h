@@ -388,6 +388,7 @@ typedef enum cls_lsum_form { CLS_LSUM_DEFAULT = 0, CLS_LSUM_ARRIVING, CLS_LSUM_P
 
 #define CLS_PASSES_NONE (-1)
 
+struct cls_solve_stats;
 typedef struct cls_solve_options {
     double sigma_e;           /* extinction per scene unit at D = 1; 0 = 12 / size   */
     double sigma_e_rel;       /* if > 0: sigma_e = sigma_e_rel / largest extent       */
@@ -409,7 +410,24 @@ typedef struct cls_solve_options {
                                  adds, summed over the points, is below this fraction
                                  of the summed Ci; 0 = CLS_DEFAULT_TOLERANCE            */
     int max_passes;           /* cap of the automatic passes; 0 = 64                  */
+    /* orders, automatic passes: 0 = the series' tail summed (CLS_TAIL_GLOBAL);
+     * CLS_TAIL_OFF = every order a pass, as before; CLS_TAIL_PER_POINT = the
+     * tail with each point's own ratio. The orders left after pass k are about
+     * C_k (q + q^2 + ...) = C_k q / (1 - q), q the ratio of the summed
+     * luminance of order k to that of order k - 1. A point whose own ratio q_i
+     * differs gets that wrong by about C_k (q_i - q) / (1 - q)^2: the passes
+     * stop at the first k >= 2 where the RMS over the points of that, relative
+     * to each point's light, is below `tolerance`, or where the plain rule or
+     * the cap stops them (the tail then summed too). A pass count given runs
+     * exactly those orders, no tail. */
+    int tail;
+    /* Called (may be NULL, with progress_user) with the cost of the passes as
+     * far as known: before the first pass (pairs a pass from the binning,
+     * passes expected), and after each pass (the rate it measured, the passes
+     * now expected). Reads the estimate fields of the stats. */
+    void (*estimate)(void *user, const struct cls_solve_stats *so_far);
 } cls_solve_options;
+enum { CLS_TAIL_GLOBAL = 0, CLS_TAIL_OFF = 1, CLS_TAIL_PER_POINT = 2 };
 
 /* Measured on the default cloud (200x150, PoCL): the pass that stops at 2e-3
  * (pass 15, added 1.5e-3) leaves the image 0.29 % (mean relative RGB) from 40
@@ -438,6 +456,19 @@ typedef struct cls_solve_stats {
     double added_fraction[CLS_PASS_STATS];
     double d_min;                  /* the density that sized the cutoff            */
     char cutoff_rule[256];         /* how r_c and the cell size followed           */
+    /* The tail (cls_solve_options.tail): summed or not, the ratio q it used
+     * (the global one, also with CLS_TAIL_PER_POINT), its share of the summed
+     * luminance of Ci, and the estimated relative error of a point's light
+     * (RMS over the points, and the largest). */
+    int tail_used;
+    double tail_ratio, tail_fraction, tail_error, tail_error_max;
+    /* The cost, estimated before the passes: the candidate pairs a pass tests
+     * (each occupied cell's points times those of the neighbour cells the
+     * pass visits), the passes expected (0 = unknown), and once pass 1 ran
+     * its seconds and the estimated seconds of all passes. */
+    double estimated_pairs_per_pass;
+    int estimated_passes;
+    double seconds_first_pass, estimated_seconds;
 } cls_solve_stats;
 
 cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options *opt,

@@ -226,6 +226,7 @@ static cls_solve_stats solve_with(cls_points *pts, double sigma_rel, int passes,
     so.sigma_e_rel = sigma_rel;
     so.passes = passes;
     so.iteration = it;
+    so.tail = CLS_TAIL_OFF; /* the plain series' rule (test_series.c tests the tail) */
     cls_solve_stats st;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
     return st;
@@ -259,6 +260,7 @@ static void test_passes_stop_by_themselves(void **state)
     cls_solve_options so = {0};
     so.sigma_e_rel = 24;
     so.max_passes = 2;
+    so.tail = CLS_TAIL_OFF;
     cls_solve_stats st;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
     assert_int_equal(st.passes_run, 2);
@@ -317,7 +319,8 @@ static void test_cli_stats_list_model(void **state)
     fclose(f);
     text[n] = 0;
     const char *need[] = {"\"spacing_rule\": \"", "\"meshes\": [", "\"name\": \"default_cloud\"",
-                          "\"meshes_left_out\": []", "\"stop_reason\": \"tolerance",
+                          "\"meshes_left_out\": []", "\"stop_reason\": \"",
+                          "\"tail\": {\"used\": ", "\"estimate\": {\"pairs_per_pass\": ",
                           "\"added_fraction\": [", "\"cutoff\": {\"radius\""};
     for (size_t i = 0; i < sizeof need / sizeof need[0]; ++i)
         if (!strstr(text, need[i]))

@@ -241,7 +241,7 @@ static void test_cli_help_lists_every_option(void **state)
         "--select", "--grid", "--max-memory", "--spacing", "--quality", "--pair-budget", "--density", "--noise",
         "--noise-scale", "--edge", "--seed",
         /* scattering */
-        "--sigma-e", "--eps", "--passes", "--tolerance", "--iteration", "--lsum",
+        "--sigma-e", "--eps", "--passes", "--tolerance", "--tail", "--iteration", "--lsum",
         "--cells-per-cutoff", "--phase", "--sun-dir",
         /* render */
         "--res", "--camera", "--sun-color", "--sun-intensity", "--sky", "--no-sky", "--step",

@@ -22,6 +22,8 @@
     X(PERMUTE4, permute4)             /* binning.cl   */                \
     X(SCATTER_PASS, scatter_pass)     /* scatter.cl   */                \
     X(PASS_UPDATE, pass_update)       /* update.cl    */                \
+    X(TAIL_UPDATE, tail_update)       /* update.cl    */                \
+    X(TAIL_CHECK, tail_check)         /* update.cl    */                \
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
     X(MARCH, march)                   /* march.cl     */                \
     X(PATHTRACE, pathtrace)           /* pathtrace.cl */                \

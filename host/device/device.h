@@ -89,6 +89,20 @@ cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *c
 /* Reads and adds the partial sums: the luminance the pass added and the
  * total after it, over all points. Waits for the queue. */
 cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total);
+/* The tail of `orders` (kernels/update.cl, tail_update): Ci and lacc get
+ * q / (1 - q) times the last order co and its direction sums lsum, q being
+ * q_global, or with per_point each point's ratio of co to prev (at most
+ * q_max). Writes the partial sums as cls__enqueue_update does (read them
+ * with cls__update_sums; sums created on first use). */
+cls_status cls__enqueue_tail(cls_context *ctx, cls__buf *ci, const cls__buf *co,
+                             const cls__buf *prev, const cls__buf *lsum, cls__buf *lacc, int n,
+                             float q_global, int per_point, float q_max, cls__buf *sums);
+/* The tail's error estimate (kernels/update.cl, tail_check) for the ratio q
+ * after pass_update: *rms and *max of the points' estimated relative errors
+ * (sums: as above). Waits for the queue. */
+cls_status cls__tail_check(cls_context *ctx, const cls__buf *ci, const cls__buf *co,
+                           const cls__buf *prev, int n, float q, cls__buf *sums, double *rms,
+                           double *max);
 /* The ray march into fb (CLS_CHANNELS floats a pixel); steps gets a uint a
  * pixel: grid samples taken, bit 31 set when the ray met the cloud. */
 cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cls__buf *table,

@@ -2,6 +2,7 @@
  * launch kernels only through these. */
 #include "device/device.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -27,15 +28,19 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
     return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(scatter_pass)");
 }
 
-/* The update's work-group size and count for n points. */
+/* The update's work-group size and count for n points (the same for the
+ * tail's kernel, whose partial sums cls__update_sums also reads). */
 static cls_status update_groups(cls_context *ctx, int n, size_t *local, size_t *groups)
 {
-    size_t lim = 0;
-    clGetKernelWorkGroupInfo(ctx->k[CLS_K_PASS_UPDATE], ctx->device, CL_KERNEL_WORK_GROUP_SIZE,
-                             sizeof lim, &lim, NULL);
     *local = CLS_WG_1D;
-    if (lim && lim < *local)
-        *local = lim;
+    const int kernels[] = {CLS_K_PASS_UPDATE, CLS_K_TAIL_UPDATE, CLS_K_TAIL_CHECK};
+    for (int k = 0; k < 3; ++k) {
+        size_t lim = 0;
+        clGetKernelWorkGroupInfo(ctx->k[kernels[k]], ctx->device, CL_KERNEL_WORK_GROUP_SIZE,
+                                 sizeof lim, &lim, NULL);
+        if (lim && lim < *local)
+            *local = lim;
+    }
     *groups = ((size_t)n + *local - 1) / *local;
     return CLS_OK;
 }
@@ -70,6 +75,56 @@ cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *add
         *added += h[2 * g];
         *total += h[2 * g + 1];
     }
+    free(h);
+    return s;
+}
+
+cls_status cls__enqueue_tail(cls_context *ctx, cls__buf *ci, const cls__buf *co,
+                             const cls__buf *prev, const cls__buf *lsum, cls__buf *lacc, int n,
+                             float q_global, int per_point, float q_max, cls__buf *sums)
+{
+    size_t local, groups;
+    update_groups(ctx, n, &local, &groups); /* the same groups: cls__update_sums reads them */
+    cls_status s = CLS_OK;
+    if (!sums->mem)
+        s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_TAIL_UPDATE, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
+                          &co->mem, sizeof(cl_mem), &prev->mem, sizeof(cl_mem), &lsum->mem,
+                          sizeof(cl_mem), &lacc->mem, sizeof(int), &n, sizeof(float), &q_global,
+                          sizeof(int), &per_point, sizeof(float), &q_max, sizeof(cl_mem),
+                          &sums->mem, local * 8, (const void *)NULL, (size_t)0);
+    return s == CLS_OK ? cls__run1d(ctx, CLS_K_TAIL_UPDATE, (size_t)n, local) : s;
+}
+
+cls_status cls__tail_check(cls_context *ctx, const cls__buf *ci, const cls__buf *co,
+                           const cls__buf *prev, int n, float q, cls__buf *sums, double *rms,
+                           double *max)
+{
+    size_t local, groups;
+    update_groups(ctx, n, &local, &groups);
+    *rms = *max = 0;
+    cls_status s = CLS_OK;
+    if (!sums->mem)
+        s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_TAIL_CHECK, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
+                          &co->mem, sizeof(cl_mem), &prev->mem, sizeof(int), &n, sizeof(float),
+                          &q, sizeof(cl_mem), &sums->mem, local * 8, (const void *)NULL,
+                          (size_t)0);
+    if (s == CLS_OK)
+        s = cls__run1d(ctx, CLS_K_TAIL_CHECK, (size_t)n, local);
+    float *h = s == CLS_OK ? malloc((groups ? groups : 1) * 8) : NULL;
+    if (s == CLS_OK && !h)
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "tail check: out of host memory");
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, sums, h, groups * 8);
+    double sq = 0;
+    for (size_t g = 0; s == CLS_OK && g < groups; ++g) {
+        sq += h[2 * g];
+        *max = fmax(*max, h[2 * g + 1]);
+    }
+    *rms = n > 0 ? sqrt(sq / n) : 0;
     free(h);
     return s;
 }

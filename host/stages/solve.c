@@ -31,6 +31,11 @@ typedef struct solve_run {
     float *host4;             /* n float4 of host scratch */
     solve_bufs b;
     cls_solve_stats st;
+    /* The series so far (series_after_pass): the summed luminance of the last
+     * two orders (a[0] the latest), the tail's error estimate after the pass
+     * before. */
+    double a[2], err_before;
+    int tail;                 /* the options' tail, for an automatic `orders` solve */
 } solve_run;
 
 static void release_all(cls_context *ctx, solve_bufs *b)
@@ -72,11 +77,16 @@ static cls_status plan_passes(solve_run *r)
     if (!(r->tol > 0.0 && r->tol < 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "tolerance: %g must lie in (0, 1)",
                          o->tolerance);
+    if (o->tail < CLS_TAIL_GLOBAL || o->tail > CLS_TAIL_PER_POINT)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "tail: %d must be CLS_TAIL_GLOBAL (0), CLS_TAIL_OFF (1) or "
+                         "CLS_TAIL_PER_POINT (2)", o->tail);
     /* `orders` with no count given stops by itself (at most `passes` then) */
     r->automatic = o->passes == 0 && o->iteration != CLS_ITER_THESIS;
     r->passes = o->passes == 0 ? (r->automatic ? (o->max_passes ? o->max_passes : 64) : 8)
                 : o->passes == CLS_PASSES_NONE ? 0 : o->passes;
     r->n = (int)r->pts->n;
+    r->tail = r->automatic ? o->tail : CLS_TAIL_OFF; /* automatic: `orders` */
     return CLS_OK;
 }
 
@@ -221,6 +231,162 @@ static int expected_passes(const solve_run *r, int done, double before, double a
     return more < 1 ? done + 1 : (int)fmin(done + more, r->passes);
 }
 
+/* ---- the cost before the passes, and the series' tail (issue 11) */
+
+/* The ratio between successive orders assumed before any pass has run: the
+ * added fraction of pass k is then q^k (1 - q) / (1 - q^(k+1)), which at 0.7
+ * gives the 0.41 of pass 1 and the 15 passes to 2e-3 measured on the built-in
+ * cloud (the bunny: 0.41 and 15 passes too). Refined by every pass. */
+#define TYPICAL_RATIO 0.7
+/* The tail is summed only below this ratio: q / (1 - q) grows without bound
+ * as q nears 1, and so would any error of q. */
+#define TAIL_MAX_RATIO 0.95
+
+/* Candidate pairs a pass tests: for each occupied cell, its points times the
+ * points of the neighbour cells scatter_pass visits (within `reach` cells
+ * along each axis, the nearest corner within the cutoff), less each point
+ * with itself. Cells are in ascending key order: neighbours by bisection. */
+static cls_status count_pairs(solve_run *r, double *pairs)
+{
+    const cls__bins *bn = &r->b.bins;
+    const int nc = bn->grid.ncells, reach = r->pp.reach;
+    uint32_t *count = malloc((size_t)(nc ? nc : 1) * 4);
+    uint64_t *key = malloc((size_t)(nc ? nc : 1) * 8);
+    cls_status s = count && key ? CLS_OK
+                                : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "solve: out of host memory");
+    if (s == CLS_OK)
+        s = cls__buf_read(r->ctx, &bn->count, count, (size_t)nc * 4);
+    const int32_t *cc = bn->coord_host;
+    for (int c = 0; s == CLS_OK && c < nc; ++c)
+        key[c] = cls__key3(cc[4 * c], cc[4 * c + 1], cc[4 * c + 2]);
+    double sum = 0;
+    const double cell2 = r->cell * r->cell, cut2 = r->pp.cutoff2;
+    for (int c = 0; s == CLS_OK && c < nc; ++c) {
+        double around = 0;
+        for (int dz = -reach; dz <= reach; ++dz)
+            for (int dy = -reach; dy <= reach; ++dy)
+                for (int dx = -reach; dx <= reach; ++dx) {
+                    int x = cc[4 * c] + dx, y = cc[4 * c + 1] + dy, z = cc[4 * c + 2] + dz;
+                    if (x < 0 || y < 0 || z < 0 || x >= r->g.nx || y >= r->g.ny || z >= r->g.nz)
+                        continue;
+                    double gx = fmax(abs(dx) - 1.0, 0), gy = fmax(abs(dy) - 1.0, 0),
+                           gz = fmax(abs(dz) - 1.0, 0);
+                    if ((gx * gx + gy * gy + gz * gz) * cell2 > cut2)
+                        continue;
+                    uint64_t k = cls__key3(x, y, z);
+                    int lo = 0, hi = nc; /* the first key >= k */
+                    while (lo < hi) {
+                        int mid = lo + (hi - lo) / 2;
+                        if (key[mid] < k)
+                            lo = mid + 1;
+                        else
+                            hi = mid;
+                    }
+                    if (lo < nc && key[lo] == k)
+                        around += count[lo];
+                }
+        sum += (double)count[c] * (around - 1);
+    }
+    free(count);
+    free(key);
+    *pairs = sum;
+    return s;
+}
+
+/* Passes until the plain series' added fraction falls below the tolerance,
+ * if every order keeps the fraction q of the one before (see TYPICAL_RATIO). */
+static int passes_at_ratio(double q, double tol)
+{
+    double qk = q, sum = 1 + q;
+    int k = 1;
+    while (qk / sum >= tol && k < CLS_MAX_PASSES) {
+        qk *= q;
+        sum += qk;
+        ++k;
+    }
+    return k;
+}
+
+/* After the binning: the candidate pairs a pass and the passes expected,
+ * told before the first pass. */
+static cls_status estimate_cost(solve_run *r)
+{
+    cls_solve_stats *st = &r->st;
+    if (r->passes == 0)
+        return CLS_OK;
+    cls_status s = count_pairs(r, &st->estimated_pairs_per_pass);
+    st->estimated_passes = !r->automatic ? r->passes
+                           : (int)fmin(passes_at_ratio(TYPICAL_RATIO, r->tol), r->passes);
+    if (s == CLS_OK && r->o->estimate)
+        r->o->estimate(r->o->progress_user, st);
+    return s;
+}
+
+/* The tail: Ci and the direction sums get q / (1 - q) times the last order
+ * (global q or each point's), and the stats its share. */
+static cls_status sum_tail(solve_run *r, cls__buf *prev, cls__buf *last, double q, double err)
+{
+    solve_bufs *b = &r->b;
+    cls_status s = cls__enqueue_tail(r->ctx, &b->ciq, last, prev, &b->lsum, &b->lacc, r->n,
+                                     (float)q, r->tail == CLS_TAIL_PER_POINT,
+                                     (float)TAIL_MAX_RATIO, &b->sums);
+    double added = 0, total = 0;
+    if (s == CLS_OK)
+        s = cls__update_sums(r->ctx, r->n, &b->sums, &added, &total);
+    r->st.tail_used = 1;
+    r->st.tail_ratio = q;
+    r->st.tail_fraction = total > 0 ? added / total : 0;
+    r->st.tail_error = err;
+    return s;
+}
+
+/* After pass k (1-based) of `orders`: the order's summed luminance a_k, its
+ * ratio q to the one before, and the tail's rule (cls_solve_options.tail):
+ * each point's error if the tail were summed now is estimated from how far
+ * its own ratio lies from q (kernels/update.cl, tail_check); when their RMS
+ * is below the tolerance, *stopped becomes 2 and the tail is summed. A series
+ * that stops by the plain rule or the cap gets the tail too. Then the passes
+ * now expected: the estimate falls by a steady factor a pass. prev and last:
+ * the orders k - 1 and k. */
+static cls_status series_after_pass(solve_run *r, int k, double a_k, double total, double seconds,
+                                    cls__buf *prev, cls__buf *last, int *stopped)
+{
+    cls_solve_stats *st = &r->st;
+    r->a[1] = r->a[0];
+    r->a[0] = a_k;
+    double q = k >= 2 && r->a[1] > 0 ? r->a[0] / r->a[1] : 0;
+    if (k == 1)
+        st->seconds_first_pass = seconds;
+    cls_status s = CLS_OK;
+    int can = r->tail != CLS_TAIL_OFF && k >= 2 && q > 0 && q < TAIL_MAX_RATIO;
+    double err = INFINITY, err_max = INFINITY;
+    if (can)
+        s = cls__tail_check(r->ctx, &r->b.ciq, last, prev, r->n, (float)q, &r->b.sums, &err,
+                            &err_max);
+    if (s == CLS_OK && can && err < r->tol && !*stopped)
+        *stopped = 2;
+    if (s == CLS_OK && can && (*stopped || k == r->passes)) {
+        s = sum_tail(r, prev, last, q, err);
+        st->tail_error_max = err_max;
+    }
+    if (!*stopped && k < r->passes && r->automatic) {
+        /* plain: the added fraction a_k / total falls as q^m to the tolerance */
+        double m = q > 0 && q < 1 ? ceil(log(r->tol * total / a_k) / log(q)) : 0;
+        int e = q > 0 && q < 1 ? k + (int)fmax(m, 1) : passes_at_ratio(TYPICAL_RATIO, r->tol);
+        double fall = err / r->err_before;
+        if (can && isfinite(err) && fall < 1) /* the tail's estimate, falling as it did */
+            e = (int)fmin(e, k + fmax(ceil(log(r->tol / err) / log(fall)), 1));
+        st->estimated_passes = (int)fmin(e, r->passes);
+    } else {
+        st->estimated_passes = *stopped ? k : r->passes;
+    }
+    r->err_before = err;
+    st->estimated_seconds = st->seconds_first_pass * st->estimated_passes;
+    if (s == CLS_OK && r->o->estimate)
+        r->o->estimate(r->o->progress_user, st);
+    return s;
+}
+
 /* The passes. `orders` ping-pongs the scattered light by pass parity: pass
  * k scatters c[k & 1] (the previous order) into c[(k + 1) & 1]. `thesis`
  * scatters all of Ci every pass into c[1]. Automatic `orders` stops when a
@@ -238,6 +404,7 @@ static cls_status run_passes(solve_run *r)
     if (o->progress && r->passes > 0)
         o->progress(o->progress_user, "scattering pass", 0, r->passes);
     for (int k = 0; k < r->passes && s == CLS_OK && !stopped; ++k) {
+        double t_pass = cls__now();
         int orders = r->pp.mode == CLS_MODE_ORDERS;
         cls__buf *src = orders ? &b->c[k & 1] : &b->ciq;
         cls__buf *dst = orders ? &b->c[(k + 1) & 1] : &b->c[1];
@@ -256,21 +423,37 @@ static cls_status run_passes(solve_run *r)
         st->passes_run = k + 1;
         if (r->automatic && s == CLS_OK && added < r->tol)
             stopped = 1;
+        if (s == CLS_OK && orders)
+            s = series_after_pass(r, k + 1, sum_add, sum_all, cls__now() - t_pass, src, dst,
+                                  &stopped);
         if (s == CLS_OK && o->progress)
             o->progress(o->progress_user, "scattering pass", k + 1,
-                        stopped ? k + 1 : expected_passes(r, k + 1, before, added));
+                        stopped     ? k + 1
+                        : orders    ? st->estimated_passes
+                                    : expected_passes(r, k + 1, before, added));
     }
     if (!r->automatic)
         snprintf(st->stop_reason, sizeof st->stop_reason,
                  o->passes == CLS_PASSES_NONE ? "direct light only (no passes)"
                  : o->passes > 0               ? "forced (a pass count was given)"
                                                : "fixed count of 8 (thesis)");
+    else if (stopped == 2)
+        snprintf(st->stop_reason, sizeof st->stop_reason,
+                 "tail summed after pass %d: ratio %.3f, tail %.3g of the light, estimated "
+                 "error per point %.2g RMS (max %.2g) < tolerance %g", st->passes_run,
+                 st->tail_ratio, st->tail_fraction, st->tail_error, st->tail_error_max, r->tol);
     else if (stopped)
         snprintf(st->stop_reason, sizeof st->stop_reason, "tolerance %g reached: added %.3g",
                  r->tol, added);
     else
         snprintf(st->stop_reason, sizeof st->stop_reason,
                  "cap of %d passes (added %.3g > tolerance %g)", r->passes, added, r->tol);
+    if (st->tail_used && stopped != 2) { /* the plain rule or the cap, and the tail */
+        size_t len = strlen(st->stop_reason);
+        snprintf(st->stop_reason + len, sizeof st->stop_reason - len,
+                 "; tail summed: ratio %.3f, %.3g of the light, estimated error %.2g RMS",
+                 st->tail_ratio, st->tail_fraction, st->tail_error);
+    }
     st->tolerance = r->automatic ? r->tol : 0;
     st->seconds_passes = cls__now() - t0;
     return s;
@@ -397,6 +580,8 @@ cls_status cls_solve(cls_context *ctx, cls_points *pts, const cls_solve_options 
         s = direct_light(&r);
     if (s == CLS_OK)
         s = bin_points(&r);
+    if (s == CLS_OK)
+        s = estimate_cost(&r);
     if (s == CLS_OK)
         s = run_passes(&r);
     if (s == CLS_OK)
