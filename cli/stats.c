@@ -87,9 +87,9 @@ static void write_solve_stats(FILE *f, const cls_solve_stats *ss)
     fputs("},\n", f);
     fprintf(f,
             "  \"tail\": {\"used\": %s, \"ratio\": %.6g, \"fraction\": %.6g, "
-            "\"estimated_error\": %.6g},\n",
+            "\"estimated_error_rms\": %.6g, \"estimated_error_max\": %.6g},\n",
             ss->tail_used ? "true" : "false", ss->tail_ratio, ss->tail_fraction,
-            ss->tail_used ? ss->tail_error : 0.0);
+            ss->tail_used ? ss->tail_error : 0.0, ss->tail_used ? ss->tail_error_max : 0.0);
     fprintf(f,
             "  \"estimate\": {\"pairs_per_pass\": %.0f, \"passes\": %d, "
             "\"seconds_first_pass\": %.6f, \"seconds\": %.6f},\n",

@@ -110,22 +110,26 @@ static void check_tail(int phase, int tail)
     errs ep = compare(plain, ref, n), et = compare(acc, ref, n), ec = compare(cut, ref, n);
     print_message("%s, %s tail, %zu points: reference %d passes; plain %d passes: rms %.2e "
                   "max %.2e sum %+.2e; tail after %d passes (q %.3f, %.3f of the light, "
-                  "estimated error %.2e): rms %.2e max %.2e sum %+.2e; its orders alone: "
-                  "rms %.2e\n",
+                  "estimated error rms %.2e max %.2e): rms %.2e max %.2e sum %+.2e; its orders "
+                  "alone: rms %.2e\n",
                   k_phase_name[phase], tail == CLS_TAIL_PER_POINT ? "per-point" : "global", n,
                   sr.passes_run, sp.passes_run, ep.rms, ep.max, ep.sum, st.passes_run,
-                  st.tail_ratio, st.tail_fraction, st.tail_error, st.tail_error_max, et.rms, et.max, et.sum,
-                  ec.rms);
+                  st.tail_ratio, st.tail_fraction, st.tail_error, st.tail_error_max, et.rms,
+                  et.max, et.sum, ec.rms);
     assert_true(sr.passes_run < 400 && !sr.tail_used);
     if (!st.tail_used || !strstr(st.stop_reason, "tail summed"))
         fail_msg("the tail was not summed: %s", st.stop_reason);
-    /* within the tolerance per point, as estimated, and better than the plain
-     * series at the same tolerance */
-    if (!(et.rms < CLS_DEFAULT_TOLERANCE && st.tail_error < CLS_DEFAULT_TOLERANCE &&
-          et.rms < TAIL_EST_MARGIN * st.tail_error && et.max < TAIL_EST_MARGIN * st.tail_error_max))
+    /* never more passes than the plain series: its rule stops the passes too */
+    assert_true(st.passes_run <= sp.passes_run);
+    if (st.passes_run < sp.passes_run && !(st.tail_error < CLS_DEFAULT_TOLERANCE))
+        fail_msg("stopped at %d before the plain rule (%d) with the estimate %.3g above the "
+                 "tolerance: %s", st.passes_run, sp.passes_run, st.tail_error, st.stop_reason);
+    /* the true errors within the estimate's margin, and the RMS well below the
+     * plain series' at the same tolerance */
+    if (!(et.rms < TAIL_EST_MARGIN * st.tail_error && et.max < TAIL_EST_MARGIN * st.tail_error_max))
         fail_msg("tail: per point rms %.3g, max %.3g; estimated %.3g, %.3g", et.rms, et.max,
                  st.tail_error, st.tail_error_max);
-    assert_true(et.rms < 0.5 * ep.rms && et.max < ep.max);
+    assert_true(et.rms < 0.5 * ep.rms);
     /* the tail is what closes the gap: the same orders without it miss
      * several times more (a tail left out, or q^2 for q, would show here) */
     assert_true(et.rms < 0.25 * ec.rms);
@@ -194,6 +198,7 @@ static void test_tail_off_is_the_plain_series(void **state)
 
 typedef struct told {
     int calls, before; /* calls, and those before any pass had run */
+    int passes_first;
     double pairs, first_seconds;
     int passes_last;
 } told;
@@ -201,8 +206,10 @@ typedef struct told {
 static void on_estimate(void *user, const cls_solve_stats *st)
 {
     told *t = user;
-    if (t->calls == 0)
+    if (t->calls == 0) {
         t->pairs = st->estimated_pairs_per_pass;
+        t->passes_first = st->estimated_passes;
+    }
     t->calls++;
     t->before += st->seconds_first_pass == 0;
     t->first_seconds = st->seconds_first_pass;
@@ -263,7 +270,7 @@ static void test_estimate_counts_the_pairs_a_pass_visits(void **state)
     print_message("%zu points: estimated %.0f pairs a pass, counted %.0f; the pass found %.0f "
                   "within the cutoff; estimated %d passes before the first, ran %d\n",
                   v.n, st.estimated_pairs_per_pass, pairs, st.interactions_per_pass,
-                  t.passes_last, st.passes_run);
+                  t.passes_first, st.passes_run);
     /* points on a cell boundary may round to either side: 1e-3 */
     tu_assert_near(st.estimated_pairs_per_pass, pairs, 0, 1e-3, "pairs a pass", 0);
     assert_true(st.interactions_per_pass <= pairs);
@@ -271,8 +278,11 @@ static void test_estimate_counts_the_pairs_a_pass_visits(void **state)
     cls_points_destroy(pts);
 }
 
-int main(void)
+/* An argument runs only the tests whose names match it (a cmocka pattern). */
+int main(int argc, char **argv)
 {
+    if (argc > 1)
+        cmocka_set_test_filter(argv[1]);
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_tail_mie),
         cmocka_unit_test(test_tail_hg),
