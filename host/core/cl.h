@@ -27,6 +27,8 @@
     X(SCATTER_ORDERS, scatter_orders) /* scatter.cl   */                \
     X(SCATTER_ORDERS_HG, scatter_orders_hg) /* scatter.cl */            \
     X(PASS_UPDATE, pass_update)       /* update.cl    */                \
+    X(TAIL_UPDATE, tail_update)       /* update.cl    */                \
+    X(TAIL_CHECK, tail_check)         /* update.cl    */                \
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
     X(MARCH, march)                   /* march.cl     */                \
     X(PATHTRACE, pathtrace)           /* pathtrace.cl */                \
