@@ -15,9 +15,21 @@
 #include <unistd.h>
 
 static int g_quiet;
+/* A progress line on a terminal that has not ended yet (see progress). */
+static int g_line_open;
+
+/* Ends an updating progress line, so that what is printed next (a warning,
+ * an error, the next stage) starts a line of its own and is never overwritten. */
+static void end_progress_line(void)
+{
+    if (g_line_open)
+        fputc('\n', stderr);
+    g_line_open = 0;
+}
 
 CLI_PRINTF(1, 2) static void say(const char *fmt, ...)
 {
+    end_progress_line();
     if (g_quiet)
         return;
     va_list ap;
@@ -48,8 +60,12 @@ static const char *duration(double s, char *buf, size_t cap)
 }
 
 /* Progress of a long stage with its elapsed time and an estimate of the time
- * left: one updating line on a terminal, plain lines at most every 5 s (and
- * the last) when stderr is a file or a pipe. */
+ * left. On a terminal, one line that updates in place (carriage return, cleared
+ * to its end) at most every 0.2 s and ends with the stage, or with whatever is
+ * printed next (end_progress_line). On a file or a pipe, plain lines: one once
+ * a second has passed since the stage began or since the last line, and the
+ * last, so that a quick stage prints one line and a long one about one a
+ * second. --quiet prints none. */
 static void progress(void *user, const char *stage, int done, int total)
 {
     (void)user;
@@ -59,12 +75,12 @@ static void progress(void *user, const char *stage, int done, int total)
         return;
     double t = now();
     if (stage != g_stage || done == 0) {
+        end_progress_line(); /* a stage that stopped early (the passes) */
         g_stage = stage;
-        t_start = t;
-        t_printed = 0;
+        t_start = t_printed = t;
     }
     int tty = isatty(STDERR_FILENO), last = done >= total;
-    if (done == 0 || (!tty && !last && t - t_printed < 5.0 && t_printed > 0))
+    if (done == 0 || (!last && t - t_printed < (tty ? 0.2 : 1.0)))
         return;
     t_printed = t;
     char el[32], eta[32] = "";
@@ -73,7 +89,14 @@ static void progress(void *user, const char *stage, int done, int total)
         duration(spent / done * (total - done), eta, sizeof eta);
     fprintf(stderr, "%sclscatter: %s %d/%d, %s%s%s%s", tty ? "\r" : "", stage, done, total,
             duration(spent, el, sizeof el), eta[0] ? ", about " : "", eta, eta[0] ? " left" : "");
-    fputs(tty && !last ? "\033[K" : "\n", stderr);
+    if (tty && !last) {
+        fputs("\033[K", stderr);
+        g_line_open = 1;
+    } else {
+        fputs(tty ? "\033[K\n" : "\n", stderr);
+        g_line_open = 0;
+    }
+    fflush(stderr);
 }
 
 /* A failed library call: its message, under the flag the user typed for the
@@ -83,6 +106,7 @@ static const cli_outputs *g_outputs;
 
 static int fail_in(const cli_args *a, const char *file, cls_status s)
 {
+    end_progress_line();
     char buf[4096];
     cli_error_text(a, cls_status_string(s), buf, sizeof buf);
     if (g_outputs)
@@ -173,15 +197,23 @@ static void run_free(run *r)
 }
 
 /* Warnings are printed also with --quiet: a warning is not progress. */
-static void print_warnings(const cls_scene *scene)
+static void print_warning_lines(const char *w)
 {
-    const char *w = cls_scene_warnings(scene);
+    end_progress_line();
     while (*w) {
         const char *e = strchr(w, '\n');
         int len = e ? (int)(e - w) : (int)strlen(w);
-        fprintf(stderr, "clscatter: warning: %.*s\n", len, w);
+        char line[4096], flags[4096];
+        snprintf(line, sizeof line, "%.*s", len, w);
+        /* the library names its fields in backquotes: the flags here */
+        fprintf(stderr, "clscatter: warning: %s\n", cli_fields_text(line, flags, sizeof flags));
         w += len + (e != NULL);
     }
+}
+
+static void print_warnings(const cls_scene *scene)
+{
+    print_warning_lines(cls_scene_warnings(scene));
 }
 
 static int scene_is_vdb(const char *path)
@@ -268,6 +300,7 @@ static int apply_view(cli_args *a, run *r)
             n2 += solved[c] * solved[c];
         }
         double deg = acos(fmax(-1.0, fmin(1.0, dot / sqrt(n1 * n2)))) * 180 / M_PI;
+        end_progress_line();
         if (deg > 0.5)
             fprintf(stderr,
                     "clscatter: warning: %s: its sun travels %.1f degrees away from the one %s was "
@@ -310,10 +343,12 @@ static int make_points(cli_args *a, run *r)
     else
         say("%zu triangles; filling with points", cls_scene_triangle_count(r->scene));
     double t0 = now();
+    a->popt.progress = progress;
     s = cls_points_create(r->scene, &a->popt, &r->pts);
     r->t_points = now() - t0;
     if (s != CLS_OK) /* name the file the geometry came from */
         return fail_in(a, a->scene, s);
+    print_warning_lines(cls_points_warnings(r->pts)); /* with --quiet too */
     return 0;
 }
 
@@ -452,6 +487,7 @@ static int open_context(const cli_args *a, run *r)
 {
     cls_context_options copt = {a->platform, a->device, a->build_options};
     cls_status s = cls_context_create(&copt, &r->ctx);
+    end_progress_line();
     if (s == CLS_ERROR_BUILD_PROGRAM)
         fprintf(stderr, "clscatter: kernel build log:\n%s\n", cls_context_build_log(r->ctx));
     if (s != CLS_OK)
@@ -464,7 +500,10 @@ static int open_context(const cli_args *a, run *r)
 static int solve_points(cli_args *a, run *r)
 {
     cls_points_stats ps;
-    if (cls_points_get_stats(r->pts, &ps) == CLS_OK)
+    if (cls_points_get_stats(r->pts, &ps) == CLS_OK && ps.planned_pairs > 0)
+        say("%zu points, spacing %g (%s); about %.3g pairs a pass", cls_points_count(r->pts),
+            ps.spacing, ps.rule, ps.planned_pairs);
+    else if (cls_points_get_stats(r->pts, &ps) == CLS_OK)
         say("%zu points, spacing %g (%s)", cls_points_count(r->pts), ps.spacing, ps.rule);
     a->sopt.progress = progress;
     cls_status s = cls_solve(r->ctx, r->pts, &a->sopt, &r->ss);
@@ -785,13 +824,17 @@ static int cmd_shot(cli_args *a)
     const cls_scene *anim = a->view ? r.view : r.scene;
     const char *anim_file = a->view ? a->view : a->scene;
     if (!rc && !sh.orbit && !cls_scene_camera_animation(anim, &t0, &t1)) {
+        end_progress_line();
         fprintf(stderr, "clscatter: error: %s: no camera animation to render --frames from "
                 "(an animation of the camera's node or its parents; --orbit N turns the camera "
                 "around the cloud instead)\n", anim_file ? anim_file : "the built-in cloud");
         rc = 1;
     }
+    if (sh.orbit) /* a turntable keeps its distance: its camera decides the spacing */
+        a->popt.view = &a->ropt;
     if (!rc)
         rc = make_points(a, &r);
+    end_progress_line();
     if (!rc && !sh.orbit && (sh.first / sh.fps < t0 - 1e-9 || sh.last / sh.fps > t1 + 1e-9))
         fprintf(stderr, "clscatter: warning: %s: frames %d-%d at %g fps run from %g to %g s, the "
                 "camera's animation from %g to %g s (frames %g-%g): outside it the nearest pose "
@@ -868,6 +911,8 @@ static int cmd_render(cli_args *a)
         s = cls_image_write_check(a->out, &a->wopt);
     if (s != CLS_OK)
         return fail_status(a, s);
+    /* the camera and the image size decide the finest spacing worth solving */
+    a->popt.view = &a->ropt;
     run r;
     memset(&r, 0, sizeof r);
     int rc = plan_outputs(a, &r);

@@ -201,7 +201,11 @@ static const option k_options[] = {
      .off = AT(popt.pair_budget), .zero = Z_ZERO, .fields = "pair_budget",
      .needs = N_SCENE,
      .help = "automatic spacing: at most P point pairs a pass (default 1e8;\n"
-             "thin parts keep >= 2.5 points across)"},
+             "a thin part it leaves under 2.5 points across is warned about)"},
+    {.flag = "--keep-thin", .type = V_FLAG, .cmds = RS, .group = G_SCENE,
+     .off = AT(popt.keep_thin), .fields = "keep_thin", .needs = N_SCENE,
+     .help = "automatic spacing: the thinnest part keeps >= 2.5 points across,\n"
+             "over the pair budget (the warning says what it costs)"},
     {.flag = "--density", .metavar = "D", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.density), .zero = Z_ZERO, .fields = "density",
      .needs = N_SCENE,
@@ -1036,6 +1040,35 @@ int cli_parse(int argc, char **argv, cli_args *a)
 }
 
 /* ---------------------------------------------------------------- messages */
+
+const char *cli_fields_text(const char *msg, char *buf, size_t cap)
+{
+    size_t len = 0;
+    if (cap == 0)
+        return buf;
+    buf[0] = '\0';
+    while (*msg && len + 1 < cap) {
+        const char *end = *msg == '`' ? strchr(msg + 1, '`') : NULL;
+        const char *flag = NULL;
+        for (size_t i = 0; end && !flag && i < N_OPTIONS; ++i) {
+            const char *f = k_options[i].fields;
+            for (; f && *f && !flag; f += strcspn(f, ",") + (f[strcspn(f, ",")] == ','))
+                if (strcspn(f, ",") == (size_t)(end - msg - 1) &&
+                    !strncmp(f, msg + 1, (size_t)(end - msg - 1)))
+                    flag = k_options[i].flag;
+        }
+        if (end) { /* `field`: its flag, or the bare name */
+            int n = flag ? snprintf(buf + len, cap - len, "%s", flag)
+                         : snprintf(buf + len, cap - len, "%.*s", (int)(end - msg - 1), msg + 1);
+            len = n > 0 && (size_t)n < cap - len ? len + (size_t)n : cap - 1;
+            msg = end + 1;
+        } else {
+            buf[len++] = *msg++;
+            buf[len] = '\0';
+        }
+    }
+    return buf;
+}
 
 const char *cli_error_text(const cli_args *a, const char *fallback, char *buf, size_t cap)
 {

@@ -58,5 +58,8 @@ int cli_usage_error(const char *fmt, ...) CLI_PRINTF(1, 2);
  * none, with the option-struct field it starts with ("spp: ...") replaced by
  * the flag the user typed that sets the field ("--spp: ..."). Returns buf. */
 const char *cli_error_text(const cli_args *a, const char *fallback, char *buf, size_t cap);
+/* msg with each library field in backquotes (`keep_thin`) given as its flag
+ * (--keep-thin), for the library's warnings. */
+const char *cli_fields_text(const char *msg, char *buf, size_t cap);
 
 #endif

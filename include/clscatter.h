@@ -226,6 +226,7 @@ const char *cls_scene_sun_name(const cls_scene *scene);
 /* ---------------------------------------------------------------- points (stage 1) */
 typedef struct cls_points cls_points;
 
+struct cls_render_options; /* below: the render a fill is for */
 typedef struct cls_points_options {
     /* Lattice spacing h in scene units; 0 = chosen from the scene: the finest of
      * 0.3 mean free paths 1/(sigma_e D) and, per mesh, its thinnest part / 3.5
@@ -250,9 +251,28 @@ typedef struct cls_points_options {
     size_t point_budget;      /* automatic spacing plans at most this many points
                                  (from the meshes' volume); 0 = 1 M (2^20)           */
     double pair_budget;       /* automatic spacing: at most this many point pairs a
-                                 pass (estimated at eps 0.05) by coarsening, but the
-                                 thinnest part keeps >= 2.5 points across; 0 = 1e8    */
+                                 pass (estimated at eps 0.05, from a sample of the
+                                 cloud) by coarsening; a thin part it leaves under 2.5
+                                 points across gets a warning (cls_points_warnings),
+                                 unless keep_thin; 0 = 1e8                             */
+    /* The render these points are for (NULL = none: the rules above alone). Its
+     * camera (camera_set, else the default view framing the cloud) and image height
+     * give the pixel footprint at the cloud's nearest point, distance x 2 tan(yfov/2)
+     * / height: the automatic spacing is at least CLS_FOOTPRINT_SPACING footprints /
+     * quality (a lattice finer than a pixel adds no detail the image can show), but
+     * never leaves a thin part under 2.5 points across. Checked as
+     * cls_render_check_options checks it. */
+    const struct cls_render_options *view;
+    int keep_thin;            /* 1: the thinnest part keeps >= 2.5 points across, over
+                                 the pair budget (its cost is the user's)             */
+    /* Called as the meshes are measured and filled (may be NULL): stage, done, total. */
+    void (*progress)(void *user, const char *stage, int done, int total);
+    void *progress_user;
 } cls_points_options;
+
+/* Pixel footprints a lattice spacing may be at least (cls_points_options.view):
+ * one, the Nyquist match of a lattice to the image's pixels. */
+#define CLS_FOOTPRINT_SPACING 1.0
 
 /* The fBm noise amplitude, soft-edge width (relative to the cloud's largest
  * extent) and noise seed the clscatter tool gives points it is not told about.
@@ -282,6 +302,11 @@ typedef struct cls_points_stats {
     double sigma_e;           /* the extinction the spacing was planned for           */
     double planned_points;    /* meshes' volume / h^3                                 */
     size_t meshes;            /* entries for cls_points_mesh_stats (one per name)     */
+    /* The rule that set the spacing, in short: "given", "mean free path", "thinnest
+     * part", "extent", "camera", "pair budget" or "point budget"; "" as rule. */
+    const char *rule_name;
+    double planned_pairs;     /* pairs a pass estimated at eps 0.05 (0 when unknown)  */
+    double footprint;         /* the view's pixel footprint at the cloud; 0 = no view */
 } cls_points_stats;
 typedef struct cls_points_mesh_stats {
     const char *name;
@@ -296,6 +321,11 @@ typedef struct cls_points_mesh_stats {
 /* Views valid while pts lives. */
 cls_status cls_points_get_stats(const cls_points *pts, cls_points_stats *out);
 cls_status cls_points_get_mesh_stats(const cls_points *pts, size_t i, cls_points_mesh_stats *out);
+/* What the spacing could not give, one warning a line ("" when none), e.g. a
+ * thin part the pair budget leaves under 2.5 points across, naming the mesh, its
+ * thickness, the points across it, and the cost of resolving it; option fields
+ * are named in backquotes (`keep_thin`). Valid while pts lives. */
+const char *cls_points_warnings(const cls_points *pts);
 /* Read/write the point set as binary little-endian PLY (P, L, Ci, Co, R, D and
  * the direct light Cd), with spacing, sigma_e and sun in header comments. */
 cls_status cls_points_write_ply(const cls_points *pts, const char *path);

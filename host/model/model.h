@@ -130,6 +130,9 @@ struct cls_points {
     double quality, plan_sigma_e, planned_points;
     size_t nmesh;
     cls__points_mesh *mesh;
+    const char *rule_name;    /* static string; NULL = "" */
+    double planned_pairs, footprint;
+    char warnings[2048];      /* cls_points_warnings: one a line */
 };
 cls_status cls__points_alloc(size_t n, cls_points **out);
 /* Local-frame bounds of the points (lo/hi over positions; zeros when empty). */

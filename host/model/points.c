@@ -56,9 +56,16 @@ cls_status cls_points_get_stats(const cls_points *pts, cls_points_stats *out)
     cls__clear_error();
     if (!pts || !out)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_get_stats: NULL argument");
-    *out = (cls_points_stats){pts->spacing, pts->spacing_rule, pts->quality, pts->plan_sigma_e,
-                              pts->planned_points, pts->nmesh};
+    *out = (cls_points_stats){pts->spacing,       pts->spacing_rule,   pts->quality,
+                              pts->plan_sigma_e,  pts->planned_points, pts->nmesh,
+                              pts->rule_name ? pts->rule_name : "", pts->planned_pairs,
+                              pts->footprint};
     return CLS_OK;
+}
+
+const char *cls_points_warnings(const cls_points *pts)
+{
+    return pts ? pts->warnings : "";
 }
 
 cls_status cls_points_get_mesh_stats(const cls_points *pts, size_t i, cls_points_mesh_stats *out)

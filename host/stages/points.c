@@ -9,9 +9,11 @@
  * over 4 pi), which a hole lowers only by the solid angle it subtends, so a
  * mesh with holes fills without the streaks a single parity ray leaves. */
 #include "physics/medium.h"
+#include "stages/stages.h"
 
 #include <math.h>
 #include <pthread.h>
+#include <stdarg.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -204,12 +206,13 @@ static void *gwn_worker(void *arg)
     return NULL;
 }
 
-/* Settles nodes with 1..5 inside votes; the rest keep the unanimous answer.
+/* Settles nodes with 1..5 inside votes (by the majority of the votes where
+ * `majority`, for a fill that only plans); the rest keep the unanimous answer.
  * Beyond 3e8 solid angles (about a second on two cores; a badly broken mesh,
  * where most nodes are disputed) the majority of the votes decides: a fuzzed
  * teapot with 6,320 triangles took 7 s and more before this limit. */
 static void settle_disputed(const tri_set *sc, const double *ctr, const lattice *L,
-                            unsigned char *votes, const int box[6])
+                            unsigned char *votes, const int box[6], int majority)
 {
 #define BOX_LOOP(body)                                                                        \
     for (int bk = box[4]; bk <= box[5]; ++bk)                                                 \
@@ -220,7 +223,9 @@ static void settle_disputed(const tri_set *sc, const double *ctr, const lattice 
             }
     size_t count = 0;
     BOX_LOOP(count += votes[i] > 0 && votes[i] < 6;)
-    size_t *nodes = count && (double)count * sc->ntri <= 3e8 ? malloc(count * sizeof *nodes) : NULL;
+    size_t *nodes = count && !majority && (double)count * sc->ntri <= 3e8
+                        ? malloc(count * sizeof *nodes)
+                        : NULL;
     if (!nodes) {
         BOX_LOOP(votes[i] = votes[i] >= 4;)
         return;
@@ -338,6 +343,13 @@ static void chamfer(const lattice *L, const unsigned char *inside, float *dist)
  * binds, the thinnest part still keeps CLS_POINTS_MIN_ACROSS points across. */
 #define CLS_PAIR_BUDGET 1e8
 #define CLS_POINTS_MIN_ACROSS 2.5
+/* Points of the lattice the estimate fills when the spacing is finer (about
+ * a tenth of a second of fill for the teapot's 6,320 triangles). */
+#define CLS_PAIR_SAMPLE_POINTS 20000
+/* Point-source pairs drawn: the relative noise of p is sqrt((1 - p) / (S p)),
+ * under 1 % wherever p >= 0.15. */
+#define CLS_PAIR_SAMPLES 65536
+#define CLS_PAIR_EPS 0.05         /* the solve's default eps */
 
 /* Pairs a pass visits at spacing h: N = volume / h^3 points, each with the
  * points within the cutoff r_c (at most all N). Both factors go as h^-3. */
@@ -374,6 +386,12 @@ static double ray_tri(const double o[3], const double d[3], const double *v)
     if (w < 0.0 || u + w > 1.0)
         return -1;
     return (e2[0] * qv[0] + e2[1] * qv[1] + e2[2] * qv[2]) * inv;
+}
+
+static int cmp_float(const void *a, const void *b)
+{
+    float x = *(const float *)a, y = *(const float *)b;
+    return (x > y) - (x < y);
 }
 
 static int cmp_double(const void *a, const void *b)
@@ -495,6 +513,7 @@ typedef struct fill_plan {
     double lo[3], hi[3], ctr[3], size;
     double dens, noise, nscale, edge, quality, sigma;
     size_t max_points, budget;
+    const cls__volume_grid *grid; /* the scene's density volume; NULL: meshes */
 } fill_plan;
 
 /* The scene's extent and the options, checked. */
@@ -568,6 +587,12 @@ static cls_status plan_fill(const cls_scene *scene, const cls_points_options *op
     if (opt->pair_budget != 0.0 && !(opt->pair_budget >= 1e3 && opt->pair_budget <= 1e15))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "pair_budget: %g must lie in [1e3, 1e15]",
                          opt->pair_budget);
+    if (opt->view) { /* the render the points are for, checked as the render will */
+        s = cls_render_check_options(NULL, opt->view);
+        if (s != CLS_OK)
+            return s;
+    }
+    f->grid = scene->volume;
     f->max_points = opt->max_points ? opt->max_points : (size_t)16 << 20;
     f->budget = opt->point_budget ? opt->point_budget : (size_t)1 << 20;
     if (f->budget > f->max_points)
@@ -615,6 +640,8 @@ static cls_status measure_meshes(const cls_scene *scene, const fill_plan *f, fil
     fm->names.mesh = calloc(nparts, sizeof *fm->names.mesh);
     if (!fm->parts || !fm->thick || !fm->pvol || !fm->ppoints || !fm->names.mesh)
         return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
+    if (opt->progress)
+        opt->progress(opt->progress_user, "measuring meshes", 0, (int)nparts);
     for (size_t m = 0; m < nparts; ++m) {
         if (scene->nmesh)
             fm->parts[m] = (tri_set){scene->tri + 9 * scene->mesh[m].first_tri,
@@ -624,6 +651,8 @@ static cls_status measure_meshes(const cls_scene *scene, const fill_plan *f, fil
         /* a given spacing needs no thickness (the fuzzer's and the asset runs' time) */
         fm->thick[m] = mesh_thickness(&fm->parts[m], &fm->pvol[m],
                                       opt->spacing == 0.0 && opt->spacing_rel == 0.0);
+        if (opt->progress)
+            opt->progress(opt->progress_user, "measuring meshes", (int)(m + 1), (int)nparts);
     }
     double mfp = 1.0 / (f->sigma * f->dens);
     for (size_t m = 0; m < nparts; ++m)
@@ -650,11 +679,129 @@ static cls_status measure_meshes(const cls_scene *scene, const fill_plan *f, fil
     return CLS_OK;
 }
 
+/* What the spacing rules decided, for the point set and its stats. */
+typedef struct spacing_plan {
+    double h;
+    char rule[320];
+    const char *name;         /* cls_points_stats.rule_name */
+    double footprint;         /* the view's pixel footprint at the cloud; 0 = no view */
+    char warnings[2048];
+} spacing_plan;
+
+/* Pairs a pass at spacing h from the sample: a / h^6 (see pair_plan). */
+typedef struct pair_plan {
+    double a;                 /* pairs a pass = a / h^6 */
+    double rc, dmed;          /* the cutoff the solve will take, and the median density */
+    double hs;                /* the spacing of the lattice sampled; 0: none (bulk formula) */
+} pair_plan;
+
+static cls_status sample_pairs(const fill_plan *f, const fill_meshes *fm, double hs,
+                               pair_plan *pp);
+
+/* Appends one line to the plan's warnings. */
+#if defined(__GNUC__)
+__attribute__((format(printf, 2, 3)))
+#endif
+static void plan_warn(spacing_plan *sp, const char *fmt, ...)
+{
+    size_t len = strlen(sp->warnings);
+    if (len + 2 >= sizeof sp->warnings)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(sp->warnings + len, sizeof sp->warnings - len - 1, fmt, ap);
+    va_end(ap);
+    len = strlen(sp->warnings);
+    sp->warnings[len] = '\n';
+    sp->warnings[len + 1] = '\0';
+}
+
+/* The view's pixel footprint at the cloud: the eye's distance to the nearest
+ * point of the cloud's box x 2 tan(yfov / 2) / image height, with the view's
+ * camera or the default view of the box (cls_points_default_camera of points
+ * filling it at spacing h). 0 when the eye is inside the box. *dist gets the
+ * distance. */
+static double view_footprint(const fill_plan *f, double h, double *dist, int *height)
+{
+    const cls_render_options *v = f->opt->view;
+    cls_camera cam;
+    if (v->camera_set) {
+        cam = v->camera;
+    } else {
+        double lo[3], hi[3];
+        for (int c = 0; c < 3; ++c) {
+            lo[c] = f->lo[c] - f->ctr[c];
+            hi[c] = f->hi[c] - f->ctr[c];
+        }
+        cls__default_camera_box(f->ctr, lo, hi, h, &cam);
+    }
+    double d2 = 0;
+    for (int c = 0; c < 3; ++c) {
+        double out = fmax(fmax(f->lo[c] - cam.eye[c], cam.eye[c] - f->hi[c]), 0.0);
+        d2 += out * out;
+    }
+    *dist = sqrt(d2);
+    *height = v->height ? v->height : CLS_DEFAULT_HEIGHT;
+    return *dist * 2.0 * tan(0.5 * cam.yfov_deg * M_PI / 180.0) / *height;
+}
+
+/* The thinnest part over the meshes (0 = none known) and its mesh's entry. */
+static double thinnest(const fill_meshes *fm, const cls__points_mesh **which)
+{
+    double thin = 0;
+    *which = NULL;
+    for (size_t m = 0; m < fm->names.nmesh; ++m) {
+        const cls__points_mesh *e = &fm->names.mesh[m];
+        if (e->thickness > 0 && (thin == 0 || e->thickness < thin)) {
+            thin = e->thickness;
+            *which = e;
+        }
+    }
+    return thin;
+}
+
+/* The warnings of thin parts the budgets leave under CLS_POINTS_MIN_ACROSS x
+ * quality points across: the mesh, its thickness, the points across it, and
+ * what resolving it asks and costs. */
+static void warn_thin_parts(const fill_plan *f, const fill_meshes *fm, const pair_plan *pp,
+                            double budget, spacing_plan *sp)
+{
+    const double q = f->quality, h = sp->h;
+    int pair_rule = !strcmp(sp->name, "pair budget");
+    for (size_t m = 0; m < fm->names.nmesh; ++m) {
+        const cls__points_mesh *e = &fm->names.mesh[m];
+        double hr = e->thickness / (CLS_POINTS_MIN_ACROSS * q);
+        if (!(e->thickness > 0) || !(h > hr * (1 + 1e-9)))
+            continue;
+        double across = e->thickness / h, cost = pp->a / pow(hr, 6);
+        if (pair_rule)
+            plan_warn(sp,
+                      "mesh '%s': its thinnest part, %.4g thick, gets %.2g points across at "
+                      "spacing %.4g, which the pair budget of %.3g pairs a pass sets: it may show "
+                      "holes or break up. %.2g points across (spacing %.4g) costs about %.3g "
+                      "pairs a pass, %.3gx the budget: `keep_thin` pays it, or a `pair_budget` "
+                      "of %.3g or a `spacing` of %.4g",
+                      e->name, e->thickness, across, h, budget, CLS_POINTS_MIN_ACROSS * q, hr,
+                      cost, cost / budget, cost, hr);
+        else
+            plan_warn(sp,
+                      "mesh '%s': its thinnest part, %.4g thick, gets %.2g points across at "
+                      "spacing %.4g, which the %s sets: it may show holes or break up. %.2g "
+                      "points across needs a spacing of %.4g (`spacing`; about %.3g points and "
+                      "%.3g pairs a pass)",
+                      e->name, e->thickness, across, h, sp->name, CLS_POINTS_MIN_ACROSS * q, hr,
+                      fm->volume / (hr * hr * hr), cost);
+    }
+}
+
 /* The automatic spacing: the finest any mesh needs, capped by the extent
- * rule, then coarsened to the pair budget and the point budget. */
-static double automatic_spacing(const fill_plan *f, const fill_meshes *fm, char *rule, size_t cap)
+ * rule, no finer than the view's pixels, then coarsened to the pair budget
+ * (estimated from a sample of the cloud) and the point budget. */
+static cls_status automatic_spacing(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp)
 {
     const double quality = f->quality, size = f->size, volume = fm->volume;
+    char *rule = sp->rule;
+    const size_t cap = sizeof sp->rule;
     /* One lattice for the scene: the finest spacing any mesh needs. (A
      * spacing per mesh would need a volume per point in the passes and
      * one binning grid per spacing.) */
@@ -663,6 +810,7 @@ static double automatic_spacing(const fill_plan *f, const fill_meshes *fm, char 
         if (!fine || fm->names.mesh[m].spacing_needed < fine->spacing_needed)
             fine = &fm->names.mesh[m];
     double h = fine->spacing_needed;
+    sp->name = fine->rule;
     if (!strcmp(fine->rule, "thinnest part"))
         snprintf(rule, cap,
                  "thinnest part of mesh '%s': %.4g thick / %.1f points across / quality %g",
@@ -674,68 +822,108 @@ static double automatic_spacing(const fill_plan *f, const fill_meshes *fm, char 
     double extent_cap = size / (CLS_EXTENT_POINTS * quality);
     if (h > extent_cap) {
         h = extent_cap;
+        sp->name = "extent";
         snprintf(rule, cap, "extent: %.4g across / %.1f points across / quality %g", size,
                  CLS_EXTENT_POINTS, quality);
     }
-    /* The pair budget, at the solve's default eps (0.05) and base density. */
-    double pair_budget = f->opt->pair_budget > 0 ? f->opt->pair_budget : CLS_PAIR_BUDGET;
-    double rc = -log(0.05) / (f->sigma * f->dens), pairs = pairs_estimate(volume, h, rc);
-    if (pairs > pair_budget) {
-        double want = h, thin = 0;
-        for (size_t m = 0; m < fm->nparts; ++m)
-            if (fm->thick[m] > 0 && (thin == 0 || fm->thick[m] < thin))
-                thin = fm->thick[m];
-        double hb = h * pow(pairs / pair_budget, 1.0 / 6.0);
-        if (thin > 0)
-            hb = fmin(hb, fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality)));
-        if (hb > want && thin == 0) { /* a volume, or open meshes: no thinnest part */
+    const cls__points_mesh *thin_mesh;
+    const double thin = thinnest(fm, &thin_mesh);
+    /* The camera: a lattice finer than the pixels at the cloud adds nothing
+     * the image shows, but a thin part keeps its points across (its light
+     * and its silhouette are seen at any size). */
+    if (f->opt->view) {
+        double dist;
+        int height;
+        double fp = view_footprint(f, h, &dist, &height);
+        double hv = CLS_FOOTPRINT_SPACING * fp / quality;
+        double limit = thin > 0 ? thin / (CLS_POINTS_MIN_ACROSS * quality) : INFINITY;
+        double hn = fmin(hv, fmax(h, limit));
+        sp->footprint = fp;
+        if (hn > h) {
+            h = hn;
+            sp->name = "camera";
+            int n = snprintf(rule, cap,
+                             "camera: %g x the pixel footprint %.4g (%.4g from the cloud, %d px "
+                             "high) / quality %g",
+                             CLS_FOOTPRINT_SPACING, fp, dist, height, quality);
+            if (hn < hv && n > 0 && (size_t)n < cap)
+                snprintf(rule + n, cap - (size_t)n,
+                         "; thinnest part of mesh '%s' (%.4g) keeps %.1f points across",
+                         thin_mesh->name, thin, CLS_POINTS_MIN_ACROSS * quality);
+        }
+    }
+    /* The pair budget, at the solve's default eps (0.05), estimated from a
+     * fill of the cloud: at this spacing, or where that holds more than
+     * CLS_PAIR_SAMPLE_POINTS points, at a coarser one (pairs go as h^-6). */
+    const double budget = f->opt->pair_budget > 0 ? f->opt->pair_budget : CLS_PAIR_BUDGET;
+    pair_plan pp;
+    double hs = fmax(h, cbrt(volume / CLS_PAIR_SAMPLE_POINTS));
+    cls_status s = sample_pairs(f, fm, hs, &pp);
+    if (s != CLS_OK)
+        return s;
+    double pairs = pp.a / pow(h, 6);
+    if (pairs > budget) {
+        double want = h, hb = pow(pp.a / budget, 1.0 / 6.0);
+        int kept = f->opt->keep_thin && thin > 0 && thin / (CLS_POINTS_MIN_ACROSS * quality) < hb;
+        if (kept)
+            hb = fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality));
+        if (hb > want) {
             h = hb;
-            snprintf(rule, cap,
-                     "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: %.3g "
-                     "pairs) / quality %g",
-                     pairs_estimate(volume, h, rc), want, pairs, quality);
-        } else if (hb > want) {
-            h = hb;
-            snprintf(rule, cap,
-                     "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
-                     "%.3g pairs); thinnest part %.4g keeps >= %.1f points across / quality %g",
-                     pairs_estimate(volume, h, rc), want, pairs, thin, CLS_POINTS_MIN_ACROSS,
-                     quality);
+            sp->name = "pair budget";
+            char from[96] = "a lattice like it";
+            if (pp.hs > 0 && fabs(pp.hs - want) > 1e-9 * want)
+                snprintf(from, sizeof from, "a lattice of spacing %.4g", pp.hs);
+            int n = snprintf(rule, cap,
+                             "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
+                             "%.3g pairs, estimated from %s) / quality %g",
+                             pp.a / pow(h, 6), want, pairs, from, quality);
+            if (kept && n > 0 && (size_t)n < cap)
+                snprintf(rule + n, cap - (size_t)n,
+                         "; thinnest part of mesh '%s' (%.4g) keeps %.1f points across "
+                         "(keep_thin), over the budget of %.3g",
+                         thin_mesh->name, thin, CLS_POINTS_MIN_ACROSS * quality, budget);
         }
     }
     if (volume / (h * h * h) > (double)f->budget) {
         double want = h;
         h = cbrt(volume / (double)f->budget);
+        sp->name = "point budget";
         snprintf(rule, cap,
                  "point budget: %zu points in a volume of %.4g (the finer rules asked for %.4g)",
                  f->budget, volume, want);
     }
-    return h;
+    sp->h = h;
+    warn_thin_parts(f, fm, &pp, budget, sp);
+    return CLS_OK;
 }
 
 /* The spacing: given (absolute or relative) or automatic, with its rule. */
-static cls_status choose_spacing(const fill_plan *f, const fill_meshes *fm, double *h, char *rule,
-                                 size_t cap)
+static cls_status choose_spacing(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp)
 {
     const cls_points_options *opt = f->opt;
+    memset(sp, 0, sizeof *sp);
+    sp->name = "given";
     if (opt->spacing_rel != 0.0) {
         if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel))
             return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing_rel: %g must be > 0",
                              opt->spacing_rel);
-        *h = opt->spacing_rel * f->size;
-        snprintf(rule, cap, "given: spacing %gr of the extent %g", opt->spacing_rel, f->size);
+        sp->h = opt->spacing_rel * f->size;
+        snprintf(sp->rule, sizeof sp->rule, "given: spacing %gr of the extent %g",
+                 opt->spacing_rel, f->size);
     } else if (opt->spacing != 0.0) {
         if (!(opt->spacing > 0) || !isfinite(opt->spacing))
             return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing: %g must be a positive length",
                              opt->spacing);
-        *h = opt->spacing;
-        snprintf(rule, cap, "given: spacing %g", opt->spacing);
+        sp->h = opt->spacing;
+        snprintf(sp->rule, sizeof sp->rule, "given: spacing %g", opt->spacing);
     } else {
-        *h = automatic_spacing(f, fm, rule, cap);
+        cls_status s = automatic_spacing(f, fm, sp);
+        if (s != CLS_OK)
+            return s;
     }
-    if (*h > f->size)
+    if (sp->h > f->size)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                         "spacing: %g is larger than the cloud (%g across)", *h, f->size);
+                         "spacing: %g is larger than the cloud (%g across)", sp->h, f->size);
     return CLS_OK;
 }
 
@@ -765,10 +953,16 @@ static cls_status make_lattice(const fill_plan *f, double h, lattice *L, size_t 
 
 /* Marks the lattice nodes inside the meshes: each mesh is filled on its own
  * (within its bounding box) and the union taken; a point belongs to the first
- * mesh that holds it. *n gets the points. */
+ * mesh that holds it. *n gets the points. A fill that is not `final` (the
+ * pair estimate's) settles disputed nodes by their votes and reports no
+ * progress. */
 static cls_status fill_lattice(const fill_plan *f, fill_meshes *fm, const lattice *L,
-                               size_t total, unsigned char *inside, size_t *n)
+                               size_t total, unsigned char *inside, size_t *n, int final)
 {
+    const cls_points_options *opt = f->opt;
+    int report = final && opt->progress;
+    if (report)
+        opt->progress(opt->progress_user, "filling meshes", 0, (int)fm->nparts);
     unsigned char *votes = malloc(total);
     if (!votes)
         return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory",
@@ -793,7 +987,7 @@ static cls_status fill_lattice(const fill_plan *f, fill_meshes *fm, const lattic
             s = vote_axis(ts, f->ctr, L, a, votes);
         if (s != CLS_OK)
             break;
-        settle_disputed(ts, f->ctr, L, votes, box);
+        settle_disputed(ts, f->ctr, L, votes, box, !final);
         for (int k = box[4]; k <= box[5]; ++k)
             for (int j = box[2]; j <= box[3]; ++j)
                 for (int i = box[0]; i <= box[1]; ++i) {
@@ -804,6 +998,8 @@ static cls_status fill_lattice(const fill_plan *f, fill_meshes *fm, const lattic
                         (*n)++;
                     }
                 }
+        if (report)
+            opt->progress(opt->progress_user, "filling meshes", (int)(m + 1), (int)fm->nparts);
     }
     free(votes);
     if (s != CLS_OK)
@@ -820,8 +1016,26 @@ static cls_status fill_lattice(const fill_plan *f, fill_meshes *fm, const lattic
     return CLS_OK;
 }
 
-/* The inside nodes become points: density = base x fBm noise x a smoothstep
- * of the distance to the surface (dist, NULL without a soft edge). */
+/* The density of inside node id at local position (x, y, z): base x fBm
+ * noise x a smoothstep of the distance to the surface (dist, NULL without a
+ * soft edge). */
+static double node_density(const fill_plan *f, const lattice *L, const float *dist, size_t id,
+                           double x, double y, double z)
+{
+    double d = f->dens;
+    if (f->noise > 0)
+        d *= (1.0 - f->noise) +
+             f->noise * fbm01(x / f->nscale, y / f->nscale, z / f->nscale, f->opt->seed);
+    if (dist) {
+        /* the surface lies about half a spacing beyond the last node */
+        double t = (dist[id] - 0.5) * L->h / f->edge;
+        t = t < 0 ? 0 : t > 1 ? 1 : t;
+        d *= t * t * (3 - 2 * t);
+    }
+    return d;
+}
+
+/* The inside nodes become points with their node_density. */
 static void place_points(const fill_plan *f, const lattice *L, const unsigned char *inside,
                          const float *dist, cls_points *pts)
 {
@@ -834,16 +1048,7 @@ static void place_points(const fill_plan *f, const lattice *L, const unsigned ch
                 if (!inside[id])
                     continue;
                 double x = L->x0[0] + i * h, y = L->x0[1] + j * h, z = L->x0[2] + k * h;
-                double d = f->dens;
-                if (f->noise > 0)
-                    d *= (1.0 - f->noise) + f->noise * fbm01(x / f->nscale, y / f->nscale,
-                                                             z / f->nscale, f->opt->seed);
-                if (dist) {
-                    /* the surface lies about half a spacing beyond the last node */
-                    double t = (dist[id] - 0.5) * h / f->edge;
-                    t = t < 0 ? 0 : t > 1 ? 1 : t;
-                    d *= t * t * (3 - 2 * t);
-                }
+                double d = node_density(f, L, dist, id, x, y, z);
                 pts->p[3 * m] = (float)x;
                 pts->p[3 * m + 1] = (float)y;
                 pts->p[3 * m + 2] = (float)z;
@@ -916,7 +1121,205 @@ static void place_volume(const fill_plan *f, const cls__volume_grid *g, const la
     *n = m;
 }
 
+/* ---- the pairs a pass, estimated from a fill of the cloud
+ *
+ * The solve's pass visits, for every point, the points within the cutoff r_c
+ * (sized by the median density) whose transmittance exp(-d sigma_e (D_i +
+ * D_j) / 2) is at least eps. At spacing h that is n(h) x (4/3 pi r_c^3 / h^3)
+ * x p, with p the chance that a source drawn uniformly in the cutoff sphere
+ * of a point lies in the cloud and passes eps: p is drawn here from a filled
+ * lattice (its points, densities and inside nodes), and n(h) h^3 and p do not
+ * depend on h, so pairs = a / h^6 with a = n h^3 4/3 pi r_c^3 p. */
+
+
+/* splitmix64 in [0, 1): the estimate is the same on every run. */
+static double rnd01(uint64_t *state)
+{
+    uint64_t z = (*state += 0x9e3779b97f4a7c15ull);
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
+    z ^= z >> 31;
+    return (double)(z >> 11) * (1.0 / 9007199254740992.0);
+}
+
+/* A filled lattice: inside flags and soft-edge distances (meshes), or the
+ * volume's grid. */
+typedef struct lattice_field {
+    const fill_plan *f;
+    const lattice *L;
+    const unsigned char *inside;
+    const float *dist;
+} lattice_field;
+
+/* The density of the point at node (i, j, k), or -1 where there is none. */
+static double field_density(const lattice_field *lf, int i, int j, int k)
+{
+    const lattice *L = lf->L;
+    if (i < 0 || j < 0 || k < 0 || i >= L->n[0] || j >= L->n[1] || k >= L->n[2])
+        return -1;
+    double x[3] = {L->x0[0] + i * L->h, L->x0[1] + j * L->h, L->x0[2] + k * L->h};
+    if (lf->f->grid) {
+        double d = volume_density(lf->f, lf->f->grid, x);
+        return d > 0 ? fmin(d, 1.0) : -1;
+    }
+    size_t id = lat_index(L, i, j, k);
+    return lf->inside[id] ? node_density(lf->f, L, lf->dist, id, x[0], x[1], x[2]) : -1;
+}
+
+/* The pair plan of the points pts filled on lf's lattice. */
+static cls_status estimate_pairs(const lattice_field *lf, const cls_points *pts, pair_plan *pp)
+{
+    const fill_plan *f = lf->f;
+    const lattice *L = lf->L;
+    const size_t S = CLS_PAIR_SAMPLES, n = pts->n;
+    memset(pp, 0, sizeof *pp);
+    if (n == 0)
+        return CLS_OK;
+    uint32_t *pick = malloc(S * sizeof *pick);
+    float *dd = malloc(S * sizeof *dd);
+    if (!pick || !dd) {
+        free(pick);
+        free(dd);
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
+    }
+    uint64_t state = 0x636c7363u; /* "clsc" */
+    for (size_t q = 0; q < S; ++q) {
+        pick[q] = (uint32_t)fmin(rnd01(&state) * (double)n, (double)(n - 1));
+        dd[q] = pts->d[pick[q]];
+    }
+    /* the solve's median density (physics/medium.c), from the drawn points */
+    qsort(dd, S, sizeof *dd, cmp_float);
+    double dmed = dd[S / 2];
+    if (!(dmed > 0))
+        dmed = dd[S - 1] > 0 ? dd[S - 1] : 1.0;
+    /* The solve's extinction and cutoff cap follow the points' own extent
+     * (physics/medium.c), a spacing or so less than the meshes': at the
+     * meshes' extinction the pairs came out 5-15 % high. */
+    double lo[3], hi[3], size = 0, sigma;
+    cls__points_bounds(pts, lo, hi);
+    for (int c = 0; c < 3; ++c)
+        size = fmax(size, hi[c] - lo[c]);
+    size = fmax(size, L->h);
+    cls_status s = cls__extinction(f->opt->sigma_e, f->opt->sigma_e_rel, size, &sigma);
+    if (s != CLS_OK) {
+        free(pick);
+        free(dd);
+        return s;
+    }
+    const double neg_log_eps = -log(CLS_PAIR_EPS);
+    const double rc = fmin(neg_log_eps / (sigma * dmed), size * 1.7321 + L->h);
+    size_t hits = 0;
+    for (size_t q = 0; q < S; ++q) {
+        double u[3], r2;
+        do {
+            for (int c = 0; c < 3; ++c)
+                u[c] = 2.0 * rnd01(&state) - 1.0;
+            r2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2];
+        } while (r2 > 1.0);
+        const float *x = pts->p + 3 * (size_t)pick[q];
+        int node[3];
+        for (int c = 0; c < 3; ++c)
+            node[c] = (int)lround((x[c] + rc * u[c] - L->x0[c]) / L->h);
+        double dy = field_density(lf, node[0], node[1], node[2]);
+        if (dy >= 0 && rc * sqrt(r2) * 0.5 * (pts->d[pick[q]] + dy) * sigma <= neg_log_eps)
+            hits++;
+    }
+    free(pick);
+    free(dd);
+    double h3 = L->h * L->h * L->h;
+    pp->a = (double)n * h3 * (4.0 / 3.0 * M_PI * rc * rc * rc) * ((double)hits / (double)S);
+    pp->rc = rc;
+    pp->dmed = dmed;
+    pp->hs = L->h;
+    return CLS_OK;
+}
+
+/* The pair plan from a fill of the cloud at spacing hs. Where that fill
+ * finds no point (a coarse lattice misses thin meshes), the bulk formula of
+ * the meshes' volume at the base density stands in. */
+static cls_status sample_pairs(const fill_plan *f, const fill_meshes *fm, double hs,
+                               pair_plan *pp)
+{
+    lattice L;
+    size_t total = 0, n = 0;
+    unsigned char *inside = NULL;
+    float *dist = NULL;
+    cls_points *pts = NULL;
+    fill_meshes scratch = *fm; /* the fill counts points per part: not into fm */
+    scratch.ppoints = NULL;
+    cls_status s = make_lattice(f, hs, &L, &total);
+    if (s == CLS_OK && f->grid) {
+        place_volume(f, f->grid, &L, NULL, &n);
+    } else if (s == CLS_OK) {
+        inside = calloc(total, 1);
+        scratch.ppoints = calloc(fm->nparts, sizeof *scratch.ppoints);
+        s = inside && scratch.ppoints
+                ? fill_lattice(f, &scratch, &L, total, inside, &n, 0)
+                : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
+        if (s == CLS_OK && f->edge > 0) {
+            if ((dist = malloc(total * sizeof *dist)))
+                chamfer(&L, inside, dist);
+            else
+                s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "points: out of host memory");
+        }
+    }
+    if (s == CLS_OK && n > 0)
+        s = cls__points_alloc(n, &pts);
+    if (s == CLS_OK && n > 0) {
+        if (f->grid)
+            place_volume(f, f->grid, &L, pts, &n);
+        else
+            place_points(f, &L, inside, dist, pts);
+        lattice_field lf = {f, &L, inside, dist};
+        s = estimate_pairs(&lf, pts, pp);
+    }
+    if (s != CLS_OK && s != CLS_ERROR_OUT_OF_MEMORY) {
+        s = CLS_OK; /* no point, or too many: the bulk formula */
+        n = 0;
+    }
+    if (s == CLS_OK && n == 0) {
+        cls__clear_error();
+        double rc = -log(CLS_PAIR_EPS) / (f->sigma * f->dens);
+        memset(pp, 0, sizeof *pp);
+        pp->a = pairs_estimate(fm->volume, 1.0, rc);
+        pp->rc = rc;
+        pp->dmed = f->dens;
+    }
+    cls_points_destroy(pts);
+    free(inside);
+    free(dist);
+    free(scratch.ppoints);
+    return s;
+}
+
 /* cls_points_create for a scene whose cloud is a density volume. */
+/* What the point set keeps of its plan: the rule, the warnings, and the pairs
+ * a pass estimated from its own lattice. */
+static cls_status keep_plan(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp,
+                            const lattice_field *lf, cls_points *pts)
+{
+    pair_plan pp;
+    cls_status s = estimate_pairs(lf, pts, &pp);
+    if (s != CLS_OK)
+        return s;
+    double h = sp->h;
+    for (size_t m = 0; m < pts->nmesh; ++m) /* a mesh the lattice missed */
+        if (pts->mesh[m].points == 0 && pts->mesh[m].triangles > 0 && !f->grid)
+            plan_warn(sp,
+                      "mesh '%s' got no points of its own at spacing %.4g (thinner than the "
+                      "lattice, or inside a mesh filled before it)",
+                      pts->mesh[m].name, h);
+    memcpy(pts->spacing_rule, sp->rule, sizeof pts->spacing_rule);
+    memcpy(pts->warnings, sp->warnings, sizeof pts->warnings);
+    pts->rule_name = sp->name;
+    pts->footprint = sp->footprint;
+    pts->planned_pairs = pp.a / pow(h, 6);
+    pts->quality = f->quality;
+    pts->plan_sigma_e = f->sigma;
+    pts->planned_points = fm->volume / (h * h * h);
+    return CLS_OK;
+}
+
 static cls_status create_from_volume(const cls_scene *scene, const fill_plan *f, cls_points **out)
 {
     const cls__volume_grid *g = scene->volume;
@@ -927,16 +1330,17 @@ static cls_status create_from_volume(const cls_scene *scene, const fill_plan *f,
                          g->grid);
     fill_meshes fm;
     cls_status s = measure_volume(g, f, &fm);
+    spacing_plan sp;
     double h = 0;
-    char rule[sizeof fm.names.spacing_rule];
     if (s == CLS_OK)
-        s = choose_spacing(f, &fm, &h, rule, sizeof rule);
+        s = choose_spacing(f, &fm, &sp);
     if (s == CLS_OK) {
+        h = sp.h;
         /* name the grid and the file (its base name: the rule has 320 bytes) */
         const char *base = strrchr(g->path, '/');
-        size_t len = strlen(rule);
-        snprintf(rule + len, sizeof rule - len, " (the volume's grid '%.60s' of %.100s)", g->grid,
-                 base ? base + 1 : g->path);
+        size_t len = strlen(sp.rule);
+        snprintf(sp.rule + len, sizeof sp.rule - len, " (the volume's grid '%.60s' of %.100s)",
+                 g->grid, base ? base + 1 : g->path);
     }
     lattice L;
     size_t total = 0, n = 0;
@@ -964,12 +1368,13 @@ static cls_status create_from_volume(const cls_scene *scene, const fill_plan *f,
         pts->mesh = fm.names.mesh;
         pts->nmesh = fm.names.nmesh;
         fm.names.mesh = NULL;
-        memcpy(pts->spacing_rule, rule, sizeof rule);
-        pts->quality = f->quality;
-        pts->plan_sigma_e = f->sigma;
-        pts->planned_points = fm.volume / (h * h * h);
-        *out = pts;
+        lattice_field lf = {f, &L, NULL, NULL};
+        s = keep_plan(f, &fm, &sp, &lf, pts);
     }
+    if (s == CLS_OK)
+        *out = pts;
+    else
+        cls_points_destroy(pts);
     free_meshes(&fm);
     return s;
 }
@@ -990,10 +1395,12 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         return create_from_volume(scene, &f, out);
     fill_meshes fm;
     s = measure_meshes(scene, &f, &fm);
+    spacing_plan sp;
     double h = 0;
-    char rule[sizeof fm.names.spacing_rule];
     if (s == CLS_OK)
-        s = choose_spacing(&f, &fm, &h, rule, sizeof rule);
+        s = choose_spacing(&f, &fm, &sp);
+    if (s == CLS_OK)
+        h = sp.h;
     lattice L;
     size_t total = 0, n = 0;
     if (s == CLS_OK)
@@ -1003,7 +1410,7 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
     if (s == CLS_OK && !(inside = calloc(total, 1)))
         s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "lattice of %zu nodes: out of host memory", total);
     if (s == CLS_OK)
-        s = fill_lattice(&f, &fm, &L, total, inside, &n);
+        s = fill_lattice(&f, &fm, &L, total, inside, &n, 1);
     if (s == CLS_OK && f.edge > 0) {
         if ((dist = malloc(total * sizeof *dist)))
             chamfer(&L, inside, dist);
@@ -1023,12 +1430,13 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         pts->mesh = fm.names.mesh;
         pts->nmesh = fm.names.nmesh;
         fm.names.mesh = NULL;
-        memcpy(pts->spacing_rule, rule, sizeof rule);
-        pts->quality = f.quality;
-        pts->plan_sigma_e = f.sigma;
-        pts->planned_points = fm.volume / (h * h * h);
-        *out = pts;
+        lattice_field lf = {&f, &L, inside, dist};
+        s = keep_plan(&f, &fm, &sp, &lf, pts);
     }
+    if (s == CLS_OK)
+        *out = pts;
+    else
+        cls_points_destroy(pts);
     free_meshes(&fm);
     free(inside);
     free(dist);

@@ -32,14 +32,21 @@ static int normalize3(double v[3])
 /* A front view slightly from above that frames the points' bounding sphere. */
 static void default_camera(const cls_points *pts, cls_camera *cam)
 {
-    double lo[3], hi[3], r = 0;
+    double lo[3], hi[3];
     cls__points_bounds(pts, lo, hi);
+    cls__default_camera_box(pts->origin, lo, hi, pts->spacing, cam);
+}
+
+void cls__default_camera_box(const double origin[3], const double lo[3], const double hi[3],
+                             double pad, cls_camera *cam)
+{
+    double r = 0;
     for (int c = 0; c < 3; ++c) {
         double e = 0.5 * (hi[c] - lo[c]);
         r += e * e;
-        cam->target[c] = pts->origin[c] + 0.5 * (lo[c] + hi[c]);
+        cam->target[c] = origin[c] + 0.5 * (lo[c] + hi[c]);
     }
-    r = sqrt(r) + pts->spacing;
+    r = sqrt(r) + pad;
     cam->yfov_deg = 40.0;
     double dist = r / sin(0.5 * cam->yfov_deg * M_PI / 180.0) * 1.05;
     double dir[3] = {0.0, 0.18, 1.0};

@@ -24,6 +24,14 @@ typedef struct cls__render_setup {
     const cls_phase *phase;
 } cls__render_setup;
 
+/* ---- the render's default view (stages/render.c) */
+/* The camera cls_points_default_camera gives points whose bounding box is
+ * lo..hi about origin (world = origin + local) and spacing pad: a front view
+ * slightly from above that frames the box's bounding sphere grown by pad (the
+ * fill plans with it before the points exist). */
+void cls__default_camera_box(const double origin[3], const double lo[3], const double hi[3],
+                             double pad, cls_camera *cam);
+
 /* ---- the reference path tracer (stages/pathtrace.c) */
 /* Validates the PATHTRACE options (spp, spp_offset, albedo). */
 cls_status cls__pathtrace_check(const cls_render_options *o);
