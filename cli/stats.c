@@ -30,7 +30,23 @@ static void write_model_stats(FILE *f, const cls_points *pts, const cls_scene *s
     if (pts && cls_points_get_stats(pts, &ps) == CLS_OK) {
         fputs("  \"spacing_rule\": ", f);
         json_str(f, ps.rule);
-        fprintf(f, ",\n  \"quality\": %.6g,\n  \"planned_points\": %.0f,\n  \"meshes\": [", ps.quality,
+        fputs(",\n  \"spacing_rule_name\": ", f);
+        json_str(f, ps.rule_name);
+        fprintf(f, ",\n  \"pixel_footprint\": %.6g,\n  \"planned_pairs\": %.4g", ps.footprint,
+                ps.planned_pairs);
+        fputs(",\n  \"spacing_warnings\": [", f);
+        const char *w = cls_points_warnings(pts);
+        for (int first = 1; *w; first = 0) { /* one a line */
+            size_t len = strcspn(w, "\n");
+            char line[4096];
+            snprintf(line, sizeof line, "%.*s", (int)(len < sizeof line ? len : sizeof line - 1), w);
+            fputs(first ? "\n    " : ",\n    ", f);
+            json_str(f, line);
+            w += len + (w[len] == '\n');
+            if (!*w)
+                fputs("\n  ", f);
+        }
+        fprintf(f, "],\n  \"quality\": %.6g,\n  \"planned_points\": %.0f,\n  \"meshes\": [", ps.quality,
                 ps.planned_points);
         for (size_t i = 0; i < ps.meshes; ++i) {
             cls_points_mesh_stats m;
@@ -40,8 +56,10 @@ static void write_model_stats(FILE *f, const cls_points *pts, const cls_scene *s
             json_str(f, m.name);
             fprintf(f,
                     ", \"triangles\": %zu, \"points\": %zu, \"thickness\": %.6g, "
-                    "\"volume\": %.6g, \"spacing_needed\": %.6g, \"spacing\": %.6g, \"rule\": ",
-                    m.triangles, m.points, m.thickness, m.volume, m.spacing_needed, ps.spacing);
+                    "\"volume\": %.6g, \"spacing_needed\": %.6g, \"spacing\": %.6g, "
+                    "\"points_across\": %.3g, \"rule\": ",
+                    m.triangles, m.points, m.thickness, m.volume, m.spacing_needed, ps.spacing,
+                    ps.spacing > 0 ? m.thickness / ps.spacing : 0);
             json_str(f, m.rule);
             fputc('}', f);
         }

@@ -541,8 +541,8 @@ typedef struct cls_render_options {
      * options as cls_solve would use them (NULL = its defaults). Solved points
      * use their solve's sigma_e and sun direction. */
     const cls_solve_options *medium;
-    /* PATHTRACE: called as samples complete (may be NULL): stage name, samples
-     * per pixel done, total. */
+    /* Called as the image is made (may be NULL): stage name, done, total: the
+     * march's image rows, PATHTRACE's samples per pixel. */
     void (*progress)(void *user, const char *stage, int done, int total);
     void *progress_user;
 } cls_render_options;

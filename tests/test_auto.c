@@ -79,17 +79,35 @@ static void test_thin_sheet_gets_points_across_and_no_holes(void **state)
     cls_points_destroy(pts);
 
     /* At the default pair budget (1e8 a pass) a sheet this wide would need
-     * ~2e9 pairs at that spacing: it is coarsened, but keeps >= 2.5 points
-     * across (2 or 3 lattice layers), and must still render without holes. */
+     * ~3e9 pairs at that spacing: the budget wins, and a warning names the
+     * sheet, its thickness, the points across it and what resolving it costs. */
     cls_points_options autop = {0};
+    tu_assert_ok(cls_points_create(sc, &autop, &pts));
+    tu_assert_ok(cls_points_get_stats(pts, &st));
+    if (!strstr(st.rule, "pair budget") || strcmp(st.rule_name, "pair budget") ||
+        !(st.planned_pairs <= 1.05e8))
+        fail_msg("spacing %g, %.3g pairs, rule: %s", cls_points_spacing(pts), st.planned_pairs,
+                 st.rule);
+    const char *w = cls_points_warnings(pts);
+    if (!strstr(w, "mesh 'sheet': its thinnest part, 0.02") || !strstr(w, "points across") ||
+        !strstr(w, "`keep_thin`") || !strstr(w, "x the budget"))
+        fail_msg("spacing %g: warnings \"%s\"", cls_points_spacing(pts), w);
+    assert_true(cls_points_spacing(pts) > 0.02 / 2.5);
+    cls_points_destroy(pts);
+
+    /* keep_thin: the sheet keeps >= 2.5 points across (2 or 3 lattice layers)
+     * over the budget, says so, and must render without holes. */
+    autop.keep_thin = 1;
     tu_assert_ok(cls_points_create(sc, &autop, &pts));
     layers = layers_z(pts);
     if (layers < 2)
         fail_msg("%d layers of points across a sheet 0.02 thick at the default budget "
                  "(spacing %g)", layers, cls_points_spacing(pts));
     tu_assert_ok(cls_points_get_stats(pts, &st));
-    if (!strstr(st.rule, "pair budget") || !(cls_points_spacing(pts) <= 0.02 / 2.5 * 1.0001))
+    if (!strstr(st.rule, "pair budget") || !strstr(st.rule, "(keep_thin)") ||
+        !(cls_points_spacing(pts) <= 0.02 / 2.5 * 1.0001))
         fail_msg("spacing %g, rule: %s", cls_points_spacing(pts), st.rule);
+    assert_string_equal(cls_points_warnings(pts), "");
     cls_points_mesh_stats ms;
     tu_assert_ok(cls_points_get_mesh_stats(pts, 0, &ms));
     tu_assert_near(ms.thickness, 0.02, 0, 0.01, "estimated thickness", 0);
@@ -406,6 +424,132 @@ static void test_auto_settings_near_a_much_finer_fixed_setting(void **state)
     cls_image_destroy(ifine);
 }
 
+/* The camera decides the finest spacing worth solving: a unit cube seen from
+ * 40 units (fov 40) has a pixel footprint of 40 x 2 tan 20 deg / height at
+ * its nearest face, 0.0607 at 640x480 and 0.455 at 64x64, both coarser than
+ * the mean free path's 0.025: the spacing is the footprint, and the preview's
+ * is 480 / 64 = 7.5 times the frame's. A near camera, or no view (a solve),
+ * leaves the mean free path's spacing. */
+static void test_camera_footprint_sets_the_spacing(void **state)
+{
+    (void)state;
+    cls_scene *sc = box_scene(0.5, 0.5, 0.5);
+    cls_points_options po = {0};
+    po.pair_budget = 1e15; /* the camera alone */
+    cls_points *none, *big, *small, *near;
+    tu_assert_ok(cls_points_create(sc, &po, &none));
+    cls_render_options ro = {0};
+    ro.camera_set = 1;
+    ro.camera = (cls_camera){{0, 0, 40.5}, {0, 0, 0}, {0, 1, 0}, 40};
+    ro.width = 640;
+    ro.height = 480;
+    po.view = &ro;
+    tu_assert_ok(cls_points_create(sc, &po, &big));
+    ro.width = ro.height = 64;
+    tu_assert_ok(cls_points_create(sc, &po, &small));
+    ro.camera.eye[2] = 2; /* 1.5 from the cube: a footprint of 0.017, finer than 0.025 */
+    tu_assert_ok(cls_points_create(sc, &po, &near));
+    cls_points_stats st;
+    tu_assert_ok(cls_points_get_stats(none, &st));
+    assert_string_equal(st.rule_name, "mean free path");
+    assert_true(st.footprint == 0);
+    tu_assert_near(cls_points_spacing(none), 0.3 / 12, 0, 1e-9, "mean free path spacing", 0);
+    const double fp = 40 * 2 * tan(20 * M_PI / 180);
+    tu_assert_ok(cls_points_get_stats(big, &st));
+    if (strcmp(st.rule_name, "camera") || !strstr(st.rule, "pixel footprint"))
+        fail_msg("640x480: rule %s", st.rule);
+    tu_assert_near(st.footprint, fp / 480, 0, 1e-9, "640x480 footprint", 0);
+    tu_assert_near(cls_points_spacing(big), CLS_FOOTPRINT_SPACING * fp / 480, 0, 1e-9,
+                   "640x480 spacing", 0);
+    tu_assert_ok(cls_points_get_stats(small, &st));
+    assert_string_equal(st.rule_name, "camera");
+    tu_assert_near(cls_points_spacing(small) / cls_points_spacing(big), 480.0 / 64, 0, 1e-9,
+                   "64x64 over 640x480", 0);
+    assert_true(cls_points_count(small) > 0 && cls_points_count(small) < cls_points_count(big));
+    tu_assert_ok(cls_points_get_stats(near, &st));
+    assert_string_equal(st.rule_name, "mean free path");
+    tu_assert_near(st.footprint, 1.5 * 2 * tan(20 * M_PI / 180) / 64, 0, 1e-9, "near footprint", 0);
+    tu_assert_near(cls_points_spacing(near), cls_points_spacing(none), 0, 1e-12, "near", 0);
+    /* quality scales the footprint's spacing as all the others */
+    ro.camera.eye[2] = 40.5;
+    po.quality = 2;
+    cls_points *q2;
+    tu_assert_ok(cls_points_create(sc, &po, &q2));
+    tu_assert_near(cls_points_spacing(q2), cls_points_spacing(small) / 2, 0, 1e-9, "quality 2", 0);
+    /* a bad view is refused as the render would refuse it */
+    ro.height = -1;
+    cls_points *bad = NULL;
+    tu_expect_status(cls_points_create(sc, &po, &bad), CLS_ERROR_INVALID_ARGUMENT,
+                     "width x height");
+    assert_null(bad);
+    cls_points *pl[] = {none, big, small, near, q2};
+    for (size_t i = 0; i < sizeof pl / sizeof pl[0]; ++i)
+        cls_points_destroy(pl[i]);
+    cls_scene_destroy(sc);
+}
+
+/* The camera never thins a thin part below 2.5 points across: a sheet 0.02
+ * thick seen from far keeps its layers; the rule says the sheet held it. */
+static void test_camera_keeps_thin_parts(void **state)
+{
+    (void)state;
+    cls_scene *sc = box_scene(0.5, 0.5, 0.01);
+    cls_points_options po = {0};
+    po.pair_budget = 1e15;
+    cls_render_options ro = {0};
+    ro.camera_set = 1;
+    ro.camera = (cls_camera){{0, 0, 40}, {0, 0, 0}, {0, 1, 0}, 40};
+    ro.width = ro.height = 64;
+    po.view = &ro;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_points_stats st;
+    tu_assert_ok(cls_points_get_stats(pts, &st));
+    assert_string_equal(st.rule_name, "camera");
+    if (!strstr(st.rule, "thinnest part of mesh 'sheet'"))
+        fail_msg("rule: %s", st.rule);
+    assert_true(cls_points_spacing(pts) <= 0.02 / 2.5 * 1.0001);
+    assert_true(layers_z(pts) >= 2);
+    assert_string_equal(cls_points_warnings(pts), "");
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
+/* The pair budget holds, and the estimate it plans with is the solve's count:
+ * the default cloud at a budget of 3e6 pairs a pass gets a spacing whose
+ * measured interactions a pass lie within 10 % of the prediction (measured
+ * 1.00-1.03 on the cloud, Box, bunny and teapot at 1e8) and of the budget. */
+static void test_pair_budget_holds(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    po.pair_budget = 3e6;
+    po.noise = CLS_TOOL_NOISE;
+    po.edge_rel = CLS_TOOL_EDGE_REL;
+    po.seed = CLS_TOOL_SEED;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_points_stats st;
+    tu_assert_ok(cls_points_get_stats(pts, &st));
+    assert_string_equal(st.rule_name, "pair budget");
+    cls_solve_options so = {0};
+    so.passes = 1;
+    cls_solve_stats ss;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &ss));
+    print_message("budget 3e6: %zu points, spacing %.4g, predicted %.4g pairs, measured %.4g "
+                  "(ratio %.3f)\n", cls_points_count(pts), cls_points_spacing(pts),
+                  st.planned_pairs, ss.interactions_per_pass,
+                  st.planned_pairs / ss.interactions_per_pass);
+    tu_assert_near(st.planned_pairs, ss.interactions_per_pass, 0, 0.1, "predicted pairs", 0);
+    assert_true(ss.interactions_per_pass <= 1.1 * po.pair_budget);
+    assert_true(ss.interactions_per_pass >= 0.7 * po.pair_budget); /* not needlessly coarse */
+    cls_points_destroy(pts);
+    cls_scene_destroy(sc);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -416,6 +560,9 @@ int main(void)
         cmocka_unit_test(test_passes_stop_by_themselves),
         cmocka_unit_test(test_forced_and_thesis_pass_counts),
         cmocka_unit_test(test_cli_stats_list_model),
+        cmocka_unit_test(test_camera_footprint_sets_the_spacing),
+        cmocka_unit_test(test_camera_keeps_thin_parts),
+        cmocka_unit_test(test_pair_budget_holds),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }

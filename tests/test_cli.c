@@ -554,6 +554,69 @@ static void test_cli_summary_lines(void **state)
     expect_in_log(log, quiet, 0);
 }
 
+/* The elapsed seconds of each "clscatter: STAGE k/N, 1.2s" line of stage in
+ * text, in order; *last gets whether the final one is k = N. */
+static int stage_lines(const char *text, const char *stage, double *t, int cap, int *last)
+{
+    char pat[128];
+    snprintf(pat, sizeof pat, "clscatter: %s ", stage);
+    int n = 0;
+    *last = 0;
+    for (const char *p = strstr(text, pat); p && n < cap; p = strstr(p + 1, pat)) {
+        int k, total;
+        char unit[8] = "";
+        double v;
+        if (sscanf(p + strlen(pat), "%d/%d, %lf%7[a-z]", &k, &total, &v, unit) != 4)
+            fail_msg("a progress line of %s that does not parse: %.80s", stage, p);
+        if (strcmp(unit, "s"))
+            fail_msg("a quick test stage took minutes: %.80s", p);
+        t[n++] = v;
+        *last = k == total;
+    }
+    return n;
+}
+
+/* Progress on a pipe (not a terminal): plain lines, no carriage return nor
+ * escape; per stage at most a line a second (consecutive lines, and the first
+ * but the last, at least a second into the stage by their own clocks) and
+ * the last always; the fill reports as the passes do. --quiet prints none of
+ * it, while a warning (the pair budget leaving the cloud's thin puffs under
+ * 2.5 points across) is printed all the same, naming the flags. */
+static void test_cli_progress_plain_lines(void **state)
+{
+    (void)state;
+    char out[4096], args[8192];
+    snprintf(out, sizeof out, "%s", tu_tmp("progress.png"));
+    const char *log = tu_tmp("progress.log");
+    snprintf(args, sizeof args, "render -o '%s' --res 32x24 --spacing 0.05r --passes 12", out);
+    assert_int_equal(run(args, log), 0);
+    char *text = tu_slurp(log, NULL);
+    assert_non_null(text);
+    assert_null(strchr(text, '\r'));
+    assert_null(strchr(text, '\033'));
+    const char *stages[] = {"measuring meshes", "filling meshes", "scattering pass"};
+    for (size_t i = 0; i < 3; ++i) {
+        double t[64];
+        int last, n = stage_lines(text, stages[i], t, 64, &last);
+        if (n < 1 || !last)
+            fail_msg("stage %s: %d lines, the last %scomplete:\n%s", stages[i], n,
+                     last ? "" : "not ", text);
+        for (int k = 0; k + 1 < n; ++k) /* 0.1 s of rounding in "%.1fs" */
+            if (t[k] < 0.9 || (k > 0 && t[k] - t[k - 1] < 0.9))
+                fail_msg("stage %s: line %d at %.1f s follows %.1f s: more than one a second:\n%s",
+                         stages[i], k + 1, t[k], k ? t[k - 1] : 0.0, text);
+    }
+    free(text);
+    snprintf(args, sizeof args, "render -o '%s' --res 32x24 --pair-budget 1e4 --passes 1 --quiet",
+             out);
+    assert_int_equal(run(args, log), 0);
+    const char *warned[] = {"warning: mesh 'default_cloud': its thinnest part, ", " points across",
+                            "--keep-thin pays it, or a --pair-budget of ", NULL};
+    expect_in_log(log, warned, 1);
+    const char *quiet[] = {"scattering pass", "filling meshes", "measuring meshes", "`", NULL};
+    expect_in_log(log, quiet, 0);
+}
+
 /* cls_render_view, which the summary lines print: the given camera or the
  * default view framing the points from the front and above; the solve
  * options' sun (normalised) for unsolved points, else the default sun. */
@@ -608,6 +671,7 @@ int main(void)
         cmocka_unit_test(test_cli_options_that_cannot_apply_are_refused),
         cmocka_unit_test(test_cli_unknown_option_suggests_the_nearest),
         cmocka_unit_test(test_cli_summary_lines),
+        cmocka_unit_test(test_cli_progress_plain_lines),
         cmocka_unit_test(test_render_view_names_the_camera_and_sun),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

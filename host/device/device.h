@@ -93,6 +93,11 @@ cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *add
  * pixel: grid samples taken, bit 31 set when the ray met the cloud. */
 cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
                               const cls_march_params *mp, cls__buf *fb, cls__buf *steps);
+/* The same for image rows y0 .. y0 + rows - 1 only (y0 a multiple of 8): a
+ * long march in bands, with progress between them. */
+cls_status cls__enqueue_march_rows(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
+                                   const cls_march_params *mp, cls__buf *fb, cls__buf *steps,
+                                   int y0, int rows);
 /* One launch of the path tracer (kernels/pathtrace.cl): pp->samples samples a
  * pixel added into sum, scattering events into events. */
 cls_status cls__enqueue_pathtrace(cls_context *ctx, const cls__volume *vol, const cls__buf *dens,

@@ -99,6 +99,13 @@ cls_status cls__enqueue_direct(cls_context *ctx, const cls__buf *pos, const cls_
 cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
                               const cls_march_params *mp, cls__buf *fb, cls__buf *steps)
 {
+    return cls__enqueue_march_rows(ctx, vol, table, mp, fb, steps, 0, (int)mp->height);
+}
+
+cls_status cls__enqueue_march_rows(cls_context *ctx, const cls__volume *vol, const cls__buf *table,
+                                   const cls_march_params *mp, cls__buf *fb, cls__buf *steps,
+                                   int y0, int rows)
+{
     cls_status s = cls__set_args(ctx, CLS_K_MARCH, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
                                  &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem),
                                  &vol->b.mem, sizeof(cl_mem), &vol->c.mem, sizeof(cl_mem),
@@ -108,9 +115,10 @@ cls_status cls__enqueue_march(cls_context *ctx, const cls__volume *vol, const cl
         return s;
     /* 8x8 tiles: neighbouring rays read neighbouring grid nodes. */
     size_t local[2] = {8, 8};
-    size_t global[2] = {((size_t)mp->width + 7) / 8 * 8, ((size_t)mp->height + 7) / 8 * 8};
-    cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[CLS_K_MARCH], 2, NULL, global, local, 0,
-                                        NULL, NULL);
+    size_t global[2] = {((size_t)mp->width + 7) / 8 * 8, ((size_t)rows + 7) / 8 * 8};
+    size_t offset[2] = {0, (size_t)y0};
+    cl_int err = clEnqueueNDRangeKernel(ctx->queue, ctx->k[CLS_K_MARCH], 2, offset, global, local,
+                                        0, NULL, NULL);
     return err == CL_SUCCESS ? CLS_OK : cls__cl_fail(ctx, err, "clEnqueueNDRangeKernel(march)");
 }
 

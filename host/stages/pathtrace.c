@@ -13,6 +13,8 @@
 /* Samples a pixel per launch: a launch stays short (GPU watchdogs, PoCL). */
 #define PT_BATCH_MAX 4
 #define PT_LAUNCH_PATHS 262144
+#define PT_GROUP_MAX 16           /* launches queued before waiting */
+#define PT_GROUP_SECONDS 0.25     /* the time a group of launches aims at */
 /* Safety bound on scattering events a path; see pathtrace.cl. */
 #define PT_MAX_EVENTS 100000
 
@@ -164,15 +166,24 @@ cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__b
 
     size_t batch = PT_LAUNCH_PATHS / (pixels ? pixels : 1);
     batch = batch < 1 ? 1 : batch > PT_BATCH_MAX ? PT_BATCH_MAX : batch;
-    int launches = 0;
+    /* Launches are queued in groups and waited for after each (never more than
+     * PT_GROUP_MAX queued); the group is sized to take about PT_GROUP_SECONDS,
+     * so that progress comes a few times a second on a CPU as on a GPU. */
+    int launches = 0, group = 1;
+    double t_group = cls__now();
     if (o->progress)
         o->progress(o->progress_user, "path tracing", 0, spp);
     for (int done = 0; s == CLS_OK && done < spp; done += (int)pp.samples) {
         pp.sample0 = (cls_uint)(o->spp_offset + done);
         pp.samples = (cls_uint)((size_t)(spp - done) < batch ? (size_t)(spp - done) : batch);
         s = cls__enqueue_pathtrace(ctx, vol, &bd, table, &bc, mp, &pp, &bs, &be);
-        if (s == CLS_OK && ++launches % 16 == 0) {
-            s = cls__finish(ctx); /* do not queue without bound */
+        if (s == CLS_OK && ++launches == group && done + (int)pp.samples < spp) {
+            s = cls__finish(ctx);
+            double t = cls__now(), dt = t - t_group;
+            t_group = t;
+            group = dt > 0 ? (int)fmin(fmax(group * PT_GROUP_SECONDS / dt, 1.0), PT_GROUP_MAX)
+                           : PT_GROUP_MAX;
+            launches = 0;
             if (s == CLS_OK && o->progress)
                 o->progress(o->progress_user, "path tracing", done + (int)pp.samples, spp);
         }

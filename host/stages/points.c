@@ -339,8 +339,9 @@ static void chamfer(const lattice *L, const unsigned char *inside, float *dist)
 #define CLS_EXTENT_POINTS 32.0
 #define CLS_QUALITY_MIN (2.0 / CLS_EXTENT_POINTS)
 /* The pair budget: pairs a scattering pass may visit, about 5 s a pass on two
- * CPU cores (PoCL, ~2e7 pairs/s) and a fraction of a second on a GPU. Where it
- * binds, the thinnest part still keeps CLS_POINTS_MIN_ACROSS points across. */
+ * CPU cores (PoCL, ~2e7 pairs/s) and a fraction of a second on a GPU. It wins:
+ * a thin part it leaves under CLS_POINTS_MIN_ACROSS points across is warned
+ * about (with the cost of resolving it), and keeps them only with keep_thin. */
 #define CLS_PAIR_BUDGET 1e8
 #define CLS_POINTS_MIN_ACROSS 2.5
 /* Points of the lattice the estimate fills when the spacing is finer (about

@@ -392,20 +392,33 @@ static cls_status build_grid(cls_context *ctx, const cls_points *pts, const rend
     return s;
 }
 
-/* The march into img, with its per-pixel sample counts in the stats. */
+/* The march into img, with its per-pixel sample counts in the stats. It runs
+ * in bands of rows, each sized from the last to take about a quarter of a
+ * second, with progress (rows done) between them. */
 static cls_status march(cls_context *ctx, const render_plan *p, render_bufs *b, cls_image *img,
-                        cls_render_stats *rs)
+                        const cls_render_options *o, cls_render_stats *rs)
 {
     const size_t npx = (size_t)p->su.width * p->su.height;
     const size_t fb_bytes = npx * CLS_CHANNELS * sizeof(float);
+    const int height = p->su.height;
     double t0 = cls__now();
     cls_status s = cls__buf_create(ctx, &b->fb, fb_bytes, NULL, "framebuffer");
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &b->steps, npx * 4, NULL, "march steps");
-    if (s == CLS_OK)
-        s = cls__enqueue_march(ctx, &b->vol, &b->tab, &p->mp, &b->fb, &b->steps);
-    if (s == CLS_OK)
-        s = cls__finish(ctx);
+    if (o->progress)
+        o->progress(o->progress_user, "rendering rows", 0, height);
+    for (int y = 0, band = 8; s == CLS_OK && y < height;) {
+        int rows = band < height - y ? band : height - y;
+        double tb = cls__now();
+        s = cls__enqueue_march_rows(ctx, &b->vol, &b->tab, &p->mp, &b->fb, &b->steps, y, rows);
+        if (s == CLS_OK)
+            s = cls__finish(ctx);
+        y += rows;
+        double dt = cls__now() - tb; /* the next band: ~0.25 s, in whole tiles of 8 rows */
+        band = dt > 0 ? (int)fmin(fmax(band * 0.25 / dt / 8, 1), 1 << 12) * 8 : 1 << 15;
+        if (s == CLS_OK && o->progress)
+            o->progress(o->progress_user, "rendering rows", y, height);
+    }
     rs->seconds_march = cls__now() - t0;
     uint32_t *steps = NULL;
     if (s == CLS_OK && !(steps = malloc(npx * 4)))
@@ -470,7 +483,7 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
     else if (s == CLS_OK && o->method == CLS_METHOD_PATHTRACE)
         s = cls__pathtrace(ctx, &b.vol, &b.tab, p.table, &p.su, &p.mp, o, img->px, &rs);
     else if (s == CLS_OK)
-        s = march(ctx, &p, &b, img, &rs);
+        s = march(ctx, &p, &b, img, o, &rs);
     rs.device_bytes = ctx->bytes_peak;
     release_bufs(ctx, &b);
     if (s != CLS_OK) {
