@@ -425,11 +425,12 @@ static void test_auto_settings_near_a_much_finer_fixed_setting(void **state)
 }
 
 /* The camera decides the finest spacing worth solving: a unit cube seen from
- * 40 units (fov 40) has a pixel footprint of 40 x 2 tan 20 deg / height at
- * its nearest face, 0.0607 at 640x480 and 0.455 at 64x64, both coarser than
- * the mean free path's 0.025: the spacing is the footprint, and the preview's
- * is 480 / 64 = 7.5 times the frame's. A near camera, or no view (a solve),
- * leaves the mean free path's spacing. */
+ * 30 units (fov 40) has a pixel footprint of 30 x 2 tan 20 deg / height at
+ * its nearest face, 0.0455 at 640x480 and 0.341 at 64x64, both coarser than
+ * the mean free path's 0.025 (and finer than the 0.4 that keeps the cube 2.5
+ * points across): the spacing is the footprint, and the preview's is 480 / 64
+ * = 7.5 times the frame's. A near camera, or no view (a solve), leaves the
+ * mean free path's spacing. */
 static void test_camera_footprint_sets_the_spacing(void **state)
 {
     (void)state;
@@ -440,7 +441,7 @@ static void test_camera_footprint_sets_the_spacing(void **state)
     tu_assert_ok(cls_points_create(sc, &po, &none));
     cls_render_options ro = {0};
     ro.camera_set = 1;
-    ro.camera = (cls_camera){{0, 0, 40.5}, {0, 0, 0}, {0, 1, 0}, 40};
+    ro.camera = (cls_camera){{0, 0, 30.5}, {0, 0, 0}, {0, 1, 0}, 40};
     ro.width = 640;
     ro.height = 480;
     po.view = &ro;
@@ -454,7 +455,7 @@ static void test_camera_footprint_sets_the_spacing(void **state)
     assert_string_equal(st.rule_name, "mean free path");
     assert_true(st.footprint == 0);
     tu_assert_near(cls_points_spacing(none), 0.3 / 12, 0, 1e-9, "mean free path spacing", 0);
-    const double fp = 40 * 2 * tan(20 * M_PI / 180);
+    const double fp = 30 * 2 * tan(20 * M_PI / 180);
     tu_assert_ok(cls_points_get_stats(big, &st));
     if (strcmp(st.rule_name, "camera") || !strstr(st.rule, "pixel footprint"))
         fail_msg("640x480: rule %s", st.rule);
@@ -471,7 +472,7 @@ static void test_camera_footprint_sets_the_spacing(void **state)
     tu_assert_near(st.footprint, 1.5 * 2 * tan(20 * M_PI / 180) / 64, 0, 1e-9, "near footprint", 0);
     tu_assert_near(cls_points_spacing(near), cls_points_spacing(none), 0, 1e-12, "near", 0);
     /* quality scales the footprint's spacing as all the others */
-    ro.camera.eye[2] = 40.5;
+    ro.camera.eye[2] = 30.5;
     po.quality = 2;
     cls_points *q2;
     tu_assert_ok(cls_points_create(sc, &po, &q2));

@@ -238,7 +238,7 @@ static void test_cli_help_lists_every_option(void **state)
     (void)state;
     static const char *const want[] = {
         /* scene and points */
-        "--select", "--grid", "--max-memory", "--spacing", "--quality", "--pair-budget", "--density", "--noise",
+        "--select", "--grid", "--max-memory", "--spacing", "--quality", "--pair-budget", "--keep-thin", "--density", "--noise",
         "--noise-scale", "--edge", "--seed",
         /* scattering */
         "--sigma-e", "--eps", "--passes", "--tolerance", "--iteration", "--lsum",

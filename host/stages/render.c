@@ -414,8 +414,10 @@ static cls_status march(cls_context *ctx, const render_plan *p, render_bufs *b, 
         if (s == CLS_OK)
             s = cls__finish(ctx);
         y += rows;
-        double dt = cls__now() - tb; /* the next band: ~0.25 s, in whole tiles of 8 rows */
-        band = dt > 0 ? (int)fmin(fmax(band * 0.25 / dt / 8, 1), 1 << 12) * 8 : 1 << 15;
+        /* the next band: ~0.25 s, in whole tiles of 8 rows, at most twice this one
+         * (rows of empty sky are quick, the cloud's are not) */
+        double dt = cls__now() - tb;
+        band = (int)fmin(fmax(dt > 0 ? band * 0.25 / dt / 8 : 2 * band, 1), band / 4) * 8;
         if (s == CLS_OK && o->progress)
             o->progress(o->progress_user, "rendering rows", y, height);
     }
