@@ -246,7 +246,10 @@ static void test_estimate_counts_the_pairs_a_pass_visits(void **state)
         for (int c = 0; c < 3; ++c)
             lo[c] = fmin(lo[c], v.p[3 * i + c]);
     const double cell = st.cell_size, rc2 = st.cutoff_radius * st.cutoff_radius;
-    const int reach = (int)ceil(st.cutoff_radius / cell - 1e-6);
+    /* the cells the pass visits: the far field's near block when it has far
+     * levels, else every cell that can hold a point within the cutoff */
+    const int reach = st.far_levels > 0 ? (int)lround(1.0 / st.far_theta)
+                                        : (int)ceil(st.cutoff_radius / cell - 1e-6);
     int *ix = malloc(v.n * 3 * sizeof *ix);
     assert_non_null(ix);
     for (size_t i = 0; i < v.n; ++i)

@@ -696,238 +696,6 @@ typedef struct pair_plan {
     double hs;                /* the spacing of the lattice sampled; 0: none (bulk formula) */
 } pair_plan;
 
-static cls_status sample_pairs(const fill_plan *f, const fill_meshes *fm, double hs,
-                               pair_plan *pp);
-
-/* Appends one line to the plan's warnings. */
-#if defined(__GNUC__)
-__attribute__((format(printf, 2, 3)))
-#endif
-static void plan_warn(spacing_plan *sp, const char *fmt, ...)
-{
-    size_t len = strlen(sp->warnings);
-    if (len + 2 >= sizeof sp->warnings)
-        return;
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(sp->warnings + len, sizeof sp->warnings - len - 1, fmt, ap);
-    va_end(ap);
-    len = strlen(sp->warnings);
-    sp->warnings[len] = '\n';
-    sp->warnings[len + 1] = '\0';
-}
-
-/* The view's pixel footprint at the cloud: the eye's distance to the nearest
- * point of the cloud's box x 2 tan(yfov / 2) / image height, with the view's
- * camera or the default view of the box (cls_points_default_camera of points
- * filling it at spacing h). 0 when the eye is inside the box. *dist gets the
- * distance. */
-static double view_footprint(const fill_plan *f, double h, double *dist, int *height)
-{
-    const cls_render_options *v = f->opt->view;
-    cls_camera cam;
-    if (v->camera_set) {
-        cam = v->camera;
-    } else {
-        double lo[3], hi[3];
-        for (int c = 0; c < 3; ++c) {
-            lo[c] = f->lo[c] - f->ctr[c];
-            hi[c] = f->hi[c] - f->ctr[c];
-        }
-        cls__default_camera_box(f->ctr, lo, hi, h, &cam);
-    }
-    double d2 = 0;
-    for (int c = 0; c < 3; ++c) {
-        double out = fmax(fmax(f->lo[c] - cam.eye[c], cam.eye[c] - f->hi[c]), 0.0);
-        d2 += out * out;
-    }
-    *dist = sqrt(d2);
-    *height = v->height ? v->height : CLS_DEFAULT_HEIGHT;
-    return *dist * 2.0 * tan(0.5 * cam.yfov_deg * M_PI / 180.0) / *height;
-}
-
-/* The thinnest part over the meshes (0 = none known) and its mesh's entry. */
-static double thinnest(const fill_meshes *fm, const cls__points_mesh **which)
-{
-    double thin = 0;
-    *which = NULL;
-    for (size_t m = 0; m < fm->names.nmesh; ++m) {
-        const cls__points_mesh *e = &fm->names.mesh[m];
-        if (e->thickness > 0 && (thin == 0 || e->thickness < thin)) {
-            thin = e->thickness;
-            *which = e;
-        }
-    }
-    return thin;
-}
-
-/* The warnings of thin parts the budgets leave under CLS_POINTS_MIN_ACROSS x
- * quality points across: the mesh, its thickness, the points across it, and
- * what resolving it asks and costs. */
-static void warn_thin_parts(const fill_plan *f, const fill_meshes *fm, const pair_plan *pp,
-                            double budget, spacing_plan *sp)
-{
-    const double q = f->quality, h = sp->h;
-    int pair_rule = !strcmp(sp->name, "pair budget");
-    for (size_t m = 0; m < fm->names.nmesh; ++m) {
-        const cls__points_mesh *e = &fm->names.mesh[m];
-        double hr = e->thickness / (CLS_POINTS_MIN_ACROSS * q);
-        if (!(e->thickness > 0) || !(h > hr * (1 + 1e-9)))
-            continue;
-        double across = e->thickness / h, cost = pp->a / pow(hr, 6);
-        if (pair_rule)
-            plan_warn(sp,
-                      "mesh '%s': its thinnest part, %.4g thick, gets %.2g points across at "
-                      "spacing %.4g, which the pair budget of %.3g pairs a pass sets: it may show "
-                      "holes or break up. %.2g points across (spacing %.4g) costs about %.3g "
-                      "pairs a pass, %.3gx the budget: `keep_thin` pays it, or a `pair_budget` "
-                      "of %.3g or a `spacing` of %.4g",
-                      e->name, e->thickness, across, h, budget, CLS_POINTS_MIN_ACROSS * q, hr,
-                      cost, cost / budget, cost, hr);
-        else
-            plan_warn(sp,
-                      "mesh '%s': its thinnest part, %.4g thick, gets %.2g points across at "
-                      "spacing %.4g, which the %s sets: it may show holes or break up. %.2g "
-                      "points across needs a spacing of %.4g (`spacing`; about %.3g points and "
-                      "%.3g pairs a pass)",
-                      e->name, e->thickness, across, h, sp->name, CLS_POINTS_MIN_ACROSS * q, hr,
-                      fm->volume / (hr * hr * hr), cost);
-    }
-}
-
-/* The automatic spacing: the finest any mesh needs, capped by the extent
- * rule, no finer than the view's pixels, then coarsened to the pair budget
- * (estimated from a sample of the cloud) and the point budget. */
-static cls_status automatic_spacing(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp)
-{
-    const double quality = f->quality, size = f->size, volume = fm->volume;
-    char *rule = sp->rule;
-    const size_t cap = sizeof sp->rule;
-    /* One lattice for the scene: the finest spacing any mesh needs. (A
-     * spacing per mesh would need a volume per point in the passes and
-     * one binning grid per spacing.) */
-    const cls__points_mesh *fine = NULL;
-    for (size_t m = 0; m < fm->names.nmesh; ++m)
-        if (!fine || fm->names.mesh[m].spacing_needed < fine->spacing_needed)
-            fine = &fm->names.mesh[m];
-    double h = fine->spacing_needed;
-    sp->name = fine->rule;
-    if (!strcmp(fine->rule, "thinnest part"))
-        snprintf(rule, cap,
-                 "thinnest part of mesh '%s': %.4g thick / %.1f points across / quality %g",
-                 fine->name, fine->thickness, CLS_POINTS_ACROSS, quality);
-    else
-        snprintf(rule, cap, "mean free path: %.2f x 1/(sigma_e %.4g x D %.3g) / quality %g",
-                 CLS_SPACING_PER_MFP, f->sigma, f->dens, quality);
-    /* An optically thin cloud would get a spacing as large as itself. */
-    double extent_cap = size / (CLS_EXTENT_POINTS * quality);
-    if (h > extent_cap) {
-        h = extent_cap;
-        sp->name = "extent";
-        snprintf(rule, cap, "extent: %.4g across / %.1f points across / quality %g", size,
-                 CLS_EXTENT_POINTS, quality);
-    }
-    const cls__points_mesh *thin_mesh;
-    const double thin = thinnest(fm, &thin_mesh);
-    /* The camera: a lattice finer than the pixels at the cloud adds nothing
-     * the image shows, but a thin part keeps its points across (its light
-     * and its silhouette are seen at any size). */
-    if (f->opt->view) {
-        double dist;
-        int height;
-        double fp = view_footprint(f, h, &dist, &height);
-        double hv = CLS_FOOTPRINT_SPACING * fp / quality;
-        double limit = thin > 0 ? thin / (CLS_POINTS_MIN_ACROSS * quality) : INFINITY;
-        double hn = fmin(hv, fmax(h, limit));
-        sp->footprint = fp;
-        if (hn > h) {
-            h = hn;
-            sp->name = "camera";
-            int n = snprintf(rule, cap,
-                             "camera: %g x the pixel footprint %.4g (%.4g from the cloud, %d px "
-                             "high) / quality %g",
-                             CLS_FOOTPRINT_SPACING, fp, dist, height, quality);
-            if (hn < hv && n > 0 && (size_t)n < cap)
-                snprintf(rule + n, cap - (size_t)n,
-                         "; thinnest part of mesh '%s' (%.4g) keeps %.1f points across",
-                         thin_mesh->name, thin, CLS_POINTS_MIN_ACROSS * quality);
-        }
-    }
-    /* The pair budget, at the solve's default eps (0.05), estimated from a
-     * fill of the cloud: at this spacing, or where that holds more than
-     * CLS_PAIR_SAMPLE_POINTS points, at a coarser one (pairs go as h^-6). */
-    const double budget = f->opt->pair_budget > 0 ? f->opt->pair_budget : CLS_PAIR_BUDGET;
-    pair_plan pp;
-    double hs = fmax(h, cbrt(volume / CLS_PAIR_SAMPLE_POINTS));
-    cls_status s = sample_pairs(f, fm, hs, &pp);
-    if (s != CLS_OK)
-        return s;
-    double pairs = pp.a / pow(h, 6);
-    if (pairs > budget) {
-        double want = h, hb = pow(pp.a / budget, 1.0 / 6.0);
-        int kept = f->opt->keep_thin && thin > 0 && thin / (CLS_POINTS_MIN_ACROSS * quality) < hb;
-        if (kept)
-            hb = fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality));
-        if (hb > want) {
-            h = hb;
-            sp->name = "pair budget";
-            char from[96] = "a lattice like it";
-            if (pp.hs > 0 && fabs(pp.hs - want) > 1e-9 * want)
-                snprintf(from, sizeof from, "a lattice of spacing %.4g", pp.hs);
-            int n = snprintf(rule, cap,
-                             "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
-                             "%.3g pairs, estimated from %s) / quality %g",
-                             pp.a / pow(h, 6), want, pairs, from, quality);
-            if (kept && n > 0 && (size_t)n < cap)
-                snprintf(rule + n, cap - (size_t)n,
-                         "; thinnest part of mesh '%s' (%.4g) keeps %.1f points across "
-                         "(keep_thin), over the budget of %.3g",
-                         thin_mesh->name, thin, CLS_POINTS_MIN_ACROSS * quality, budget);
-        }
-    }
-    if (volume / (h * h * h) > (double)f->budget) {
-        double want = h;
-        h = cbrt(volume / (double)f->budget);
-        sp->name = "point budget";
-        snprintf(rule, cap,
-                 "point budget: %zu points in a volume of %.4g (the finer rules asked for %.4g)",
-                 f->budget, volume, want);
-    }
-    sp->h = h;
-    warn_thin_parts(f, fm, &pp, budget, sp);
-    return CLS_OK;
-}
-
-/* The spacing: given (absolute or relative) or automatic, with its rule. */
-static cls_status choose_spacing(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp)
-{
-    const cls_points_options *opt = f->opt;
-    memset(sp, 0, sizeof *sp);
-    sp->name = "given";
-    if (opt->spacing_rel != 0.0) {
-        if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel))
-            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing_rel: %g must be > 0",
-                             opt->spacing_rel);
-        sp->h = opt->spacing_rel * f->size;
-        snprintf(sp->rule, sizeof sp->rule, "given: spacing %gr of the extent %g",
-                 opt->spacing_rel, f->size);
-    } else if (opt->spacing != 0.0) {
-        if (!(opt->spacing > 0) || !isfinite(opt->spacing))
-            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing: %g must be a positive length",
-                             opt->spacing);
-        sp->h = opt->spacing;
-        snprintf(sp->rule, sizeof sp->rule, "given: spacing %g", opt->spacing);
-    } else {
-        cls_status s = automatic_spacing(f, fm, sp);
-        if (s != CLS_OK)
-            return s;
-    }
-    if (sp->h > f->size)
-        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                         "spacing: %g is larger than the cloud (%g across)", sp->h, f->size);
-    return CLS_OK;
-}
-
 /* The lattice of spacing h over the cloud's box, centred on it. */
 static cls_status make_lattice(const fill_plan *f, double h, lattice *L, size_t *total)
 {
@@ -1193,14 +961,9 @@ static cls_status estimate_pairs(const lattice_field *lf, const cls_points *pts,
     double dmed = dd[S / 2];
     if (!(dmed > 0))
         dmed = dd[S - 1] > 0 ? dd[S - 1] : 1.0;
-    /* The solve's extinction and cutoff cap follow the points' own extent
-     * (physics/medium.c), a spacing or so less than the meshes': at the
-     * meshes' extinction the pairs came out 5-15 % high. */
-    double lo[3], hi[3], size = 0, sigma;
-    cls__points_bounds(pts, lo, hi);
-    for (int c = 0; c < 3; ++c)
-        size = fmax(size, hi[c] - lo[c]);
-    size = fmax(size, L->h);
+    /* The solve's extinction and cutoff cap follow the scene's extent that
+     * the spacing was planned with (physics/medium.c, cls__points_extent). */
+    double size = f->size, sigma;
     cls_status s = cls__extinction(f->opt->sigma_e, f->opt->sigma_e_rel, size, &sigma);
     if (s != CLS_OK) {
         free(pick);
@@ -1293,7 +1056,235 @@ static cls_status sample_pairs(const fill_plan *f, const fill_meshes *fm, double
     return s;
 }
 
-/* cls_points_create for a scene whose cloud is a density volume. */
+/* Appends one line to the plan's warnings. */
+#if defined(__GNUC__)
+__attribute__((format(printf, 2, 3)))
+#endif
+static void plan_warn(spacing_plan *sp, const char *fmt, ...)
+{
+    size_t len = strlen(sp->warnings);
+    if (len + 2 >= sizeof sp->warnings)
+        return;
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(sp->warnings + len, sizeof sp->warnings - len - 1, fmt, ap);
+    va_end(ap);
+    len = strlen(sp->warnings);
+    sp->warnings[len] = '\n';
+    sp->warnings[len + 1] = '\0';
+}
+
+/* The view's pixel footprint at the cloud: the eye's distance to the nearest
+ * point of the cloud's box x 2 tan(yfov / 2) / image height, with the view's
+ * camera or the default view of the box (cls_points_default_camera of points
+ * filling it at spacing h). 0 when the eye is inside the box. *dist gets the
+ * distance. */
+static double view_footprint(const fill_plan *f, double h, double *dist, int *height)
+{
+    const cls_render_options *v = f->opt->view;
+    cls_camera cam;
+    if (v->camera_set) {
+        cam = v->camera;
+    } else {
+        double lo[3], hi[3];
+        for (int c = 0; c < 3; ++c) {
+            lo[c] = f->lo[c] - f->ctr[c];
+            hi[c] = f->hi[c] - f->ctr[c];
+        }
+        cls__default_camera_box(f->ctr, lo, hi, h, &cam);
+    }
+    double d2 = 0;
+    for (int c = 0; c < 3; ++c) {
+        double out = fmax(fmax(f->lo[c] - cam.eye[c], cam.eye[c] - f->hi[c]), 0.0);
+        d2 += out * out;
+    }
+    *dist = sqrt(d2);
+    *height = v->height ? v->height : CLS_DEFAULT_HEIGHT;
+    return *dist * 2.0 * tan(0.5 * cam.yfov_deg * M_PI / 180.0) / *height;
+}
+
+/* The thinnest part over the meshes (0 = none known) and its mesh's entry. */
+static double thinnest(const fill_meshes *fm, const cls__points_mesh **which)
+{
+    double thin = 0;
+    *which = NULL;
+    for (size_t m = 0; m < fm->names.nmesh; ++m) {
+        const cls__points_mesh *e = &fm->names.mesh[m];
+        if (e->thickness > 0 && (thin == 0 || e->thickness < thin)) {
+            thin = e->thickness;
+            *which = e;
+        }
+    }
+    return thin;
+}
+
+/* The warnings of thin parts the budgets leave under CLS_POINTS_MIN_ACROSS x
+ * quality points across: the mesh, its thickness, the points across it, and
+ * what resolving it asks and costs. */
+static void warn_thin_parts(const fill_plan *f, const fill_meshes *fm, const pair_plan *pp,
+                            double budget, spacing_plan *sp)
+{
+    const double q = f->quality, h = sp->h;
+    int pair_rule = !strcmp(sp->name, "pair budget");
+    for (size_t m = 0; m < fm->names.nmesh; ++m) {
+        const cls__points_mesh *e = &fm->names.mesh[m];
+        double hr = e->thickness / (CLS_POINTS_MIN_ACROSS * q);
+        if (!(e->thickness > 0) || !(h > hr * (1 + 1e-9)))
+            continue;
+        double across = e->thickness / h, cost = pp->a / pow(hr, 6);
+        if (pair_rule)
+            plan_warn(sp,
+                      "mesh '%s': its thinnest part, %.4g thick, gets %.2g points across at "
+                      "spacing %.4g, which the pair budget of %.3g pairs a pass sets: it may show "
+                      "holes or break up. %.2g points across (spacing %.4g) costs about %.3g "
+                      "pairs a pass, %.3gx the budget: `keep_thin` pays it, or a `pair_budget` "
+                      "of %.3g or a `spacing` of %.4g",
+                      e->name, e->thickness, across, h, budget, CLS_POINTS_MIN_ACROSS * q, hr,
+                      cost, cost / budget, cost, hr);
+        else
+            plan_warn(sp,
+                      "mesh '%s': its thinnest part, %.4g thick, gets %.2g points across at "
+                      "spacing %.4g, which the %s sets: it may show holes or break up. %.2g "
+                      "points across needs a spacing of %.4g (`spacing`; about %.3g points and "
+                      "%.3g pairs a pass)",
+                      e->name, e->thickness, across, h, sp->name, CLS_POINTS_MIN_ACROSS * q, hr,
+                      fm->volume / (hr * hr * hr), cost);
+    }
+}
+
+/* The automatic spacing: the finest any mesh needs, capped by the extent
+ * rule, no finer than the view's pixels, then coarsened to the pair budget
+ * (estimated from a sample of the cloud) and the point budget. */
+static cls_status automatic_spacing(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp)
+{
+    const double quality = f->quality, size = f->size, volume = fm->volume;
+    char *rule = sp->rule;
+    const size_t cap = sizeof sp->rule;
+    /* One lattice for the scene: the finest spacing any mesh needs. (A
+     * spacing per mesh would need a volume per point in the passes and
+     * one binning grid per spacing.) */
+    const cls__points_mesh *fine = NULL;
+    for (size_t m = 0; m < fm->names.nmesh; ++m)
+        if (!fine || fm->names.mesh[m].spacing_needed < fine->spacing_needed)
+            fine = &fm->names.mesh[m];
+    double h = fine->spacing_needed;
+    sp->name = fine->rule;
+    if (!strcmp(fine->rule, "thinnest part"))
+        snprintf(rule, cap,
+                 "thinnest part of mesh '%s': %.4g thick / %.1f points across / quality %g",
+                 fine->name, fine->thickness, CLS_POINTS_ACROSS, quality);
+    else
+        snprintf(rule, cap, "mean free path: %.2f x 1/(sigma_e %.4g x D %.3g) / quality %g",
+                 CLS_SPACING_PER_MFP, f->sigma, f->dens, quality);
+    /* An optically thin cloud would get a spacing as large as itself. */
+    double extent_cap = size / (CLS_EXTENT_POINTS * quality);
+    if (h > extent_cap) {
+        h = extent_cap;
+        sp->name = "extent";
+        snprintf(rule, cap, "extent: %.4g across / %.1f points across / quality %g", size,
+                 CLS_EXTENT_POINTS, quality);
+    }
+    const cls__points_mesh *thin_mesh;
+    const double thin = thinnest(fm, &thin_mesh);
+    /* The camera: a lattice finer than the pixels at the cloud adds nothing
+     * the image shows, but a thin part keeps its points across (its light
+     * and its silhouette are seen at any size). */
+    if (f->opt->view) {
+        double dist;
+        int height;
+        double fp = view_footprint(f, h, &dist, &height);
+        double hv = CLS_FOOTPRINT_SPACING * fp / quality;
+        double limit = thin > 0 ? thin / (CLS_POINTS_MIN_ACROSS * quality) : INFINITY;
+        double hn = fmin(hv, fmax(h, limit));
+        sp->footprint = fp;
+        if (hn > h) {
+            h = hn;
+            sp->name = "camera";
+            int n = snprintf(rule, cap,
+                             "camera: %g x the pixel footprint %.4g (%.4g from the cloud, %d px "
+                             "high) / quality %g",
+                             CLS_FOOTPRINT_SPACING, fp, dist, height, quality);
+            if (hn < hv && n > 0 && (size_t)n < cap)
+                snprintf(rule + n, cap - (size_t)n,
+                         "; thinnest part of mesh '%s' (%.4g) keeps %.1f points across",
+                         thin_mesh->name, thin, CLS_POINTS_MIN_ACROSS * quality);
+        }
+    }
+    /* The pair budget, at the solve's default eps (0.05), estimated from a
+     * fill of the cloud: at this spacing, or where that holds more than
+     * CLS_PAIR_SAMPLE_POINTS points, at a coarser one (pairs go as h^-6). */
+    const double budget = f->opt->pair_budget > 0 ? f->opt->pair_budget : CLS_PAIR_BUDGET;
+    pair_plan pp;
+    double hs = fmax(h, cbrt(volume / CLS_PAIR_SAMPLE_POINTS));
+    cls_status s = sample_pairs(f, fm, hs, &pp);
+    if (s != CLS_OK)
+        return s;
+    double pairs = pp.a / pow(h, 6);
+    if (pairs > budget) {
+        double want = h, hb = pow(pp.a / budget, 1.0 / 6.0);
+        int kept = f->opt->keep_thin && thin > 0 && thin / (CLS_POINTS_MIN_ACROSS * quality) < hb;
+        if (kept)
+            hb = fmax(want, thin / (CLS_POINTS_MIN_ACROSS * quality));
+        if (hb > want) {
+            h = hb;
+            sp->name = "pair budget";
+            char from[96] = "a lattice like it";
+            if (pp.hs > 0 && fabs(pp.hs - want) > 1e-9 * want)
+                snprintf(from, sizeof from, "a lattice of spacing %.4g", pp.hs);
+            int n = snprintf(rule, cap,
+                             "pair budget: %.3g pairs a pass (the finer rules asked for %.4g: "
+                             "%.3g pairs, estimated from %s) / quality %g",
+                             pp.a / pow(h, 6), want, pairs, from, quality);
+            if (kept && n > 0 && (size_t)n < cap)
+                snprintf(rule + n, cap - (size_t)n,
+                         "; thinnest part of mesh '%s' (%.4g) keeps %.1f points across "
+                         "(keep_thin), over the budget of %.3g",
+                         thin_mesh->name, thin, CLS_POINTS_MIN_ACROSS * quality, budget);
+        }
+    }
+    if (volume / (h * h * h) > (double)f->budget) {
+        double want = h;
+        h = cbrt(volume / (double)f->budget);
+        sp->name = "point budget";
+        snprintf(rule, cap,
+                 "point budget: %zu points in a volume of %.4g (the finer rules asked for %.4g)",
+                 f->budget, volume, want);
+    }
+    sp->h = h;
+    warn_thin_parts(f, fm, &pp, budget, sp);
+    return CLS_OK;
+}
+
+/* The spacing: given (absolute or relative) or automatic, with its rule. */
+static cls_status choose_spacing(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp)
+{
+    const cls_points_options *opt = f->opt;
+    memset(sp, 0, sizeof *sp);
+    sp->name = "given";
+    if (opt->spacing_rel != 0.0) {
+        if (!(opt->spacing_rel > 0) || !isfinite(opt->spacing_rel))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing_rel: %g must be > 0",
+                             opt->spacing_rel);
+        sp->h = opt->spacing_rel * f->size;
+        snprintf(sp->rule, sizeof sp->rule, "given: spacing %gr of the extent %g",
+                 opt->spacing_rel, f->size);
+    } else if (opt->spacing != 0.0) {
+        if (!(opt->spacing > 0) || !isfinite(opt->spacing))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "spacing: %g must be a positive length",
+                             opt->spacing);
+        sp->h = opt->spacing;
+        snprintf(sp->rule, sizeof sp->rule, "given: spacing %g", opt->spacing);
+    } else {
+        cls_status s = automatic_spacing(f, fm, sp);
+        if (s != CLS_OK)
+            return s;
+    }
+    if (sp->h > f->size)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "spacing: %g is larger than the cloud (%g across)", sp->h, f->size);
+    return CLS_OK;
+}
+
 /* What the point set keeps of its plan: the rule, the warnings, and the pairs
  * a pass estimated from its own lattice. */
 static cls_status keep_plan(const fill_plan *f, const fill_meshes *fm, spacing_plan *sp,
@@ -1322,6 +1313,7 @@ static cls_status keep_plan(const fill_plan *f, const fill_meshes *fm, spacing_p
     return CLS_OK;
 }
 
+/* cls_points_create for a scene whose cloud is a density volume. */
 static cls_status create_from_volume(const cls_scene *scene, const fill_plan *f, cls_points **out)
 {
     const cls__volume_grid *g = scene->volume;
