@@ -83,10 +83,21 @@ static void test_ball_fill(void **state)
     tu_assert_ok(cls_points_create(sc, NULL, &pts));
     cls_points_stats st;
     tu_assert_ok(cls_points_get_stats(pts, &st));
-    /* the mean free path asks for 0.3 / (12 / 2.125) = 0.053, which the pair budget coarsens */
-    if (!strstr(st.rule, "pair budget") || !strstr(st.rule, "the volume's grid 'density' of") ||
-        !strstr(st.rule, "ball.vdb"))
-        fail_msg("rule: %s", st.rule);
+    /* the mean free path asks for 0.3 / (12 / 2.125) = 0.053, within the pair
+     * budget (estimated from the grid's own densities), which a tenth of it coarsens */
+    if (!strstr(st.rule, "mean free path: 0.30 x 1/(sigma_e 5.647") ||
+        !strstr(st.rule, "ball.vdb") || !(st.planned_pairs > 0 && st.planned_pairs <= 1e8))
+        fail_msg("rule: %s, %.3g pairs a pass", st.rule, st.planned_pairs);
+    tu_assert_near(st.spacing, 0.3 / (12 / 2.125), 1e-9, 0, "spacing", 0);
+    cls_points_options tenth = {.pair_budget = 0.1 * st.planned_pairs};
+    cls_points *coarse;
+    tu_assert_ok(cls_points_create(sc, &tenth, &coarse));
+    cls_points_stats cst;
+    tu_assert_ok(cls_points_get_stats(coarse, &cst));
+    if (!strstr(cst.rule, "pair budget") || !strstr(cst.rule, "the volume's grid 'density' of") ||
+        !strstr(cst.rule, "ball.vdb") || !(cst.spacing > st.spacing))
+        fail_msg("rule: %s", cst.rule);
+    cls_points_destroy(coarse);
     assert_int_equal(st.meshes, 1);
     cls_points_mesh_stats ms;
     tu_assert_ok(cls_points_get_mesh_stats(pts, 0, &ms));
