@@ -541,6 +541,7 @@ static void test_pair_budget_holds(void **state)
     assert_string_equal(st.rule_name, "pair budget");
     cls_solve_options so = {0};
     so.passes = 1;
+    so.far_field = CLS_FAR_FIELD_OFF; /* the budget counts every pair within the cutoff */
     cls_solve_stats ss;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, &ss));
     print_message("budget 3e6: %zu points, spacing %.4g, predicted %.4g pairs, measured %.4g "
