@@ -6,6 +6,22 @@
 #include "cls_shared.h"
 #endif
 
+/* The work-group's sum of each work-item's `mine` into sums[group] (the host
+ * adds the few partial sums); every work-item of the group must call it. */
+static void group_sum(float2 mine, __local float2 *scratch, __global float2 *sums)
+{
+    const int lid = get_local_id(0), ls = get_local_size(0);
+    scratch[lid] = mine;
+    barrier(CLK_LOCAL_MEM_FENCE);
+    for (int st = 1; st < ls; st <<= 1) {
+        if ((lid & (2 * st - 1)) == 0 && lid + st < ls)
+            scratch[lid] += scratch[lid + st];
+        barrier(CLK_LOCAL_MEM_FENCE);
+    }
+    if (lid == 0)
+        sums[get_group_id(0)] = scratch[0];
+}
+
 /* Also sums, per work-group, the luminance of this pass's light co and of the
  * new Ci into sums[group] (x: added, y: total), so that `orders` can stop
  * when a pass adds little (the host adds the few partial sums). */
@@ -15,7 +31,6 @@ __kernel void pass_update(__global float4 *ci, __global const float4 *co,
                           __global float2 *sums, __local float2 *scratch)
 {
     int i = get_global_id(0);
-    int lid = get_local_id(0), ls = get_local_size(0);
     float2 mine = (float2)(0.0f);
     if (i < n) {
         float4 s = lsum[i];
@@ -44,15 +59,7 @@ __kernel void pass_update(__global float4 *ci, __global const float4 *co,
         const float3 w = (float3)(0.2126f, 0.7152f, 0.0722f); /* Rec. 709 luminance */
         mine = (float2)(dot(add, w), dot(c, w));
     }
-    scratch[lid] = mine;
-    barrier(CLK_LOCAL_MEM_FENCE);
-    for (int st = 1; st < ls; st <<= 1) {
-        if ((lid & (2 * st - 1)) == 0 && lid + st < ls)
-            scratch[lid] += scratch[lid + st];
-        barrier(CLK_LOCAL_MEM_FENCE);
-    }
-    if (lid == 0)
-        sums[get_group_id(0)] = scratch[0];
+    group_sum(mine, scratch, sums);
 }
 
 /* The tail of `orders` (solve.c, sum_tail): once the ratio q between
@@ -70,7 +77,6 @@ __kernel void tail_update(__global float4 *ci, __global const float4 *co,
                           __local float2 *scratch)
 {
     int i = get_global_id(0);
-    int lid = get_local_id(0), ls = get_local_size(0);
     const float3 w = (float3)(0.2126f, 0.7152f, 0.0722f); /* Rec. 709 luminance */
     float2 mine = (float2)(0.0f);
     if (i < n) {
@@ -87,15 +93,7 @@ __kernel void tail_update(__global float4 *ci, __global const float4 *co,
         lacc[i] += f * lsum[i];
         mine = (float2)(dot(add, w), dot(c, w));
     }
-    scratch[lid] = mine;
-    barrier(CLK_LOCAL_MEM_FENCE);
-    for (int st = 1; st < ls; st <<= 1) {
-        if ((lid & (2 * st - 1)) == 0 && lid + st < ls)
-            scratch[lid] += scratch[lid + st];
-        barrier(CLK_LOCAL_MEM_FENCE);
-    }
-    if (lid == 0)
-        sums[get_group_id(0)] = scratch[0];
+    group_sum(mine, scratch, sums);
 }
 
 /* The tail's error estimate (solve.c, series_after_pass), after pass_update
