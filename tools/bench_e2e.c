@@ -272,12 +272,12 @@ int e2e_report(const char *self, const char *assets, int repeats, int with_exact
            repeats, repeats > 1 ? "s" : "");
     for (int k = 0; E2E_EXACT_FLAGS[k]; ++k)
         printf(" %s", E2E_EXACT_FLAGS[k]);
-    printf(" (every pair, the plain series);\nx = exact wall / fast wall; image: the fast RGB "
+    printf(" (every pair, the plain series), run once;\nx = exact wall / fast wall; image: the fast RGB "
            "against the exact over pixels with\nalpha > %.2g (mean ratio, per-pixel relative RMS).\n\n",
            E2E_ALPHA);
-    printf("%-7s %8s %6s %10s %8s %8s %8s %8s %8s %7s %9s %7s %8s %8s\n", "model", "points",
+    printf("%-7s %8s %6s %10s %8s %8s %8s %8s %8s %7s %9s %9s %7s %8s %8s\n", "model", "points",
            "passes", "pairs/pass", "points s", "solve s", "render s", "wall s", "CPU s", "target",
-           "exact s", "x", "mean", "rel RMS");
+           "exact s", "exact CPU", "x", "mean", "rel RMS");
     fflush(stdout);
     int failures = 0;
     for (int m = 0; m < E2E_MODELS; ++m) {
@@ -294,7 +294,7 @@ int e2e_report(const char *self, const char *assets, int repeats, int with_exact
             }
             model = path;
         }
-        double wall[E2E_MAX_RUNS], cpu[E2E_MAX_RUNS], xwall[E2E_MAX_RUNS];
+        double wall[E2E_MAX_RUNS], cpu[E2E_MAX_RUNS], xwall[E2E_MAX_RUNS], xcpu = NAN;
         run_result last = {0}, xlast = {0};
         int n = 0, xn = 0;
         char tag[64], xtag[64];
@@ -312,8 +312,10 @@ int e2e_report(const char *self, const char *assets, int repeats, int with_exact
         if (with_exact && n > 0) {
             fprintf(stderr, "cls_bench: e2e %s exact\n", MODELS[m].name);
             xlast = run_once(exe, model, 1, dir, xtag);
-            if (xlast.ok)
+            if (xlast.ok) {
                 xwall[xn++] = xlast.wall;
+                xcpu = xlast.cpu;
+            }
         }
         if (n == 0) {
             printf("%-7s FAILED (see stderr)\n", MODELS[m].name);
@@ -331,9 +333,9 @@ int e2e_report(const char *self, const char *assets, int repeats, int with_exact
             snprintf(fpath, sizeof fpath, "%s/%s.exr", dir, tag);
             snprintf(xpath, sizeof xpath, "%s/%s.exr", dir, xtag);
             compare_images(fpath, xpath, &ratio, &rms, &cloud_px);
-            printf(" %9.2f %7.2f %8.4f %8.4f\n", xwall[0], xwall[0] / w, ratio, rms);
+            printf(" %9.2f %9.2f %7.2f %8.4f %8.4f\n", xwall[0], xcpu, xwall[0] / w, ratio, rms);
         } else {
-            printf(" %9s %7s %8s %8s\n", "-", "-", "-", "-");
+            printf(" %9s %9s %7s %8s %8s\n", "-", "-", "-", "-", "-");
         }
         fflush(stdout);
     }
