@@ -37,8 +37,10 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
 }
 
 /* The update's work-group size and count for n points (the same for the
- * tail's kernel, whose partial sums cls__update_sums also reads). */
-static cls_status update_groups(cls_context *ctx, int n, size_t *local, size_t *groups)
+ * tail's kernels, whose partial sums cls__update_sums also reads), and the
+ * buffer of those sums, made on first use. */
+static cls_status update_groups(cls_context *ctx, int n, cls__buf *sums, size_t *local,
+                                size_t *groups)
 {
     *local = CLS_WG_1D;
     const int kernels[] = {CLS_K_PASS_UPDATE, CLS_K_TAIL_UPDATE, CLS_K_TAIL_CHECK};
@@ -50,7 +52,28 @@ static cls_status update_groups(cls_context *ctx, int n, size_t *local, size_t *
             *local = lim;
     }
     *groups = ((size_t)n + *local - 1) / *local;
-    return CLS_OK;
+    if (sums->mem)
+        return CLS_OK;
+    return cls__buf_create(ctx, sums, (*groups ? *groups : 1) * 8, NULL, "pass light sums");
+}
+
+/* The groups' partial sums (x, y) read back: the sums of x and of y, and
+ * the largest y. */
+static cls_status read_sums(cls_context *ctx, const cls__buf *sums, size_t groups, double *x,
+                            double *y, double *y_max)
+{
+    *x = *y = *y_max = 0;
+    float *h = malloc((groups ? groups : 1) * 8);
+    if (!h)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "pass light sums: out of host memory");
+    cls_status s = cls__buf_read(ctx, sums, h, groups * 8);
+    for (size_t g = 0; s == CLS_OK && g < groups; ++g) {
+        *x += h[2 * g];
+        *y += h[2 * g + 1];
+        *y_max = fmax(*y_max, h[2 * g + 1]);
+    }
+    free(h);
+    return s;
 }
 
 cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *co,
@@ -58,10 +81,7 @@ cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *c
                                cls__buf *sums)
 {
     size_t local, groups;
-    update_groups(ctx, n, &local, &groups);
-    cls_status s = CLS_OK;
-    if (!sums->mem)
-        s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
+    cls_status s = update_groups(ctx, n, sums, &local, &groups);
     if (s == CLS_OK)
         s = cls__set_args(ctx, CLS_K_PASS_UPDATE, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
                           &co->mem, sizeof(cl_mem), &lsum->mem, sizeof(cl_mem), &lr->mem,
@@ -73,18 +93,10 @@ cls_status cls__enqueue_update(cls_context *ctx, cls__buf *ci, const cls__buf *c
 cls_status cls__update_sums(cls_context *ctx, int n, cls__buf *sums, double *added, double *total)
 {
     size_t local, groups;
-    update_groups(ctx, n, &local, &groups);
+    double largest;
     *added = *total = 0;
-    float *h = malloc((groups ? groups : 1) * 8);
-    if (!h)
-        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "pass light sums: out of host memory");
-    cls_status s = cls__buf_read(ctx, sums, h, groups * 8);
-    for (size_t g = 0; s == CLS_OK && g < groups; ++g) {
-        *added += h[2 * g];
-        *total += h[2 * g + 1];
-    }
-    free(h);
-    return s;
+    cls_status s = update_groups(ctx, n, sums, &local, &groups);
+    return s == CLS_OK ? read_sums(ctx, sums, groups, added, total, &largest) : s;
 }
 
 cls_status cls__enqueue_tail(cls_context *ctx, cls__buf *ci, const cls__buf *co,
@@ -92,10 +104,8 @@ cls_status cls__enqueue_tail(cls_context *ctx, cls__buf *ci, const cls__buf *co,
                              float q_global, int per_point, float q_max, cls__buf *sums)
 {
     size_t local, groups;
-    update_groups(ctx, n, &local, &groups); /* the same groups: cls__update_sums reads them */
-    cls_status s = CLS_OK;
-    if (!sums->mem)
-        s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
+    /* the same groups: cls__update_sums reads them */
+    cls_status s = update_groups(ctx, n, sums, &local, &groups);
     if (s == CLS_OK)
         s = cls__set_args(ctx, CLS_K_TAIL_UPDATE, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
                           &co->mem, sizeof(cl_mem), &prev->mem, sizeof(cl_mem), &lsum->mem,
@@ -110,11 +120,8 @@ cls_status cls__tail_check(cls_context *ctx, const cls__buf *ci, const cls__buf 
                            double *max)
 {
     size_t local, groups;
-    update_groups(ctx, n, &local, &groups);
     *rms = *max = 0;
-    cls_status s = CLS_OK;
-    if (!sums->mem)
-        s = cls__buf_create(ctx, sums, (groups ? groups : 1) * 8, NULL, "pass light sums");
+    cls_status s = update_groups(ctx, n, sums, &local, &groups);
     if (s == CLS_OK)
         s = cls__set_args(ctx, CLS_K_TAIL_CHECK, sizeof(cl_mem), &ci->mem, sizeof(cl_mem),
                           &co->mem, sizeof(cl_mem), &prev->mem, sizeof(int), &n, sizeof(float),
@@ -122,18 +129,10 @@ cls_status cls__tail_check(cls_context *ctx, const cls__buf *ci, const cls__buf 
                           (size_t)0);
     if (s == CLS_OK)
         s = cls__run1d(ctx, CLS_K_TAIL_CHECK, (size_t)n, local);
-    float *h = s == CLS_OK ? malloc((groups ? groups : 1) * 8) : NULL;
-    if (s == CLS_OK && !h)
-        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "tail check: out of host memory");
+    double sq = 0, ysum;
     if (s == CLS_OK)
-        s = cls__buf_read(ctx, sums, h, groups * 8);
-    double sq = 0;
-    for (size_t g = 0; s == CLS_OK && g < groups; ++g) {
-        sq += h[2 * g];
-        *max = fmax(*max, h[2 * g + 1]);
-    }
+        s = read_sums(ctx, sums, groups, &sq, &ysum, max);
     *rms = n > 0 ? sqrt(sq / n) : 0;
-    free(h);
     return s;
 }
 
