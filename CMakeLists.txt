@@ -54,6 +54,7 @@ set(CLS_KERNEL_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/farfield.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/update.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/resample.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/field.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/march.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/pathtrace.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/probe.cl)

@@ -151,6 +151,7 @@ static const choice k_lsum[] = {
     {"arriving", CLS_LSUM_ARRIVING}, {"printed", CLS_LSUM_PRINTED}, {NULL, 0}};
 static const choice k_far_field[] = {
     {"on", 0}, {"off", CLS_FAR_FIELD_OFF}, {NULL, 0}};
+static const choice k_density_field[] = {{"on", 0}, {"off", 1}, {NULL, 0}};
 static const choice k_tail[] = {{"on", CLS_TAIL_GLOBAL}, {"off", CLS_TAIL_OFF}, {NULL, 0}};
 static const choice k_method[] = {
     {"points", CLS_METHOD_POINTS}, {"pathtrace", CLS_METHOD_PATHTRACE}, {NULL, 0}};
@@ -313,6 +314,13 @@ static const option k_options[] = {
      .help = "ambient sky radiance (default {sky}; 0,0,0 = none)"},
     {.flag = "--no-sky", .type = V_FLAG, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.no_sky), .fields = "no_sky", .help = "no ambient sky light"},
+    {.flag = "--density-field", .metavar = "on|off", .type = V_ENUM, .cmds = CLI_RENDER,
+     .group = G_RENDER, .off = AT(ropt.coarse_density), .choices = k_density_field,
+     .fields = "coarse_density",
+     .help = "on (default): the march and the path tracer sample the cloud's own\n"
+             "density (the meshes' surface, noise and edge) at every step, with\n"
+             "the sun's light through it; off: the density and direct light\n"
+             "resampled from the points (a lattice spacing's blur)"},
     {.flag = "--step", .metavar = "S", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.step), .zero = Z_ZERO, .fields = "step",
      .needs = N_MARCH,

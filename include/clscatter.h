@@ -615,6 +615,15 @@ typedef struct cls_render_options {
      * march's image rows, PATHTRACE's samples per pixel. */
     void (*progress)(void *user, const char *stage, int done, int total);
     void *progress_user;
+    /* The density the march, the path tracer and the export read. Points
+     * filled from meshes carry their cloud's own field (the surface's signed
+     * distance on the lattice, the noise, the soft edge): by default the
+     * image evaluates it at every sample, with the sun's light through it,
+     * and only the multiply-scattered light comes from the points. 1 reads
+     * the density and direct light resampled from the points instead (the
+     * former render; always so for points without a field: volumes, arrays,
+     * PLY files without one). */
+    int coarse_density;
 } cls_render_options;
 
 typedef struct cls_render_stats {
@@ -631,6 +640,12 @@ typedef struct cls_render_stats {
     double paths;             /* PATHTRACE: paths traced (pixels x spp)               */
     double scatter_events;    /* PATHTRACE: real collisions of all paths             */
     double sigma_e;           /* the medium's extinction at D = 1 the image was made with */
+    /* The density field (cls_render_options.coarse_density): whether the
+     * image read it, the seconds its distances and sun optical depths took,
+     * and its device memory (a distance and an optical depth a node). */
+    int field;
+    double seconds_field;
+    size_t field_bytes;
 } cls_render_stats;
 
 cls_status cls_render(cls_context *ctx, const cls_points *pts, const cls_render_options *opt,

@@ -139,6 +139,21 @@ typedef struct cls_direct_params {
     cls_int n;
 } cls_direct_params;
 
+/* The cloud's own density field (field.cl), evaluated where a kernel
+ * samples it: D = dens x [(1 - noise) + noise fbm(p / nscale)] x edge(sdf),
+ * sdf the signed distance to the surface interpolated from the render
+ * grid's channel A.w, edge a smoothstep over `edge` (a step when hard). */
+typedef struct cls_field_params {
+    cls_float dens;           /* base density                                       */
+    cls_float noise;          /* fBm amplitude in [0, 1]                             */
+    cls_float inv_nscale;     /* 1 / the fBm's base wavelength                       */
+    cls_float inv_edge;       /* 1 / the soft edge's width; 0 = a hard edge          */
+    cls_float far;            /* sdf of a node with no distance (outside the cloud)  */
+    cls_uint seed;
+    cls_int octaves;          /* fBm octaves (the points' 5, more for finer pixels)  */
+    cls_int on;               /* 0: no field, the density resampled from the points  */
+} cls_field_params;
+
 /* Reference path tracer (pathtrace.cl). */
 
 typedef struct cls_pt_params {
@@ -157,7 +172,7 @@ typedef struct cls_pt_params {
 /* Every struct above that a kernel takes by value, and its fields: X(struct)
  * and X(struct, field). kernels/probe.cl reports the device's sizeof and
  * offsets of each, which tests/test_layout.c compares with the host's. */
-#define CLS_SHARED_STRUCTS(X) X(cls_grid) X(cls_pass_params) X(cls_march_params) X(cls_direct_params) X(cls_pt_params)
+#define CLS_SHARED_STRUCTS(X) X(cls_grid) X(cls_pass_params) X(cls_march_params) X(cls_direct_params) X(cls_field_params) X(cls_pt_params)
 #define CLS_SHARED_FIELDS(X) \
     X(cls_grid, ox) \
     X(cls_grid, oy) \
@@ -218,6 +233,14 @@ typedef struct cls_pt_params {
     X(cls_direct_params, sigma_e) \
     X(cls_direct_params, step) \
     X(cls_direct_params, n) \
+    X(cls_field_params, dens) \
+    X(cls_field_params, noise) \
+    X(cls_field_params, inv_nscale) \
+    X(cls_field_params, inv_edge) \
+    X(cls_field_params, far) \
+    X(cls_field_params, seed) \
+    X(cls_field_params, octaves) \
+    X(cls_field_params, on) \
     X(cls_pt_params, majorant) \
     X(cls_pt_params, inv_majorant) \
     X(cls_pt_params, albedo) \
@@ -235,6 +258,7 @@ _Static_assert(sizeof(cls_grid) == 40, "cls_grid layout");
 _Static_assert(sizeof(cls_pass_params) == 48, "cls_pass_params layout");
 _Static_assert(sizeof(cls_march_params) == 124, "cls_march_params layout");
 _Static_assert(sizeof(cls_direct_params) == 24, "cls_direct_params layout");
+_Static_assert(sizeof(cls_field_params) == 32, "cls_field_params layout");
 #endif
 
 #endif /* CLS_SHARED_H */

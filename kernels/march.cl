@@ -10,30 +10,89 @@
 #include "grid.cl"
 #include "phase.cl"
 #include "ray.cl"
+#include "field.cl"
 #endif
 
 typedef struct sample_t {
     float sigma;              /* sigma_e D                      */
     float3 direct, mie, iso;  /* radiance per unit length at T=1 */
+    float sdf;                /* the field's signed distance (fp.on) */
 } sample_t;
 
+/* The optical depth (integral of D ds) from p towards the sun, where the
+ * field's density at p is dens: the first CLS_SUN_NEAR spacings through the
+ * field itself, in CLS_SUN_NEAR_STEPS trapezoidal steps, the rest from the
+ * nodes' depths (field_tau) interpolated there. Interpolating the nodes'
+ * depths at p itself would smear the kink that the depth has at the lit
+ * surface (0 outside, growing inside) over a spacing, and dim the light
+ * just under the surface, where the silver lining comes from, by a few per
+ * cent; two spacings upstream the interpolated depth is that of cells the
+ * surface does not cut, or of ones in the cloud's own shadow, where it
+ * varies smoothly. */
+#define CLS_SUN_NEAR 2.0f
+#define CLS_SUN_NEAR_STEPS 4
+static float field_sun_depth(const cls_grid g, __global const uint4 *bricks,
+                             __global const float4 *ga, const cls_field_params fp,
+                             __global const float *sun_tau, const cls_march_params mp, float3 p,
+                             float dens)
+{
+    float3 to_sun = -(float3)(mp.sx, mp.sy, mp.sz);
+    float ds = CLS_SUN_NEAR * g.cell / (float)CLS_SUN_NEAR_STEPS;
+    float prev = dens, depth = 0.0f;
+    for (int k = 1; k <= CLS_SUN_NEAR_STEPS; ++k) {
+        float cur = field_density(g, bricks, ga, fp, p + to_sun * (ds * (float)k));
+        depth += 0.5f * (prev + cur) * ds;
+        prev = cur;
+    }
+    float3 q = p + to_sun * (CLS_SUN_NEAR * g.cell);
+    trilinear_t t = trilinear(g, bricks, q);
+    float ta = 0.0f, present = 0.0f;
+    for (int k = 0; k < 8; ++k)
+        if (t.id[k] >= 0) {
+            ta += t.w[k] * sun_tau[t.id[k]];
+            present += t.w[k];
+        }
+    /* absent nodes lie outside, beyond the cloud's bricks: the present
+     * ones' depths stand for them */
+    return depth + (present > 0.0f ? ta / present : 0.0f);
+}
+
+/* With the density field (fp.on) the sample's density is the field's at p,
+ * the sun's light exp(-sigma_e tau) from the nodes' optical depths, and the
+ * scattered light, its ratio R and direction the points' density-weighted
+ * means (B / A.x, A.z / A.x, C), which the field's density multiplies: the
+ * silhouette and the single scattering are as sharp as the field, the
+ * multiple scattering as smooth as the points, and thin edges keep their
+ * light. Without it, the resampled products as they are. */
 static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
                              __global const float4 *ga, __global const float4 *gb,
                              __global const float4 *gc, __global const float4 *table,
-                             const cls_march_params mp, float3 p, float3 to_eye, float3 am_sun)
+                             const cls_march_params mp, const cls_field_params fp,
+                             __global const float *sun_tau, float3 p, float3 to_eye, float3 am_sun)
 {
     trilinear_t t = trilinear(g, bricks, p);
     float4 a = (float4)(0.0f), b = (float4)(0.0f), c = (float4)(0.0f);
+    float absent = 0.0f;
     for (int k = 0; k < 8; ++k) {
-        if (t.id[k] < 0)
+        if (t.id[k] < 0) {
+            absent += t.w[k];
             continue;
+        }
         a += t.w[k] * ga[t.id[k]];
         b += t.w[k] * gb[t.id[k]];
         c += t.w[k] * gc[t.id[k]];
     }
-    /* The grids hold density-premultiplied fields (resample.cl). */
     sample_t s;
-    s.sigma = mp.sigma_e * a.x;
+    float dens = a.x, cd = 1.0f, co_scale = 1.0f;
+    s.sdf = 0.0f;
+    if (fp.on) {
+        s.sdf = a.w + absent * fp.far;
+        dens = field_value(fp, p, s.sdf);
+        if (dens > 0.0f)
+            cd = exp(-mp.sigma_e * field_sun_depth(g, bricks, ga, fp, sun_tau, mp, p, dens));
+        co_scale = a.x > 0.0f ? dens / a.x : 0.0f;
+    }
+    s.sigma = mp.sigma_e * dens;
     float k = mp.sigma_e * CLS_INV_4PI;
     float ll = length(c.xyz);
     float r = a.x > 0.0f ? clamp(a.z / a.x, 0.0f, 1.0f) : 0.0f;
@@ -45,9 +104,10 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
     float3 am = ll > 0.0f ? phase_eval_cone(table, mp.phase_eval, mp.hg_g, dot(c.xyz / ll, to_eye), cone)
                           : (float3)(1.0f);
     float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
-    s.direct = k * mp.mie_scale * am_sun * a.y * sun; /* D Cd: equal channels */
-    s.mie = k * mp.mie_scale * am * r * b.xyz * sun;
-    s.iso = k * mp.iso_scale * (1.0f - r) * b.xyz * sun;
+    /* D Cd: equal channels */
+    s.direct = k * mp.mie_scale * am_sun * (fp.on ? dens * cd : a.y) * sun;
+    s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
+    s.iso = k * mp.iso_scale * (1.0f - r) * co_scale * b.xyz * sun;
     return s;
 }
 
@@ -62,6 +122,7 @@ static int sample_zero(const sample_t s)
 __kernel void march(const cls_grid g, __global const uint4 *bricks, __global const float4 *ga,
                     __global const float4 *gb, __global const float4 *gc,
                     __global const float4 *table, const cls_march_params mp,
+                    const cls_field_params fp, __global const float *sun_tau,
                     __global float *out, __global uint *steps_out)
 {
     int px = get_global_id(0), py = get_global_id(1);
@@ -93,10 +154,11 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
         sample_t zero;
         zero.sigma = 0.0f;
         zero.direct = zero.mie = zero.iso = (float3)(0.0f);
+        zero.sdf = fp.far;
         sample_t prev = zero;
         int prev_zero = 1, k0 = march_skip(g, bricks, eye, rd, inv, tmin, mp.step, 0, full);
         if (k0 == 0) {
-            prev = march_sample(g, bricks, ga, gb, gc, table, mp, eye + rd * tmin, to_eye, am_sun);
+            prev = march_sample(g, bricks, ga, gb, gc, table, mp, fp, sun_tau, eye + rd * tmin, to_eye, am_sun);
             prev_zero = sample_zero(prev);
             met = prev.sigma > 0.0f;
             samples++;
@@ -111,14 +173,29 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
             }
             float dt = k <= full ? mp.step : rest;
             float t = k <= full ? tmin + mp.step * (float)k : tmax;
-            sample_t cur = march_sample(g, bricks, ga, gb, gc, table, mp, eye + rd * t, to_eye,
+            sample_t cur = march_sample(g, bricks, ga, gb, gc, table, mp, fp, sun_tau, eye + rd * t, to_eye,
                                         am_sun);
             samples++;
-            float tau1 = tau + 0.5f * (prev.sigma + cur.sigma) * dt;
+            /* A hard surface between the two samples (the field's distance
+             * changes sign): the step counts only its inside part, up to
+             * where the interpolated distance crosses zero, at the inside
+             * sample's values. */
+            sample_t s0 = prev, s1 = cur;
+            if (fp.on && fp.inv_edge == 0.0f && (prev.sdf < 0.0f) != (cur.sdf < 0.0f)) {
+                float f = prev.sdf / (prev.sdf - cur.sdf);
+                if (prev.sdf < 0.0f) {
+                    dt *= f;
+                    s1 = prev;
+                } else {
+                    dt *= 1.0f - f;
+                    s0 = cur;
+                }
+            }
+            float tau1 = tau + 0.5f * (s0.sigma + s1.sigma) * dt;
             float T0 = exp(-tau), T1 = exp(-tau1);
-            direct += 0.5f * dt * (prev.direct * T0 + cur.direct * T1);
-            mie += 0.5f * dt * (prev.mie * T0 + cur.mie * T1);
-            iso += 0.5f * dt * (prev.iso * T0 + cur.iso * T1);
+            direct += 0.5f * dt * (s0.direct * T0 + s1.direct * T1);
+            mie += 0.5f * dt * (s0.mie * T0 + s1.mie * T1);
+            iso += 0.5f * dt * (s0.iso * T0 + s1.iso * T1);
             tau = tau1;
             prev = cur;
             prev_zero = sample_zero(cur);

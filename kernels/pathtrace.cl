@@ -42,6 +42,7 @@
 #include "grid.cl"
 #include "phase.cl"
 #include "ray.cl"
+#include "field.cl"
 #endif
 
 /* 32-bit integer finaliser (lowbias32, Chris Wellons): full avalanche. */
@@ -67,9 +68,14 @@ static float pt_rand(pt_rng *r)
     return (float)(h >> 8) * (1.0f / 16777216.0f);
 }
 
+/* The density at p: the cloud's own field where the points carry one
+ * (field.cl, as the march reads it), else the resampled grid's. */
 static float pt_density(const cls_grid g, __global const uint4 *bricks,
-                        __global const float *dens, float3 p)
+                        __global const float *dens, __global const float4 *ga,
+                        const cls_field_params fp, float3 p)
 {
+    if (fp.on)
+        return field_density(g, bricks, ga, fp, p);
     trilinear_t t = trilinear(g, bricks, p);
     float d = 0.0f;
     for (int k = 0; k < 8; ++k)
@@ -103,7 +109,7 @@ static float pt_skip(const cls_grid g, __global const uint4 *bricks, float3 o, f
 /* Delta tracking from o along d up to tmax: 1 and the collision distance *tc
  * when a real collision happens before tmax. */
 static int pt_track(const cls_grid g, __global const uint4 *bricks, __global const float *dens,
-                    const cls_pt_params pp,
+                    __global const float4 *ga, const cls_field_params fp, const cls_pt_params pp,
                     float sigma_e, float3 o, float3 d, float tmax, pt_rng *r, float *tc)
 {
     float t = 0.0f;
@@ -112,7 +118,7 @@ static int pt_track(const cls_grid g, __global const uint4 *bricks, __global con
         t -= log(1.0f - pt_rand(r)) * pp.inv_majorant;
         if (!(t < tmax))
             return 0;
-        float s = sigma_e * pt_density(g, bricks, dens, o + t * d);
+        float s = sigma_e * pt_density(g, bricks, dens, ga, fp, o + t * d);
         if (s == 0.0f) { /* no collision here; jump over empty space */
             t = pt_skip(g, bricks, o, d, inv_d, t, tmax);
             continue;
@@ -127,7 +133,8 @@ static int pt_track(const cls_grid g, __global const uint4 *bricks, __global con
 /* Ratio tracking: an unbiased estimate of the transmittance from o along d
  * over [0, tmax]. */
 static float pt_transmit(const cls_grid g, __global const uint4 *bricks,
-                         __global const float *dens, const cls_pt_params pp,
+                         __global const float *dens, __global const float4 *ga,
+                         const cls_field_params fp, const cls_pt_params pp,
                          float sigma_e, float3 o, float3 d, float tmax, pt_rng *r)
 {
     float T = 1.0f, t = 0.0f;
@@ -136,7 +143,7 @@ static float pt_transmit(const cls_grid g, __global const uint4 *bricks,
         t -= log(1.0f - pt_rand(r)) * pp.inv_majorant;
         if (!(t < tmax))
             return T;
-        float s = sigma_e * pt_density(g, bricks, dens, o + t * d);
+        float s = sigma_e * pt_density(g, bricks, dens, ga, fp, o + t * d);
         if (s == 0.0f) { /* nothing to attenuate; jump over empty space */
             t = pt_skip(g, bricks, o, d, inv_d, t, tmax);
             continue;
@@ -203,7 +210,8 @@ static float3 pt_scatter(__global const float4 *table, __global const float4 *cd
 }
 
 __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
-                        __global const float *dens,
+                        __global const float *dens, __global const float4 *ga,
+                        const cls_field_params fp,
                         __global const float4 *table, __global const float4 *cdf,
                         const cls_march_params mp, const cls_pt_params pp,
                         __global float *sum, __global uint *events)
@@ -233,7 +241,7 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
         r.dim = 0;
         float3 x = eye + rd * span.x;
         float tc;
-        if (!pt_track(g, bricks, dens, pp, mp.sigma_e, x, rd, span.y - span.x, &r, &tc))
+        if (!pt_track(g, bricks, dens, ga, fp, pp, mp.sigma_e, x, rd, span.y - span.x, &r, &tc))
             continue;
         alpha += 1.0f;
         x += rd * tc;
@@ -243,7 +251,7 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
             w *= pp.albedo;
             if (use_sun) {
                 float3 f = phase_level(table, 0, dot(sun_dir, -d));
-                float T = pt_transmit(g, bricks, dens, pp, mp.sigma_e, x, -sun_dir,
+                float T = pt_transmit(g, bricks, dens, ga, fp, pp, mp.sigma_e, x, -sun_dir,
                                       grid_clip(g, x, -sun_dir).y, &r);
                 float3 l = w * f * (CLS_INV_4PI * T) * sun;
                 if (depth == 1)
@@ -258,7 +266,7 @@ __kernel void pathtrace(const cls_grid g, __global const uint4 *bricks,
                     break;
                 w /= q;
             }
-            if (!pt_track(g, bricks, dens, pp, mp.sigma_e, x, d, grid_clip(g, x, d).y, &r, &tc)) {
+            if (!pt_track(g, bricks, dens, ga, fp, pp, mp.sigma_e, x, d, grid_clip(g, x, d).y, &r, &tc)) {
                 ambient += w * sky;
                 break;
             }

@@ -3,9 +3,10 @@
  * On a lattice of the same spacing the tents sum to one, so plain weighted
  * sums reproduce the points and fall off to 0 outside the cloud.
  *
- * Every field is stored premultiplied by the density: A = (D, D Cd, D R, 0),
+ * Every field is stored premultiplied by the density: A = (D, D Cd, D R, h),
  * B = (D Co, 0), C = (D L, 0), with Co the scattered light Ci - Cd, per unit
- * white sun. What the march needs is sigma_e D times the light, and
+ * white sun (A.w, h the spacing, is where the density field's surface
+ * distance goes, field.cl). What the march needs is sigma_e D times the light, and
  * interpolating the products keeps it continuous: a weighted mean would give
  * an edge node, reached by one point with a tent weight of 1e-7, that point's
  * full light, and the density interpolated separately next to it would
@@ -65,7 +66,9 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
     }
     /* Irregular point sets can overlap their tents: D stays a density. */
     float scale = dsum > 1.0f ? 1.0f / dsum : 1.0f;
-    ga[id] = (float4)(dsum, cdsum, rsum, 0.0f) * scale;
+    /* w: the surface's signed distance, one spacing outside until the
+     * density field writes it (field.cl, field_write) */
+    ga[id] = (float4)(dsum * scale, cdsum * scale, rsum * scale, nodes.cell);
     gb[id] = (float4)(cosum * scale, 0.0f);
     gc[id] = (float4)(lsum * scale, 0.0f);
 }

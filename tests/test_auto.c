@@ -369,7 +369,8 @@ static void test_cli_stats_list_model(void **state)
  * the points, and 40 passes) stays affordable in a test. The metric is the trade tool's relative MSE of the
  * RGB; the work is pairs x passes (timings are never asserted). */
 static void render_cloud(const cls_points_options *po, const cls_solve_options *so,
-                         cls_image **img, double *work, double *spacing)
+                         cls_camera *cam, int cam_set, cls_image **img, double *work,
+                         double *spacing)
 {
     cls_scene *sc;
     tu_assert_ok(cls_scene_create(&sc));
@@ -384,6 +385,12 @@ static void render_cloud(const cls_points_options *po, const cls_solve_options *
     ro.width = 64;
     ro.height = 48;
     ro.no_sky = 1;
+    /* one view for both: the default one frames the points, which the
+     * spacing moves by a fraction of a spacing */
+    if (!cam_set)
+        tu_assert_ok(cls_points_default_camera(pts, cam));
+    ro.camera = *cam;
+    ro.camera_set = 1;
     tu_assert_ok(cls_render(tu_context(), pts, &ro, img, NULL));
     cls_points_destroy(pts);
     cls_scene_destroy(sc);
@@ -399,12 +406,13 @@ static void test_auto_settings_near_a_much_finer_fixed_setting(void **state)
     sa.sigma_e_rel = 6.0;
     cls_image *ia, *ifine;
     double wa, wf, ha, hf;
-    render_cloud(&pa, &sa, &ia, &wa, &ha);
+    cls_camera cam;
+    render_cloud(&pa, &sa, &cam, 0, &ia, &wa, &ha);
     cls_points_options pf = pa;
     pf.spacing = 0.8 * ha;
     cls_solve_options sf = sa;
     sf.passes = 40;
-    render_cloud(&pf, &sf, &ifine, &wf, &hf);
+    render_cloud(&pf, &sf, &cam, 1, &ifine, &wf, &hf);
     const float *a = cls_image_pixels_const(ia), *f = cls_image_pixels_const(ifine);
     double num = 0, den = 0;
     for (int i = 0; i < 64 * 48; ++i)
@@ -416,12 +424,12 @@ static void test_auto_settings_near_a_much_finer_fixed_setting(void **state)
     double rel_mse = num / den;
     print_message("auto: spacing %.4g, work %.3g pairs; fine: spacing %.4g, work %.3g pairs; "
                   "relative MSE %.5f, work ratio %.1f\n", ha, wa, hf, wf, rel_mse, wf / wa);
-    /* Measured on PoCL: relative MSE 0.016 (12.8 % RMS) for 13x less work;
-     * most of it is structure that moves with the lattice (the silhouette and
-     * the cone-averaged forward peak), not brightness: the image sums agree to
-     * 1 %. The bound leaves room for other devices' rounding, not for a
+    /* Measured on PoCL: relative MSE 0.0026 (5 % RMS) for 11x less work, in
+     * one view (with each set's own default view and the density resampled
+     * from the points it was 0.016, mostly the silhouette moving with the
+     * lattice). The bound leaves room for other devices' rounding, not for a
      * change of method. */
-    assert_true(rel_mse < 0.025);
+    assert_true(rel_mse < 0.01);
     assert_true(wf > 8 * wa);
     cls_image_destroy(ia);
     cls_image_destroy(ifine);

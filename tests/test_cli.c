@@ -246,7 +246,7 @@ static void test_cli_help_lists_every_option(void **state)
         "--sigma-e", "--eps", "--passes", "--tolerance", "--tail", "--far-field", "--far-theta", "--iteration", "--lsum",
         "--cells-per-cutoff", "--phase", "--sun-dir",
         /* render */
-        "--res", "--camera", "--sun-color", "--sun-intensity", "--sky", "--no-sky", "--step",
+        "--res", "--camera", "--sun-color", "--sun-intensity", "--sky", "--no-sky", "--density-field", "--step",
         "--mie-scale", "--iso-scale", "--exposure", "--half", "--transparent", "--method", "--spp",
         "--pt-seed", "--albedo", "--max-depth", "--export-density", "--view",
         "--frames", "--orbit", "--fps", "--resume", /* a shot */

@@ -7,58 +7,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* A UV sphere (outward, counter-clockwise), optionally with holes: triangles
- * whose centroid lies within `hole_r` of one of the hole centres are left out. */
-static size_t uv_sphere(double radius, int stacks, int slices, const double (*holes)[3], int nholes,
-                        double hole_r, float **out_xyz, uint32_t **out_idx, size_t *nidx)
-{
-    size_t nv = (size_t)(stacks + 1) * slices;
-    float *v = malloc(nv * 3 * sizeof *v);
-    uint32_t *ix = malloc((size_t)stacks * slices * 6 * sizeof *ix);
-    for (int i = 0; i <= stacks; ++i)
-        for (int j = 0; j < slices; ++j) {
-            double th = M_PI * i / stacks, ph = 2 * M_PI * j / slices;
-            float *p = v + 3 * ((size_t)i * slices + j);
-            p[0] = (float)(radius * sin(th) * cos(ph));
-            p[1] = (float)(radius * cos(th));
-            p[2] = (float)(radius * sin(th) * sin(ph));
-        }
-    size_t n = 0;
-    for (int i = 0; i < stacks; ++i)
-        for (int j = 0; j < slices; ++j) {
-            uint32_t a = (uint32_t)(i * slices + j), b = (uint32_t)(i * slices + (j + 1) % slices);
-            uint32_t c = a + (uint32_t)slices, d = b + (uint32_t)slices;
-            uint32_t t[2][3] = {{a, b, c}, {b, d, c}};
-            for (int k = 0; k < 2; ++k) {
-                double cen[3] = {0, 0, 0};
-                for (int q = 0; q < 3; ++q)
-                    for (int r = 0; r < 3; ++r)
-                        cen[r] += v[3 * t[k][q] + r] / 3.0;
-                int skip = 0;
-                for (int h = 0; h < nholes; ++h) {
-                    double dx = cen[0] - holes[h][0], dy = cen[1] - holes[h][1], dz = cen[2] - holes[h][2];
-                    skip |= dx * dx + dy * dy + dz * dz < hole_r * hole_r;
-                }
-                if (skip)
-                    continue;
-                /* (a, b, c) runs clockwise seen from outside with this
-                 * parametrisation; emit (a, c, b) for outward winding. */
-                ix[n++] = t[k][0];
-                ix[n++] = t[k][2];
-                ix[n++] = t[k][1];
-            }
-        }
-    *out_xyz = v;
-    *out_idx = ix;
-    *nidx = n;
-    return nv;
-}
-
 static cls_points *fill_sphere(const double (*holes)[3], int nholes, double hole_r)
 {
     float *v;
     uint32_t *ix;
-    size_t nidx, nv = uv_sphere(1.0, 24, 48, holes, nholes, hole_r, &v, &ix, &nidx);
+    size_t nidx, nv = tu_uv_sphere(1.0, 24, 48, holes, nholes, hole_r, &v, &ix, &nidx);
     cls_scene *sc;
     tu_assert_ok(cls_scene_create(&sc));
     tu_assert_ok(cls_scene_add_triangles(sc, "sphere", v, nv, ix, nidx));
@@ -354,9 +307,13 @@ static void test_silver_lining_thin_backlit_part_brighter(void **state)
         cam.target[c] = v.origin[c];
         cam.eye[c] = v.origin[c] + 60.0 * dir[c] / len;
     }
-    cls_image *img = render_cam(pts, 96, 72, &cam);
+    cls_image *img = render_cam(pts, 192, 144, &cam);
     int nt, nc;
-    double thin = mean_lum(img, 0.15, 0.6, 0, 1, &nt), thick = mean_lum(img, 0.995, 1, 0, 1, &nc);
+    double thin = mean_lum(img, 0.05, 0.8, 0, 1, &nt), thick = mean_lum(img, 0.995, 1, 0, 1, &nc);
+    print_message("backlit: %d rim pixels (alpha 0.05-0.8) at %.4g, %d core pixels at %.4g\n", nt,
+                  thin, nc, thick);
+    /* The density field's silhouette is sharp (at sigma_e 30r the rim is
+     * under a pixel wide at 96x72): a finer image and a wider alpha band. */
     assert_true(nt > 20 && nc > 50);
     if (!(thin > 2.0 * thick))
         fail_msg("backlit: thin rim %.4g, thick core %.4g: expected the rim above twice the core",

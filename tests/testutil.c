@@ -114,3 +114,50 @@ void tu_base64(const unsigned char *in, size_t n, char *out)
     }
     out[o] = 0;
 }
+
+/* A UV sphere (outward, counter-clockwise), optionally with holes: triangles
+ * whose centroid lies within `hole_r` of one of the hole centres are left out. */
+size_t tu_uv_sphere(double radius, int stacks, int slices, const double (*holes)[3], int nholes,
+                        double hole_r, float **out_xyz, uint32_t **out_idx, size_t *nidx)
+{
+    size_t nv = (size_t)(stacks + 1) * slices;
+    float *v = malloc(nv * 3 * sizeof *v);
+    uint32_t *ix = malloc((size_t)stacks * slices * 6 * sizeof *ix);
+    for (int i = 0; i <= stacks; ++i)
+        for (int j = 0; j < slices; ++j) {
+            double th = M_PI * i / stacks, ph = 2 * M_PI * j / slices;
+            float *p = v + 3 * ((size_t)i * slices + j);
+            p[0] = (float)(radius * sin(th) * cos(ph));
+            p[1] = (float)(radius * cos(th));
+            p[2] = (float)(radius * sin(th) * sin(ph));
+        }
+    size_t n = 0;
+    for (int i = 0; i < stacks; ++i)
+        for (int j = 0; j < slices; ++j) {
+            uint32_t a = (uint32_t)(i * slices + j), b = (uint32_t)(i * slices + (j + 1) % slices);
+            uint32_t c = a + (uint32_t)slices, d = b + (uint32_t)slices;
+            uint32_t t[2][3] = {{a, b, c}, {b, d, c}};
+            for (int k = 0; k < 2; ++k) {
+                double cen[3] = {0, 0, 0};
+                for (int q = 0; q < 3; ++q)
+                    for (int r = 0; r < 3; ++r)
+                        cen[r] += v[3 * t[k][q] + r] / 3.0;
+                int skip = 0;
+                for (int h = 0; h < nholes; ++h) {
+                    double dx = cen[0] - holes[h][0], dy = cen[1] - holes[h][1], dz = cen[2] - holes[h][2];
+                    skip |= dx * dx + dy * dy + dz * dz < hole_r * hole_r;
+                }
+                if (skip)
+                    continue;
+                /* (a, b, c) runs clockwise seen from outside with this
+                 * parametrisation; emit (a, c, b) for outward winding. */
+                ix[n++] = t[k][0];
+                ix[n++] = t[k][2];
+                ix[n++] = t[k][1];
+            }
+        }
+    *out_xyz = v;
+    *out_idx = ix;
+    *nidx = n;
+    return nv;
+}

@@ -52,6 +52,13 @@ int tu_near(double a, double b, double abs_tol, double rel_tol);
  * NULL. NULL if it cannot be read. */
 char *tu_slurp(const char *path, size_t *len);
 
+/* A UV sphere about the origin (outward, counter-clockwise), optionally
+ * with holes: triangles whose centroid lies within hole_r of one of the hole
+ * centres are left out. Vertices (3 floats each) and indices are malloc'd;
+ * returns the vertex count. */
+size_t tu_uv_sphere(double radius, int stacks, int slices, const double (*holes)[3], int nholes,
+                    double hole_r, float **out_xyz, uint32_t **out_idx, size_t *nidx);
+
 /* Writes a file; returns 0 on success. */
 int tu_write_file(const char *path, const void *data, size_t len);
 /* Runs a shell command, returns its exit status (or -1). Output goes to `log` if non-NULL. */

@@ -30,6 +30,8 @@
     X(TAIL_UPDATE, tail_update)       /* update.cl    */                \
     X(TAIL_CHECK, tail_check)         /* update.cl    */                \
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
+    X(FIELD_WRITE, field_write)       /* field.cl     */                \
+    X(FIELD_TAU, field_tau)           /* field.cl     */                \
     X(MARCH, march)                   /* march.cl     */                \
     X(PATHTRACE, pathtrace)           /* pathtrace.cl */                \
     X(STRUCT_LAYOUT, struct_layout)   /* probe.cl     */

@@ -171,7 +171,8 @@ cls_status cls__enqueue_march_rows(cls_context *ctx, const cls__volume *vol, con
     cls_status s = cls__set_args(ctx, CLS_K_MARCH, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
                                  &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem),
                                  &vol->b.mem, sizeof(cl_mem), &vol->c.mem, sizeof(cl_mem),
-                                 &table->mem, sizeof *mp, mp, sizeof(cl_mem), &fb->mem,
+                                 &table->mem, sizeof *mp, mp, sizeof vol->fp, &vol->fp,
+                                 sizeof(cl_mem), &vol->tau.mem, sizeof(cl_mem), &fb->mem,
                                  sizeof(cl_mem), &steps->mem, (size_t)0);
     if (s != CLS_OK)
         return s;
@@ -194,6 +195,7 @@ cls_status cls__enqueue_pathtrace(cls_context *ctx, const cls__volume *vol, cons
     size_t global[2] = {((size_t)mp->width + 7) / 8 * 8, ((size_t)mp->height + 7) / 8 * 8};
     cls_status s = cls__set_args(ctx, CLS_K_PATHTRACE, sizeof(cls_grid), &vol->nodes,
                                  sizeof(cl_mem), &vol->bricks.mem, sizeof(cl_mem), &dens->mem,
+                                 sizeof(cl_mem), &vol->a.mem, sizeof vol->fp, &vol->fp,
                                  sizeof(cl_mem), &table->mem, sizeof(cl_mem), &cdf->mem,
                                  sizeof *mp, mp, sizeof *pp, pp, sizeof(cl_mem), &sum->mem,
                                  sizeof(cl_mem), &events->mem, (size_t)0);

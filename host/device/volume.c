@@ -14,6 +14,7 @@ void cls__volume_release(cls_context *ctx, cls__volume *v)
     cls__buf_release(ctx, &v->c);
     cls__buf_release(ctx, &v->bricks);
     cls__buf_release(ctx, &v->brick_coord);
+    cls__buf_release(ctx, &v->tau);
 }
 
 /* Brick list and hash of a node grid from the sorted, unique brick keys:
@@ -248,5 +249,64 @@ cls_status cls__upload_pos(cls_context *ctx, const cls_points *pts, cls__buf *po
     }
     cls_status s = cls__buf_create(ctx, pos, pts->n * 16, tmp, "point positions");
     free(tmp);
+    return s;
+}
+
+cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma_e,
+                            const double sun_dir[3], int octaves, cls__volume *vol)
+{
+    memset(&vol->fp, 0, sizeof vol->fp);
+    const cls_grid *g = &vol->nodes;
+    if (!pts->sdf) /* no field: a placeholder the kernels never read */
+        return cls__buf_create(ctx, &vol->tau, 4, NULL, "density field: optical depths");
+    const cls__field_spec *f = &pts->field;
+    cls_field_params *fp = &vol->fp;
+    fp->dens = (float)f->dens;
+    fp->noise = (float)f->noise;
+    fp->inv_nscale = f->nscale > 0 ? (float)(1.0 / f->nscale) : 0.0f;
+    fp->inv_edge = f->edge > 0 ? (float)(1.0 / f->edge) : 0.0f;
+    fp->far = g->cell; /* as the resample leaves A.w */
+    fp->seed = f->seed;
+    fp->octaves = octaves;
+    fp->on = 1;
+    size_t m = pts->n + pts->nshell;
+    float *tmp = malloc((m ? m : 1) * 16);
+    if (!tmp)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "density field: out of host memory");
+    for (size_t i = 0; i < pts->n; ++i) {
+        memcpy(tmp + 4 * i, pts->p + 3 * i, 12);
+        tmp[4 * i + 3] = pts->sdf[i];
+    }
+    memcpy(tmp + 4 * pts->n, pts->shell, pts->nshell * 16);
+    cls__buf nodes = {0};
+    cls_status s = cls__buf_create(ctx, &nodes, m * 16, tmp, "density field: distances");
+    free(tmp);
+    int mi = (int)m;
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_FIELD_WRITE, sizeof(cl_mem), &nodes.mem, sizeof(int), &mi,
+                          sizeof(cls_grid), g, sizeof(cl_mem), &vol->bricks.mem, sizeof(cl_mem),
+                          &vol->a.mem, (size_t)0);
+    if (s == CLS_OK)
+        s = cls__run1d(ctx, CLS_K_FIELD_WRITE, m, 0);
+    if (s == CLS_OK)
+        s = cls__finish(ctx);
+    cls__buf_release(ctx, &nodes);
+    size_t nn = (size_t)g->ncells * CLS_BRICK_NODES;
+    if (s == CLS_OK)
+        s = cls__buf_create(ctx, &vol->tau, (nn ? nn : 1) * 4, NULL,
+                            "density field: optical depths");
+    /* A third of a spacing a step: the noise's finest octave of the points'
+     * five is about 0.7 spacings long at the default scale. */
+    cls_direct_params dp = {(float)sun_dir[0], (float)sun_dir[1], (float)sun_dir[2], sigma_e,
+                            g->cell / 3.0f, (cls_int)nn};
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_FIELD_TAU, sizeof(cls_grid), g, sizeof(cl_mem),
+                          &vol->bricks.mem, sizeof(cl_mem), &vol->brick_coord.mem, sizeof(cl_mem),
+                          &vol->a.mem, sizeof *fp, fp, sizeof dp, &dp, sizeof(cl_mem),
+                          &vol->tau.mem, (size_t)0);
+    if (s == CLS_OK && nn)
+        s = cls__run1d(ctx, CLS_K_FIELD_TAU, nn, 0);
+    if (s == CLS_OK)
+        s = cls__finish(ctx);
     return s;
 }

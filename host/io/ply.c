@@ -33,11 +33,12 @@
 /* How far |l| may stray from 1: the solver normalises l in float (error ~1e-7). */
 #define PLY_UNIT_TOL 1e-3
 enum { F_X, F_Y, F_Z, F_LX, F_LY, F_LZ, F_CI_R, F_CI_G, F_CI_B, F_CO_R, F_CO_G, F_CO_B,
-       F_CD_R, F_CD_G, F_CD_B, F_R, F_D, F_COUNT };
+       F_CD_R, F_CD_G, F_CD_B, F_R, F_D, F_SDF, F_COUNT };
 /* Property names in the order the writer stores them. */
 static const char *const k_field[F_COUNT] = {"x",    "y",    "z",    "lx",   "ly",   "lz",
                                              "ci_r", "ci_g", "ci_b", "co_r", "co_g", "co_b",
-                                             "cd_r", "cd_g", "cd_b", "r",    "d"};
+                                             "cd_r", "cd_g", "cd_b", "r",    "d",
+                                             "sdf"};
 
 /* Where field f of point i lives: base[f][stride[f] * i]. */
 static void field_layout(const cls_points *p, float *base[F_COUNT], size_t stride[F_COUNT])
@@ -49,7 +50,8 @@ static void field_layout(const cls_points *p, float *base[F_COUNT], size_t strid
     }
     base[F_R] = p->r;
     base[F_D] = p->d;
-    stride[F_R] = stride[F_D] = 1;
+    base[F_SDF] = p->sdf; /* the density field's distances; NULL: none */
+    stride[F_R] = stride[F_D] = stride[F_SDF] = 1;
 }
 
 /* ------------------------------------------------------------------ writer */
@@ -70,6 +72,10 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "cls_points_write_ply: %s is NULL or empty",
                          pts ? "path" : "points");
     enum { CHUNK = 4096, VBYTES = F_COUNT * 4 };
+    /* The density field (cls_points.sdf, .shell, .field) travels with the
+     * points: a vertex property sdf, its settings in 'comment field' and the
+     * outside nodes next to the cloud as the element 'shell'. */
+    const int nf = pts->sdf ? F_COUNT : F_SDF;
     char *tmp = cls__temp_path(path);
     unsigned char *buf = malloc((size_t)CHUNK * VBYTES);
     if (!tmp || !buf) {
@@ -99,9 +105,16 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
     /* the scene's extent that sigma_e_rel is relative to (cls__points_extent) */
     if (pts->extent > 0)
         fprintf(f, "comment extent %.17g\n", pts->extent);
+    if (pts->sdf)
+        fprintf(f, "comment field %.17g %.17g %.17g %.17g %u\n", pts->field.dens,
+                pts->field.noise, pts->field.nscale, pts->field.edge, pts->field.seed);
     fprintf(f, "element vertex %zu\n", pts->n);
-    for (int k = 0; k < F_COUNT; k++)
+    for (int k = 0; k < nf; k++)
         fprintf(f, "property float %s\n", k_field[k]);
+    if (pts->sdf)
+        fprintf(f, "element shell %zu\nproperty float x\nproperty float y\nproperty float z\n"
+                   "property float sdf\n",
+                pts->nshell);
     fputs("end_header\n", f);
 
     float *base[F_COUNT];
@@ -112,9 +125,15 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
         size_t m = pts->n - i0 < CHUNK ? pts->n - i0 : CHUNK;
         unsigned char *b = buf;
         for (size_t i = i0; i < i0 + m; i++)
-            for (int k = 0; k < F_COUNT; k++, b += 4)
+            for (int k = 0; k < nf; k++, b += 4)
                 put_f32le(b, base[k][stride[k] * i]);
-        ok = fwrite(buf, VBYTES, m, f) == m;
+        ok = fwrite(buf, (size_t)nf * 4, m, f) == m;
+    }
+    for (size_t i0 = 0; pts->sdf && i0 < pts->nshell && ok; i0 += CHUNK) {
+        size_t m = pts->nshell - i0 < CHUNK ? pts->nshell - i0 : CHUNK;
+        for (size_t i = 0; i < 4 * m; i++)
+            put_f32le(buf + 4 * i, pts->shell[4 * i0 + i]);
+        ok = fwrite(buf, 16, m, f) == m;
     }
     free(buf);
     return cls__finish_temp(f, ok, tmp, path, path);
@@ -136,6 +155,11 @@ enum { MAX_PROPS = 64, MAX_LINE = 4096, MAX_HEADER_LINES = 100000 };
 typedef struct ply_header {
     int format;
     int any_element, in_vertex, have_vertex, is_cls;
+    /* the density field: 'comment field', and the element 'shell' (x y z sdf
+     * floats) when it directly follows the vertices */
+    int have_spec, in_shell, shell_props, shell_ok;
+    cls__field_spec spec;
+    size_t nshell;
     size_t n, stride;
     int nprop, ptype[MAX_PROPS], pfield[MAX_PROPS]; /* pfield: F_* or -1 (ignored) */
     const char *pname[MAX_PROPS];                    /* the file's name of a field */
@@ -231,6 +255,21 @@ static cls_status parse_comment(ply_header *h, const char *s, const char *path)
         s++;
     const char *a;
     double v[3];
+    if ((a = word(s, "field"))) {
+        double fv[4];
+        unsigned seed;
+        int used = 0;
+        if (sscanf(a, "%lf %lf %lf %lf %u%n", &fv[0], &fv[1], &fv[2], &fv[3], &seed, &used) != 5 ||
+            !(fv[0] > 0 && fv[0] <= 1) || !(fv[1] >= 0 && fv[1] <= 1) || !(fv[2] > 0) ||
+            !isfinite(fv[2]) || !(fv[3] >= 0) || !isfinite(fv[3]))
+            return cls__fail(CLS_ERROR_IO,
+                             "%s: malformed 'comment field' (need density in (0,1], noise in "
+                             "[0,1], a noise scale > 0, an edge >= 0 and a seed)",
+                             path);
+        h->spec = (cls__field_spec){fv[0], fv[1], fv[2], fv[3], seed};
+        h->have_spec = 1;
+        return CLS_OK;
+    }
     if ((a = word(s, "clscatter"))) {
         if (parse_nums(a, v, 1) || v[0] < 1)
             return cls__fail(CLS_ERROR_IO, "%s: malformed 'comment clscatter' line", path);
@@ -388,9 +427,15 @@ static cls_status parse_header(FILE *f, ply_header *h, const char *path)
             if (nt != 3 || parse_count(tok[2], &cnt))
                 return cls__fail(CLS_ERROR_IO, "%s: malformed 'element' line (count must be a "
                                  "non-negative integer that fits in memory)", path);
+            int after_vertex = h->in_vertex;
             h->any_element = 1;
             h->in_vertex = 0;
-            if (strcmp(tok[1], "vertex") == 0) {
+            h->in_shell = 0;
+            if (strcmp(tok[1], "shell") == 0 && after_vertex) {
+                h->in_shell = 1;
+                h->shell_ok = 1;
+                h->nshell = cnt;
+            } else if (strcmp(tok[1], "vertex") == 0) {
                 if (h->have_vertex)
                     return cls__fail(CLS_ERROR_IO, "%s: two 'element vertex' lines", path);
                 h->have_vertex = h->in_vertex = 1;
@@ -401,7 +446,14 @@ static cls_status parse_header(FILE *f, ply_header *h, const char *path)
                                  "%s: element '%.32s' before 'element vertex'", path, tok[1]);
             }
         } else if (strcmp(tok[0], "property") == 0) {
-            if (h->in_vertex) {
+            if (h->in_shell) {
+                static const char *const want[4] = {"x", "y", "z", "sdf"};
+                if (nt != 3 || h->shell_props >= 4 ||
+                    (strcmp(tok[1], "float") && strcmp(tok[1], "float32")) ||
+                    strcmp(tok[2], want[h->shell_props]))
+                    h->shell_ok = 0;
+                h->shell_props++;
+            } else if (h->in_vertex) {
                 cls_status s = parse_property(h, tok, nt, path);
                 if (s != CLS_OK)
                     return s;
@@ -417,7 +469,7 @@ static cls_status parse_header(FILE *f, ply_header *h, const char *path)
     if (!h->have_vertex)
         return cls__fail(CLS_ERROR_IO, "%s: no 'element vertex'", path);
     for (int k = 0; k < F_COUNT; k++)
-        if ((k <= F_Z || h->is_cls) && !h->have_field[k])
+        if ((k <= F_Z || (h->is_cls && k != F_SDF)) && !h->have_field[k])
             return cls__fail(CLS_ERROR_IO, "%s: vertex property '%s' missing", path, k_field[k]);
     if (h->n == 0)
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "%s: no vertices", path);
@@ -595,6 +647,34 @@ static cls_status read_data(FILE *f, const ply_header *h, cls_points *pts, doubl
     return s;
 }
 
+/* The shell of the density field: h->nshell nodes of x y z sdf floats. */
+static cls_status read_shell(FILE *f, const ply_header *h, cls_points *pts, const char *path)
+{
+    pts->shell = malloc((h->nshell ? h->nshell : 1) * 16);
+    if (!pts->shell)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+    pts->nshell = h->nshell;
+    for (size_t i = 0; i < 4 * h->nshell; i++) {
+        double v;
+        if (h->format == FMT_ASCII) {
+            if (read_ascii(f, &v) <= 0)
+                return cls__fail(CLS_ERROR_IO, "%s: shell node %zu of %zu: malformed or truncated",
+                                 path, i / 4, h->nshell);
+        } else {
+            unsigned char b[4];
+            if (fread(b, 4, 1, f) != 1)
+                return cls__fail(CLS_ERROR_IO, "%s: data truncated in shell node %zu of %zu",
+                                 path, i / 4, h->nshell);
+            v = decode(b, T_F32, h->format == FMT_BE);
+        }
+        if (!isfinite(v))
+            return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                             "%s: shell node %zu: a value is not a finite float", path, i / 4);
+        pts->shell[i] = (float)v;
+    }
+    return CLS_OK;
+}
+
 /* What the solve and the render need of the whole set: a spacing the kernels can
  * use, an origin a double resolves, a render grid inside the cell-key range, an
  * extinction that keeps the light sums finite, and for solved points the solve's
@@ -701,8 +781,22 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
             pts->r[i] = 1.0f;
             pts->l[3 * i + 1] = -1.0f;
         }
-        s = read_data(f, &h, pts, xyz, path);
+        if (h.have_field[F_SDF] && !(pts->sdf = calloc(h.n, sizeof *pts->sdf)))
+            s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+        if (s == CLS_OK)
+            s = read_data(f, &h, pts, xyz, path);
     }
+    /* The density field, whole or not at all (a file without it renders the
+     * density resampled from the points). */
+    int field = h.have_field[F_SDF] && h.have_spec && h.shell_ok && h.shell_props == 4;
+    if (s == CLS_OK && field)
+        s = read_shell(f, &h, pts, path);
+    if (pts && (!field || s != CLS_OK)) {
+        free(pts->sdf);
+        pts->sdf = NULL;
+    }
+    if (pts && pts->sdf)
+        pts->field = h.spec;
     fclose(f);
     if (s == CLS_OK && xyz) {
         /* World positions from another tool: origin at the bounding-box centre keeps

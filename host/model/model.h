@@ -113,6 +113,15 @@ typedef struct cls__points_mesh {   /* what one named mesh got (cls_points_mesh_
     const char *rule;               /* static string */
 } cls__points_mesh;
 
+/* What the density field is made of besides the distance (cls_points.field). */
+typedef struct cls__field_spec {
+    double dens;              /* base density */
+    double noise;             /* fBm amplitude in [0, 1]; 0 = none */
+    double nscale;            /* fBm base wavelength, local units */
+    double edge;              /* soft-edge width, local units; 0 = hard */
+    uint32_t seed;
+} cls__field_spec;
+
 struct cls_points {
     size_t n;
     double origin[3];         /* world position of local (0,0,0): the cloud's bbox centre */
@@ -138,6 +147,16 @@ struct cls_points {
     const char *rule_name;    /* static string; NULL = "" */
     double planned_pairs, footprint;
     char warnings[2048];      /* cls_points_warnings: one a line */
+    /* The cloud's own density field, which the render evaluates at the
+     * pixels' resolution (kernels/field.cl): the signed distance to the
+     * meshes' surface on the lattice, and the noise and edge the points'
+     * densities were made with, D = dens x noise x edge(sdf). sdf is NULL
+     * where there is none (a volume, arrays, a foreign PLY): the render then
+     * reads the density resampled from the points. */
+    float *sdf;               /* n distances in local units, < 0 inside */
+    size_t nshell;
+    float *shell;             /* nshell x 4: x y z sdf of the outside nodes next to the cloud */
+    cls__field_spec field;
 };
 cls_status cls__points_alloc(size_t n, cls_points **out);
 /* Local-frame bounds of the points (lo/hi over positions; zeros when empty). */
@@ -147,6 +166,17 @@ void cls__points_bounds(const cls_points *pts, double lo[3], double hi[3]);
  * pts->extent, else the largest side of the points' bounds, at least the
  * spacing. */
 double cls__points_extent(const cls_points *pts);
+
+/* ---- the surface as a signed distance on the lattice (model/surface.c) */
+/* sdf (n[0] n[1] n[2] nodes, x fastest, node (i,j,k) at x0 + (i,j,k) h in the
+ * local frame, world = local + ctr) from the triangles (world space, 9 doubles
+ * each) and the inside flags: exact distances at the nodes next to the
+ * surface (and, given the chamfer depth in spacings, down to 3 spacings
+ * inside), the chamfer estimate deeper, +infinity for outside nodes away
+ * from it. Negative inside. */
+cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3], const int n[3],
+                            const double x0[3], double h, const unsigned char *inside,
+                            const float *depth, float *sdf);
 
 /* ---- the phase function as a value (model/phase_spec.c) */
 /* Records the solve's phase in pts (copying a table path). */

@@ -44,6 +44,8 @@ void cls_points_destroy(cls_points *pts)
     free(pts->d);
     free(pts->r);
     free(pts->mesh);
+    free(pts->sdf);
+    free(pts->shell);
     free(pts);
 }
 

@@ -141,6 +141,10 @@ cls_status cls__pathtrace(cls_context *ctx, const cls__volume *vol, const cls__b
     float dmax = 0;
     cls__buf bd = {0}, bc = {0}, bs = {0}, be = {0};
     cls_status s = read_density(ctx, vol, &dens, &dmax);
+    /* The field's density never exceeds its base density (noise and edge
+     * are fractions). */
+    if (vol->fp.on)
+        dmax = vol->fp.dens;
     /* A bound on sigma_e D anywhere: trilinear weights sum to 1, so the
      * interpolated density never exceeds the largest node (the margin covers
      * float rounding). */

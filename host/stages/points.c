@@ -786,45 +786,70 @@ static cls_status fill_lattice(const fill_plan *f, fill_meshes *fm, const lattic
 }
 
 /* The density of inside node id at local position (x, y, z): base x fBm
- * noise x a smoothstep of the distance to the surface (dist, NULL without a
- * soft edge). */
-static double node_density(const fill_plan *f, const lattice *L, const float *dist, size_t id,
-                           double x, double y, double z)
+ * noise x a smoothstep of its depth below the surface (sdf, the signed
+ * distance on the lattice; NULL: the chamfer depth in dist, NULL without a
+ * soft edge). The render's fine field (kernels/field.cl) is the same
+ * function of position, so the points sample the field it draws. */
+static double node_density(const fill_plan *f, const lattice *L, const float *dist,
+                           const float *sdf, size_t id, double x, double y, double z)
 {
     double d = f->dens;
     if (f->noise > 0)
         d *= (1.0 - f->noise) +
              f->noise * fbm01(x / f->nscale, y / f->nscale, z / f->nscale, f->opt->seed);
-    if (dist) {
+    if (f->edge > 0 && (sdf || dist)) {
         /* the surface lies about half a spacing beyond the last node */
-        double t = (dist[id] - 0.5) * L->h / f->edge;
+        double depth = sdf ? -(double)sdf[id] : (dist[id] - 0.5) * L->h;
+        double t = depth / f->edge;
         t = t < 0 ? 0 : t > 1 ? 1 : t;
         d *= t * t * (3 - 2 * t);
     }
     return d;
 }
 
-/* The inside nodes become points with their node_density. */
-static void place_points(const fill_plan *f, const lattice *L, const unsigned char *inside,
-                         const float *dist, cls_points *pts)
+/* The inside nodes become points with their node_density; with sdf, each
+ * keeps its distance and the outside nodes next to the cloud become the
+ * field's shell (cls_points.sdf, .shell). */
+static cls_status place_points(const fill_plan *f, const lattice *L, const unsigned char *inside,
+                               const float *dist, const float *sdf, cls_points *pts)
 {
     const double h = L->h;
-    size_t m = 0;
+    size_t m = 0, nshell = 0;
+    if (sdf) {
+        size_t total = (size_t)L->n[0] * L->n[1] * L->n[2];
+        for (size_t id = 0; id < total; ++id)
+            nshell += !inside[id] && isfinite(sdf[id]);
+        pts->sdf = malloc((pts->n ? pts->n : 1) * sizeof *pts->sdf);
+        pts->shell = malloc((nshell ? nshell : 1) * 4 * sizeof *pts->shell);
+        if (!pts->sdf || !pts->shell)
+            return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "density field: out of host memory");
+        pts->nshell = nshell;
+        pts->field = (cls__field_spec){f->dens, f->noise, f->nscale, f->edge, f->opt->seed};
+    }
+    nshell = 0;
     for (int k = 0; k < L->n[2]; ++k)
         for (int j = 0; j < L->n[1]; ++j)
             for (int i = 0; i < L->n[0]; ++i) {
                 size_t id = lat_index(L, i, j, k);
-                if (!inside[id])
-                    continue;
                 double x = L->x0[0] + i * h, y = L->x0[1] + j * h, z = L->x0[2] + k * h;
-                double d = node_density(f, L, dist, id, x, y, z);
+                if (!inside[id]) {
+                    if (sdf && isfinite(sdf[id])) {
+                        float *e = pts->shell + 4 * nshell++;
+                        e[0] = (float)x; e[1] = (float)y; e[2] = (float)z; e[3] = sdf[id];
+                    }
+                    continue;
+                }
+                double d = node_density(f, L, dist, sdf, id, x, y, z);
                 pts->p[3 * m] = (float)x;
                 pts->p[3 * m + 1] = (float)y;
                 pts->p[3 * m + 2] = (float)z;
                 pts->d[m] = (float)d;
                 pts->r[m] = 1.0f;
+                if (sdf)
+                    pts->sdf[m] = sdf[id];
                 m++;
             }
+    return CLS_OK;
 }
 
 /* ---- a density volume (a VDB grid, model/volume.c) instead of meshes */
@@ -932,7 +957,7 @@ static double field_density(const lattice_field *lf, int i, int j, int k)
         return d > 0 ? fmin(d, 1.0) : -1;
     }
     size_t id = lat_index(L, i, j, k);
-    return lf->inside[id] ? node_density(lf->f, L, lf->dist, id, x[0], x[1], x[2]) : -1;
+    return lf->inside[id] ? node_density(lf->f, L, lf->dist, NULL, id, x[0], x[1], x[2]) : -1;
 }
 
 /* The pair plan of the points pts filled on lf's lattice. */
@@ -1033,9 +1058,10 @@ static cls_status sample_pairs(const fill_plan *f, const fill_meshes *fm, double
         if (f->grid)
             place_volume(f, f->grid, &L, pts, &n);
         else
-            place_points(f, &L, inside, dist, pts);
+            s = place_points(f, &L, inside, dist, NULL, pts);
         lattice_field lf = {f, &L, inside, dist};
-        s = estimate_pairs(&lf, pts, pp);
+        if (s == CLS_OK)
+            s = estimate_pairs(&lf, pts, pp);
     }
     if (s != CLS_OK && s != CLS_ERROR_OUT_OF_MEMORY) {
         s = CLS_OK; /* no point, or too many: the bulk formula */
@@ -1411,13 +1437,22 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
         else
             s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "soft edges: out of host memory");
     }
+    /* The surface as a signed distance on the lattice: the render's fine
+     * density field (model/surface.c). */
+    float *sdf = NULL;
+    if (s == CLS_OK && !(sdf = malloc(total * sizeof *sdf)))
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "density field: out of host memory");
+    if (s == CLS_OK)
+        s = cls__surface_sdf(scene->tri, scene->ntri, f.ctr, L.n, L.x0, h, inside, dist, sdf);
     cls_points *pts = NULL;
     if (s == CLS_OK)
         s = cls__points_alloc(n, &pts);
     if (s == CLS_OK) {
         memcpy(pts->origin, f.ctr, sizeof f.ctr);
         pts->spacing = h;
-        place_points(&f, &L, inside, dist, pts);
+        s = place_points(&f, &L, inside, dist, sdf, pts);
+    }
+    if (s == CLS_OK) {
         /* The mesh table: points per name. */
         for (size_t q = 0; q < fm.nparts; ++q)
             mesh_entry(&fm.names, part_name(scene, q))->points += fm.ppoints[q];
@@ -1434,5 +1469,6 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
     free_meshes(&fm);
     free(inside);
     free(dist);
+    free(sdf);
     return s;
 }

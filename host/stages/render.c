@@ -69,7 +69,11 @@ typedef struct render_plan {
     cls__render_setup su;     /* camera, sun, sky, medium, size, phase */
     cls_march_params mp;      /* the same in the kernels' local frame */
     const float *table;       /* phase table (NULL: the analytic HG path) */
+    int coarse;               /* read the points' density, not their field */
 } render_plan;
+
+/* The points' fBm octaves (stages/points.c, fbm01). */
+#define CLS_FIELD_OCTAVES 5
 
 /* The device side of a render: inputs, the grid, and the march's outputs. */
 typedef struct render_bufs {
@@ -382,6 +386,22 @@ static cls_status build_grid(cls_context *ctx, const cls_points *pts, const rend
     if (s == CLS_OK)
         s = cls__resample(ctx, &b->pos, &b->ci, &b->cd, &b->lr, n, pts->spacing, lo, hi, &b->vol);
     rs->seconds_resample = cls__now() - t0;
+    /* The cloud's own density field on the grid, with the sun's optical
+     * depths through it (kernels/field.cl). */
+    t0 = cls__now();
+    cls_points coarse;
+    const cls_points *fpts = pts;
+    if (p->coarse) {
+        coarse = *pts;
+        coarse.sdf = NULL;
+        fpts = &coarse;
+    }
+    if (s == CLS_OK)
+        s = cls__field_build(ctx, fpts, p->mp.sigma_e, p->su.sun_dir, CLS_FIELD_OCTAVES, &b->vol);
+    rs->seconds_field = cls__now() - t0;
+    rs->field = b->vol.fp.on;
+    if (b->vol.fp.on)
+        rs->field_bytes = (size_t)b->vol.nodes.ncells * CLS_BRICK_NODES * 8;
     if (s == CLS_OK) {
         const cls_grid *g = &b->vol.nodes;
         rs->grid_cells = (size_t)g->ncells * CLS_BRICK_NODES;
@@ -457,6 +477,7 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
     render_plan p;
     memset(&p, 0, sizeof p);
     p.su.pts = pts;
+    p.coarse = o->coarse_density != 0;
     cls_status s = check_request(ctx, pts, o, export_path != NULL, &p.su.width, &p.su.height);
     if (s == CLS_OK)
         s = view_light(pts, o, &p);

@@ -398,7 +398,8 @@ double ref_resample_node(const cls_grid *g, int ix, int iy, int iz, int n, const
         }
     }
     double sc = ds > 1.0 ? 1.0 / ds : 1.0;
-    const double a4[4] = {ds * sc, cds * sc, rs * sc, 0};
+    /* w: the density field's "no distance" (one spacing outside, field.cl) */
+    const double a4[4] = {ds * sc, cds * sc, rs * sc, (double)g->cell};
     const double b4[4] = {cos_[0] * sc, cos_[1] * sc, cos_[2] * sc, 0};
     const double c4[4] = {ls[0] * sc, ls[1] * sc, ls[2] * sc, 0};
     memcpy(wa, a4, sizeof a4);

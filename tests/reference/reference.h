@@ -129,7 +129,7 @@ double ref_direct(const cls_grid *g, const float *ga, const float *p4, const dou
 /* ---- resampling (kernels/resample.cl) */
 
 /* resample_grid for node (ix, iy, iz) of g by brute force over all n points:
- * the tent-weighted, density-premultiplied sums A = (D, D Cd, D R, 0), B =
+ * the tent-weighted, density-premultiplied sums A = (D, D Cd, D R, h), B =
  * (D max(Ci - Cd, 0), 0) and C = (D L, 0), all scaled by 1 / sum(D w) where that
  * is above 1. *weight_err bounds the float error of the tent weights, summed
  * (the node position and |p - x| in float). Returns the sum of the weights. */

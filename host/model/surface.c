@@ -1,0 +1,198 @@
+/* The cloud's surface as a signed distance on the point lattice: what the
+ * render's fine density field interpolates (kernels/field.cl). Trilinear
+ * interpolation of a signed distance puts the surface within O(h^2 / radius)
+ * of the mesh wherever the mesh is smooth on the scale of a spacing, so the
+ * silhouette is as sharp as the pixels, where interpolating the points'
+ * density blurs it over a spacing. */
+#include "model/model.h"
+
+#include <math.h>
+#include <stdint.h>
+#include <stdlib.h>
+#include <string.h>
+
+/* Squared distance from p to the triangle (a, b, c) and the closest point q,
+ * by the triangle's Voronoi regions (vertices, edges, face). */
+static double tri_dist2(const double p[3], const double *a, const double *b, const double *c,
+                        double q[3])
+{
+    double ab[3], ac[3], ap[3];
+    for (int k = 0; k < 3; ++k) {
+        ab[k] = b[k] - a[k];
+        ac[k] = c[k] - a[k];
+        ap[k] = p[k] - a[k];
+    }
+#define DOT(u, v) ((u)[0] * (v)[0] + (u)[1] * (v)[1] + (u)[2] * (v)[2])
+    double d1 = DOT(ab, ap), d2 = DOT(ac, ap);
+    if (d1 <= 0 && d2 <= 0) {
+        memcpy(q, a, 3 * sizeof *q);
+    } else {
+        double bp[3], cp[3];
+        for (int k = 0; k < 3; ++k) {
+            bp[k] = p[k] - b[k];
+            cp[k] = p[k] - c[k];
+        }
+        double d3 = DOT(ab, bp), d4 = DOT(ac, bp), d5 = DOT(ab, cp), d6 = DOT(ac, cp);
+        double vc = d1 * d4 - d3 * d2, vb = d5 * d2 - d1 * d6, va = d3 * d6 - d5 * d4;
+        if (d3 >= 0 && d4 <= d3) {
+            memcpy(q, b, 3 * sizeof *q);
+        } else if (d6 >= 0 && d5 <= d6) {
+            memcpy(q, c, 3 * sizeof *q);
+        } else if (vc <= 0 && d1 >= 0 && d3 <= 0) {
+            double v = d1 / (d1 - d3);
+            for (int k = 0; k < 3; ++k)
+                q[k] = a[k] + v * ab[k];
+        } else if (vb <= 0 && d2 >= 0 && d6 <= 0) {
+            double w = d2 / (d2 - d6);
+            for (int k = 0; k < 3; ++k)
+                q[k] = a[k] + w * ac[k];
+        } else if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
+            double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+            for (int k = 0; k < 3; ++k)
+                q[k] = b[k] + w * (c[k] - b[k]);
+        } else {
+            double den = va + vb + vc;
+            if (!(fabs(den) > 0)) { /* degenerate: the nearest vertex */
+                double da = DOT(ap, ap), db = DOT(bp, bp), dc = DOT(cp, cp);
+                memcpy(q, da <= db && da <= dc ? a : db <= dc ? b : c, 3 * sizeof *q);
+                return fmin(da, fmin(db, dc));
+            }
+            double v = vb / den, w = vc / den;
+            for (int k = 0; k < 3; ++k)
+                q[k] = a[k] + v * ab[k] + w * ac[k];
+        }
+    }
+    double e[3] = {p[0] - q[0], p[1] - q[1], p[2] - q[2]};
+    return DOT(e, e);
+#undef DOT
+}
+
+/* Node (i, j, k) of the lattice, or -1 beyond it. */
+static long long node_at(const int n[3], int i, int j, int k)
+{
+    if (i < 0 || j < 0 || k < 0 || i >= n[0] || j >= n[1] || k >= n[2])
+        return -1;
+    return ((long long)k * n[1] + j) * n[0] + i;
+}
+
+/* Whether a 26-neighbour of node (i, j, k) has the other inside flag (a
+ * node beyond the lattice counts as outside). */
+static int on_boundary(const int n[3], const unsigned char *inside, int i, int j, int k)
+{
+    int me = inside[node_at(n, i, j, k)] != 0;
+    for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+                long long q = node_at(n, i + dx, j + dy, k + dz);
+                int other = q >= 0 && inside[q];
+                if (other != me)
+                    return 1;
+            }
+    return 0;
+}
+
+cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3], const int n[3],
+                            const double x0[3], double h, const unsigned char *inside,
+                            const float *depth, float *sdf)
+{
+    /* Exact distances out to `reach`: the nodes next to the surface and, for
+     * a soft edge, the inside nodes up to 3 spacings deep (the edge's ramp). */
+    const double reach = 3.5 * h, cell = 4.0 * h;
+    int gn[3];
+    for (int c = 0; c < 3; ++c)
+        gn[c] = (int)fmin(ceil((n[c] - 1) * h / cell) + 1, 1024);
+    const size_t ncell = (size_t)gn[0] * gn[1] * gn[2];
+    uint32_t *start = calloc(ncell + 1, sizeof *start);
+    if (!start)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "surface distance: out of host memory");
+    /* Triangles listed under every bucket their box (grown by reach) meets. */
+    uint32_t *list = NULL;
+    for (int pass = 0; pass < 2; ++pass) {
+        if (pass == 1) {
+            for (size_t q = 0; q < ncell; ++q)
+                start[q + 1] += start[q];
+            if (start[ncell] > (uint32_t)INT32_MAX ||
+                !(list = malloc(((size_t)start[ncell] + 1) * sizeof *list))) {
+                free(start);
+                return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "surface distance: out of host memory");
+            }
+        }
+        uint32_t *fill = pass == 1 ? calloc(ncell, sizeof *fill) : NULL;
+        if (pass == 1 && !fill) {
+            free(start);
+            free(list);
+            return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "surface distance: out of host memory");
+        }
+        for (size_t t = 0; t < ntri; ++t) {
+            int b0[3], b1[3];
+            for (int c = 0; c < 3; ++c) {
+                double lo = INFINITY, hi = -INFINITY;
+                for (int v = 0; v < 3; ++v) {
+                    double u = tri[9 * t + 3 * v + c] - ctr[c] - x0[c];
+                    lo = fmin(lo, u);
+                    hi = fmax(hi, u);
+                }
+                b0[c] = (int)fmax(floor((lo - reach) / cell), 0);
+                b1[c] = (int)fmin(floor((hi + reach) / cell), gn[c] - 1);
+            }
+            for (int z = b0[2]; z <= b1[2]; ++z)
+                for (int y = b0[1]; y <= b1[1]; ++y)
+                    for (int x = b0[0]; x <= b1[0]; ++x) {
+                        size_t q = ((size_t)z * gn[1] + y) * gn[0] + x;
+                        if (pass == 0)
+                            start[q + 1]++;
+                        else
+                            list[start[q] + fill[q]++] = (uint32_t)t;
+                    }
+        }
+        free(fill);
+    }
+    for (int k = 0; k < n[2]; ++k)
+        for (int j = 0; j < n[1]; ++j)
+            for (int i = 0; i < n[0]; ++i) {
+                size_t id = (size_t)node_at(n, i, j, k);
+                int in = inside[id] != 0;
+                /* chamfer depth: the surface lies about half a spacing beyond
+                 * the last inside node (as the points' soft edge had it) */
+                double approx = in ? (depth ? (depth[id] - 0.5) * h : reach) : INFINITY;
+                int near = on_boundary(n, inside, i, j, k) || (in && depth && depth[id] <= 3.0f);
+                if (!near) {
+                    sdf[id] = in ? (float)-approx : INFINITY;
+                    continue;
+                }
+                double p[3] = {x0[0] + i * h, x0[1] + j * h, x0[2] + k * h};
+                int g[3];
+                for (int c = 0; c < 3; ++c)
+                    g[c] = (int)fmin(fmax(floor((p[c] - x0[c]) / cell), 0), gn[c] - 1);
+                size_t q = ((size_t)g[2] * gn[1] + g[1]) * gn[0] + g[0];
+                double best = reach * reach;
+                for (uint32_t e = start[q]; e < start[q + 1]; ++e) {
+                    const double *v = tri + 9 * (size_t)list[e];
+                    double a[3], b[3], c3[3];
+                    for (int c = 0; c < 3; ++c) {
+                        a[c] = v[c] - ctr[c];
+                        b[c] = v[3 + c] - ctr[c];
+                        c3[c] = v[6 + c] - ctr[c];
+                    }
+                    double qp[3];
+                    double d2 = tri_dist2(p, a, b, c3, qp);
+                    if (!(d2 < best))
+                        continue;
+                    /* Overlapping meshes (the default cloud's puffs) bury parts
+                     * of each other's surfaces inside the union: only a point
+                     * near nodes of both kinds lies on the cloud's surface. */
+                    int qi = (int)lround((qp[0] - x0[0]) / h), qj = (int)lround((qp[1] - x0[1]) / h),
+                        qk = (int)lround((qp[2] - x0[2]) / h);
+                    if (node_at(n, qi, qj, qk) >= 0 && !on_boundary(n, inside, qi, qj, qk))
+                        continue;
+                    best = d2;
+                }
+                double d = sqrt(best);
+                if (d >= reach) /* nothing within reach: the chamfer's estimate */
+                    d = in ? approx : reach;
+                sdf[id] = (float)(in ? -d : d);
+            }
+    free(start);
+    free(list);
+    return CLS_OK;
+}

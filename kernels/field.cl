@@ -1,0 +1,160 @@
+/* The cloud's own density field at the resolution a kernel samples it
+ * (cls_field_params): the surface's signed distance interpolated from the
+ * render grid's A.w, the points' fBm noise (the same hash, seed and octaves
+ * as host/stages/points.c, in float) and their soft edge. The march, the
+ * sun's optical depth (field_tau) and the path tracer read this one field,
+ * so the reference sees the cloud the point renderer draws; the points are
+ * samples of it on their lattice.
+ *
+ * field_write stores the distances: each point's and each shell node's
+ * (cls_points.sdf, .shell) into A.w of its node, the others keeping the
+ * resample's `far`. field_tau gives every stored node the optical depth
+ * towards the sun through the field, integral of D ds (the march takes
+ * exp(-sigma_e tau) of its trilinear interpolation: tau is close to linear
+ * along the sun's rays, the transmittance is not). */
+#ifndef CLS_EMBEDDED
+#include "cls_shared.h"
+#include "grid.cl"
+#include "ray.cl"
+#endif
+
+static float field_hash3(int x, int y, int z, uint seed)
+{
+    uint h = seed ^ 0x9e3779b9u;
+    h ^= (uint)x * 0x85ebca6bu; h = (h << 13) | (h >> 19);
+    h ^= (uint)y * 0xc2b2ae35u; h = (h << 13) | (h >> 19);
+    h ^= (uint)z * 0x27d4eb2fu;
+    h ^= h >> 16; h *= 0x7feb352du; h ^= h >> 15; h *= 0x846ca68bu; h ^= h >> 16;
+    return (float)h * (1.0f / 4294967295.0f);
+}
+
+static float field_value_noise(float3 p, uint seed)
+{
+    float3 f = floor(p);
+    int3 i = convert_int3(f);
+    float3 t = p - f;
+    t = t * t * (3.0f - 2.0f * t);
+    float acc = 0.0f;
+    for (int k = 0; k < 8; ++k) {
+        int dx = k & 1, dy = (k >> 1) & 1, dz = (k >> 2) & 1;
+        float w = (dx ? t.x : 1.0f - t.x) * (dy ? t.y : 1.0f - t.y) * (dz ? t.z : 1.0f - t.z);
+        acc += w * field_hash3(i.x + dx, i.y + dy, i.z + dz, seed);
+    }
+    return acc;
+}
+
+/* fBm with gain 1/2 and lacunarity 2.03, normalised to [0, 1]. */
+static float field_fbm01(float3 p, uint seed, int octaves)
+{
+    float sum = 0.0f, amp = 0.5f, norm = 0.0f;
+    for (int o = 0; o < octaves; ++o) {
+        sum += amp * field_value_noise(p, seed + (uint)o * 101u);
+        norm += amp;
+        p *= 2.03f;
+        amp *= 0.5f;
+    }
+    return sum / norm;
+}
+
+/* D at p, whose interpolated signed distance is sdf. */
+static float field_value(const cls_field_params fp, float3 p, float sdf)
+{
+    float e;
+    if (fp.inv_edge > 0.0f) {
+        float t = clamp(-sdf * fp.inv_edge, 0.0f, 1.0f);
+        e = t * t * (3.0f - 2.0f * t);
+    } else {
+        e = sdf < 0.0f ? 1.0f : 0.0f;
+    }
+    if (e == 0.0f)
+        return 0.0f;
+    float d = fp.dens * e;
+    if (fp.noise > 0.0f)
+        d *= (1.0f - fp.noise) + fp.noise * field_fbm01(p * fp.inv_nscale, fp.seed, fp.octaves);
+    return d;
+}
+
+/* The signed distance at p: A.w trilinearly, a node with no stored brick
+ * counting as `far` (outside). */
+static float field_sdf(const cls_grid g, __global const uint4 *bricks, __global const float4 *ga,
+                       const cls_field_params fp, float3 p)
+{
+    trilinear_t t = trilinear(g, bricks, p);
+    float s = 0.0f;
+    for (int k = 0; k < 8; ++k)
+        s += t.w[k] * (t.id[k] >= 0 ? ga[t.id[k]].w : fp.far);
+    return s;
+}
+
+static float field_density(const cls_grid g, __global const uint4 *bricks,
+                           __global const float4 *ga, const cls_field_params fp, float3 p)
+{
+    return field_value(fp, p, field_sdf(g, bricks, ga, fp, p));
+}
+
+/* The stored index of the node nearest p, or -1 when its brick is absent. */
+static int field_node(const cls_grid g, __global const uint4 *bricks, float3 p)
+{
+    int3 i = convert_int3_rte((p - (float3)(g.ox, g.oy, g.oz)) * g.inv_cell);
+    if (any(i < (int3)(0)) || i.x >= g.nx || i.y >= g.ny || i.z >= g.nz)
+        return -1;
+    int b = brick_find(g, bricks, i >> 3);
+    if (b < 0)
+        return -1;
+    int3 l = i & (CLS_BRICK - 1);
+    return b * CLS_BRICK_NODES + (l.z * CLS_BRICK + l.y) * CLS_BRICK + l.x;
+}
+
+/* nodes: n entries of (x, y, z, sdf), on the grid's nodes. */
+__kernel void field_write(__global const float4 *nodes, const int n, const cls_grid g,
+                          __global const uint4 *bricks, __global float4 *ga)
+{
+    int i = get_global_id(0);
+    if (i >= n)
+        return;
+    float4 e = nodes[i];
+    int id = field_node(g, bricks, e.xyz);
+    if (id >= 0)
+        ga[id].w = e.w;
+}
+
+/* Optical depth towards the sun from every stored node, by the trapezoidal
+ * rule in steps of dp.step to the grid's exit, stopped once sigma_e tau
+ * passes 12 (a transmittance below 6e-6). */
+__kernel void field_tau(const cls_grid g, __global const uint4 *bricks,
+                        __global const int4 *brick_coord, __global const float4 *ga,
+                        const cls_field_params fp, const cls_direct_params dp,
+                        __global float *tau_out)
+{
+    int id = get_global_id(0);
+    if (id >= g.ncells * CLS_BRICK_NODES)
+        return;
+    int4 bc = brick_coord[id / CLS_BRICK_NODES];
+    int l = id % CLS_BRICK_NODES;
+    int3 c = (int3)(bc.x * CLS_BRICK + l % CLS_BRICK, bc.y * CLS_BRICK + (l / CLS_BRICK) % CLS_BRICK,
+                    bc.z * CLS_BRICK + l / (CLS_BRICK * CLS_BRICK));
+    float3 p = (float3)(g.ox, g.oy, g.oz) + convert_float3(c) * g.cell;
+    float3 to_sun = -(float3)(dp.sx, dp.sy, dp.sz);
+    float2 span = grid_clip(g, p, to_sun);
+    float len = fmax(span.y, 0.0f);
+    int full = (int)(len / dp.step);
+    float3 inv = 1.0f / to_sun;
+    float prev = field_density(g, bricks, ga, fp, p), tau = 0.0f;
+    float tau_max = 12.0f / fmax(dp.sigma_e, 1e-30f);
+    for (int k = 1; k <= full && tau < tau_max; ++k) {
+        if (prev == 0.0f) {
+            int kk = march_skip(g, bricks, p, to_sun, inv, 0.0f, dp.step, k, full);
+            if (kk > k) {
+                k = kk;
+                continue;
+            }
+        }
+        float cur = field_density(g, bricks, ga, fp, p + to_sun * (dp.step * (float)k));
+        tau += 0.5f * (prev + cur) * dp.step;
+        prev = cur;
+    }
+    float rest = len - dp.step * (float)full;
+    if (rest > 0.0f && tau < tau_max)
+        tau += 0.5f * (prev + field_density(g, bricks, ga, fp, p + to_sun * len)) * rest;
+    tau_out[id] = tau;
+}
