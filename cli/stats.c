@@ -139,11 +139,11 @@ static void write_render_stats(FILE *f, const cls_render_stats *rs)
             "\"device_bytes\": %zu, \"bricks_occupied\": %zu, \"bricks_total\": %.0f, "
             "\"rays_marched\": %zu, \"steps_per_pixel\": %.3f, \"paths\": %.0f, "
             "\"scatter_events\": %.0f, \"sigma_e\": %.9g, \"density_field\": %s, "
-            "\"seconds_field\": %.6f, \"field_bytes\": %zu},\n",
+            "\"seconds_field\": %.6f, \"field_bytes\": %zu, \"field_octaves\": %d},\n",
             rs->width, rs->height, rs->grid_cells, rs->seconds_resample, rs->seconds_march,
             rs->seconds_download, rs->device_bytes, rs->bricks_occupied, rs->bricks_total,
             rs->rays_marched, rs->steps_per_pixel, rs->paths, rs->scatter_events, rs->sigma_e,
-            rs->field ? "true" : "false", rs->seconds_field, rs->field_bytes);
+            rs->field ? "true" : "false", rs->seconds_field, rs->field_bytes, rs->field_octaves);
 }
 
 /* Writes the stats JSON to path (a staged name: cli/outputs.c renames it). */

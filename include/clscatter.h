@@ -642,8 +642,11 @@ typedef struct cls_render_stats {
     double sigma_e;           /* the medium's extinction at D = 1 the image was made with */
     /* The density field (cls_render_options.coarse_density): whether the
      * image read it, the seconds its distances and sun optical depths took,
-     * and its device memory (a distance and an optical depth a node). */
-    int field;
+     * and its device memory (a distance a node, and for the march an optical
+     * depth), and
+     * the fBm octaves it evaluated (the points' 5 and those finer that the
+     * view's pixels resolve). */
+    int field, field_octaves;
     double seconds_field;
     size_t field_bytes;
 } cls_render_stats;

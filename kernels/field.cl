@@ -43,17 +43,27 @@ static float field_value_noise(float3 p, uint seed)
     return acc;
 }
 
-/* fBm with gain 1/2 and lacunarity 2.03, normalised to [0, 1]. */
+/* fBm with gain 1/2 and lacunarity 2.03: the points' CLS_FIELD_BASE_OCTAVES
+ * normalised to [0, 1] (host/stages/points.c, fbm01), and the finer octaves a
+ * view's pixels resolve added about zero (v - 1/2), so that the detail they
+ * add keeps the density the points were solved with in the mean; clamped
+ * to [0, 1]. */
+#define CLS_FIELD_BASE_OCTAVES 5
 static float field_fbm01(float3 p, uint seed, int octaves)
 {
     float sum = 0.0f, amp = 0.5f, norm = 0.0f;
     for (int o = 0; o < octaves; ++o) {
-        sum += amp * field_value_noise(p, seed + (uint)o * 101u);
-        norm += amp;
+        float v = field_value_noise(p, seed + (uint)o * 101u);
+        if (o < CLS_FIELD_BASE_OCTAVES) {
+            sum += amp * v;
+            norm += amp;
+        } else {
+            sum += amp * (v - 0.5f);
+        }
         p *= 2.03f;
         amp *= 0.5f;
     }
-    return sum / norm;
+    return clamp(sum / norm, 0.0f, 1.0f);
 }
 
 /* D at p, whose interpolated signed distance is sdf. */

@@ -19,44 +19,6 @@ typedef struct sample_t {
     float sdf;                /* the field's signed distance (fp.on) */
 } sample_t;
 
-/* The optical depth (integral of D ds) from p towards the sun, where the
- * field's density at p is dens: the first CLS_SUN_NEAR spacings through the
- * field itself, in CLS_SUN_NEAR_STEPS trapezoidal steps, the rest from the
- * nodes' depths (field_tau) interpolated there. Interpolating the nodes'
- * depths at p itself would smear the kink that the depth has at the lit
- * surface (0 outside, growing inside) over a spacing, and dim the light
- * just under the surface, where the silver lining comes from, by a few per
- * cent; two spacings upstream the interpolated depth is that of cells the
- * surface does not cut, or of ones in the cloud's own shadow, where it
- * varies smoothly. */
-#define CLS_SUN_NEAR 2.0f
-#define CLS_SUN_NEAR_STEPS 4
-static float field_sun_depth(const cls_grid g, __global const uint4 *bricks,
-                             __global const float4 *ga, const cls_field_params fp,
-                             __global const float *sun_tau, const cls_march_params mp, float3 p,
-                             float dens)
-{
-    float3 to_sun = -(float3)(mp.sx, mp.sy, mp.sz);
-    float ds = CLS_SUN_NEAR * g.cell / (float)CLS_SUN_NEAR_STEPS;
-    float prev = dens, depth = 0.0f;
-    for (int k = 1; k <= CLS_SUN_NEAR_STEPS; ++k) {
-        float cur = field_density(g, bricks, ga, fp, p + to_sun * (ds * (float)k));
-        depth += 0.5f * (prev + cur) * ds;
-        prev = cur;
-    }
-    float3 q = p + to_sun * (CLS_SUN_NEAR * g.cell);
-    trilinear_t t = trilinear(g, bricks, q);
-    float ta = 0.0f, present = 0.0f;
-    for (int k = 0; k < 8; ++k)
-        if (t.id[k] >= 0) {
-            ta += t.w[k] * sun_tau[t.id[k]];
-            present += t.w[k];
-        }
-    /* absent nodes lie outside, beyond the cloud's bricks: the present
-     * ones' depths stand for them */
-    return depth + (present > 0.0f ? ta / present : 0.0f);
-}
-
 /* With the density field (fp.on) the sample's density is the field's at p,
  * the sun's light exp(-sigma_e tau) from the nodes' optical depths, and the
  * scattered light, its ratio R and direction the points' density-weighted
@@ -72,7 +34,7 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
 {
     trilinear_t t = trilinear(g, bricks, p);
     float4 a = (float4)(0.0f), b = (float4)(0.0f), c = (float4)(0.0f);
-    float absent = 0.0f;
+    float absent = 0.0f, ta = 0.0f;
     for (int k = 0; k < 8; ++k) {
         if (t.id[k] < 0) {
             absent += t.w[k];
@@ -81,6 +43,8 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
         a += t.w[k] * ga[t.id[k]];
         b += t.w[k] * gb[t.id[k]];
         c += t.w[k] * gc[t.id[k]];
+        if (fp.on)
+            ta += t.w[k] * sun_tau[t.id[k]];
     }
     sample_t s;
     float dens = a.x, cd = 1.0f, co_scale = 1.0f;
@@ -88,8 +52,15 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
     if (fp.on) {
         s.sdf = a.w + absent * fp.far;
         dens = field_value(fp, p, s.sdf);
-        if (dens > 0.0f)
-            cd = exp(-mp.sigma_e * field_sun_depth(g, bricks, ga, fp, sun_tau, mp, p, dens));
+        /* The nodes' optical depths to the sun (field_tau), absent nodes
+         * (outside, beyond the cloud's bricks) left out. Measured on the
+         * default cloud (96x72, direct layer over alpha > 0.05): 0.995 of
+         * the path tracer's single scattering on the same field, where
+         * marching the field itself to the sun in steps of h/6 gives 0.996
+         * (and two spacings marched, the rest interpolated, 0.989 at 5x the
+         * cost). */
+        if (dens > 0.0f && absent < 1.0f)
+            cd = exp(-mp.sigma_e * ta / (1.0f - absent));
         co_scale = a.x > 0.0f ? dens / a.x : 0.0f;
     }
     s.sigma = mp.sigma_e * dens;

@@ -13,6 +13,12 @@
  * multiply it in. Points are found through a binning grid with cells of the
  * node spacing (binning.cl), so a node visits 27 cells.
  *
+ * reach 2 widens the tents to two spacings (weights / 8, so that they still
+ * sum to one on a lattice): a node then averages its neighbours, which
+ * smooths the solved light of lattice-scale noise (the march with the
+ * density field reads only its density-weighted means, kernels/march.cl);
+ * a node visits 125 cells.
+ *
  * Only occupied bricks of CLS_BRICK^3 nodes are stored (cls_shared.h): the
  * bricks that hold a node within one spacing of a point. Work-item id is node
  * id % CLS_BRICK_NODES of brick id / CLS_BRICK_NODES; brick_coord lists the
@@ -26,7 +32,7 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
                             __global const float *cd, __global const float4 *lr,
                             __global const uint *order, __global const uint *cell_start,
                             __global const uint *cell_count, __global const uint4 *cell_hash,
-                            const cls_grid bins, const cls_grid nodes,
+                            const cls_grid bins, const cls_grid nodes, const int reach,
                             __global const int4 *brick_coord, __global float4 *ga,
                             __global float4 *gb, __global float4 *gc)
 {
@@ -41,9 +47,10 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
     int3 c0 = convert_int3_rtn((x - (float3)(bins.ox, bins.oy, bins.oz)) * bins.inv_cell);
     float dsum = 0.0f, cdsum = 0.0f, rsum = 0.0f;
     float3 cosum = (float3)(0.0f), lsum = (float3)(0.0f);
-    for (int dz = -1; dz <= 1; ++dz)
-    for (int dy = -1; dy <= 1; ++dy)
-    for (int dx = -1; dx <= 1; ++dx) {
+    const float inv_reach = 1.0f / (float)reach, w3 = inv_reach * inv_reach * inv_reach;
+    for (int dz = -reach; dz <= reach; ++dz)
+    for (int dy = -reach; dy <= reach; ++dy)
+    for (int dx = -reach; dx <= reach; ++dx) {
         int cell = grid_find(bins, cell_hash, c0 + (int3)(dx, dy, dz));
         if (cell < 0)
             continue;
@@ -51,10 +58,10 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
         for (uint j = s; j < s + k; ++j) {
             uint p = order[j];
             float4 pp = pos[p];
-            float3 t = 1.0f - fabs(pp.xyz - x) * nodes.inv_cell;
+            float3 t = 1.0f - fabs(pp.xyz - x) * (nodes.inv_cell * inv_reach);
             if (any(t <= (float3)(0.0f)))
                 continue;
-            float wd = t.x * t.y * t.z * pp.w; /* tent weight times density */
+            float wd = t.x * t.y * t.z * w3 * pp.w; /* tent weight times density */
             float4 l = lr[p];
             float dcd = cd[p];
             dsum += wd;

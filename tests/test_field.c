@@ -15,8 +15,9 @@
 #define FOV_DEG 40.0
 
 /* The unit sphere, hard-edged and uniform (no noise), at the automatic
- * spacing, its light solved in one pass (the alpha needs none). */
-static cls_points *sphere_points(double *sigma_e)
+ * spacing, its light solved in `passes` passes (0: as the solve decides) with
+ * the sun travelling along sun (NULL: the default). */
+static cls_points *sphere_points_lit(double *sigma_e, int passes, const double *sun)
 {
     float *v;
     uint32_t *ix;
@@ -31,11 +32,19 @@ static cls_points *sphere_points(double *sigma_e)
     free(v);
     free(ix);
     cls_solve_options so = {0};
-    so.passes = 1;
+    so.passes = passes;
+    if (sun)
+        memcpy(so.sun_dir, sun, sizeof so.sun_dir);
     cls_solve_stats st;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
     *sigma_e = st.sigma_e;
     return pts;
+}
+
+/* The alpha needs no light: one pass. */
+static cls_points *sphere_points(double *sigma_e)
+{
+    return sphere_points_lit(sigma_e, 1, NULL);
 }
 
 static cls_image *render_sphere(cls_points *pts, int coarse)
@@ -121,10 +130,137 @@ static void test_silhouette_sharpness(void **state)
     cls_points_destroy(pts);
 }
 
+/* The lattice's trace in an image of a uniform ball lit from the side: the
+ * relative RMS, over the disc's inside (alpha > 0.999, at least 12 pixels in
+ * from its edge), of the luminance's departure from its own Gaussian blur of
+ * sigma 4 px (a high pass that keeps periods under about 10 px: the lattice's
+ * is 5.5 px at the front of the ball). The ball's true image is smooth at
+ * that scale. */
+static double lattice_residual(const cls_image *img)
+{
+    const float *px = cls_image_pixels_const(img);
+    enum { R = 12 };
+    static double lum[H][W], tmp[H][W], blur[H][W];
+    double g[2 * R + 1], gs = 0;
+    for (int k = -R; k <= R; ++k)
+        gs += g[k + R] = exp(-0.5 * k * k / 16.0);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const float *p = px + ((size_t)y * W + x) * CLS_CHANNELS;
+            lum[y][x] = 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2];
+        }
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            double a = 0;
+            for (int k = -R; k <= R; ++k)
+                a += g[k + R] * lum[y][x + k < 0 ? 0 : x + k >= W ? W - 1 : x + k];
+            tmp[y][x] = a / gs;
+        }
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            double a = 0;
+            for (int k = -R; k <= R; ++k)
+                a += g[k + R] * tmp[y + k < 0 ? 0 : y + k >= H ? H - 1 : y + k][x];
+            blur[y][x] = a / gs;
+        }
+    double num = 0, den = 0;
+    int n = 0;
+    for (int y = R; y < H - R; ++y)
+        for (int x = R; x < W - R; ++x) {
+            int inside = 1;
+            for (int dy = -R; dy <= R && inside; dy += R)
+                for (int dx = -R; dx <= R && inside; dx += R)
+                    inside = px[((size_t)(y + dy) * W + x + dx) * CLS_CHANNELS + 3] > 0.999f;
+            if (!inside)
+                continue;
+            double d = lum[y][x] - blur[y][x];
+            num += d * d;
+            den += blur[y][x] * blur[y][x];
+            n++;
+        }
+    if (n < 1000)
+        fail_msg("only %d pixels inside the disc", n);
+    return sqrt(num / den);
+}
+
+static void test_no_lattice_pattern(void **state)
+{
+    (void)state;
+    double sigma, sun[3] = {1, -0.2, -0.3};
+    cls_points *pts = sphere_points_lit(&sigma, 0, sun);
+    double res[2];
+    for (int coarse = 0; coarse < 2; ++coarse) {
+        cls_image *img = render_sphere(pts, coarse);
+        res[coarse] = lattice_residual(img);
+        cls_image_destroy(img);
+    }
+    printf("ball lit from the side: high-pass residual %.5f with the field, %.5f resampled\n",
+           res[0], res[1]);
+    /* Measured on PoCL: 0.0162 with the field (the solved light averaged over
+     * tents of two spacings), 0.0361 resampled (0.0290 with the field's
+     * density and direct light but the points' light at one spacing): the
+     * pattern on the lit side is the solved light's lattice, which the wider
+     * tents smooth. What is left is mostly the Mie layer's bright patch on
+     * the lit side, whose edge still shows the lattice faintly. */
+    assert_true(res[0] < 0.6 * res[1]);
+    assert_true(res[0] < 0.02);
+    cls_points_destroy(pts);
+}
+
+/* Saved points keep their field: the render of a PLY from the solve is the
+ * render of the points that wrote it, bit for bit; a PLY cut short inside the
+ * field's shell is refused, naming the file and the shell. */
+static void test_field_survives_ply(void **state)
+{
+    (void)state;
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    po.spacing_rel = 1.0 / 16;
+    po.noise = CLS_TOOL_NOISE;
+    po.edge_rel = CLS_TOOL_EDGE_REL;
+    po.seed = CLS_TOOL_SEED;
+    cls_points *pts, *back;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_scene_destroy(sc);
+    cls_solve_options so = {0};
+    so.passes = 2;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    const char *path = tu_tmp("field.ply");
+    tu_assert_ok(cls_points_write_ply(pts, path));
+    tu_assert_ok(cls_points_read_ply(path, &back));
+    cls_render_options ro = {0};
+    ro.width = 80;
+    ro.height = 60;
+    cls_image *a, *b;
+    cls_render_stats ra, rb;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &a, &ra));
+    tu_assert_ok(cls_render(tu_context(), back, &ro, &b, &rb));
+    assert_true(ra.field && rb.field);
+    assert_memory_equal(cls_image_pixels_const(a), cls_image_pixels_const(b),
+                        (size_t)80 * 60 * CLS_CHANNELS * sizeof(float));
+    cls_image_destroy(a);
+    cls_image_destroy(b);
+    cls_points_destroy(back);
+
+    size_t len;
+    char *data = tu_slurp(path, &len);
+    assert_non_null(data);
+    const char *cut = tu_tmp("field-cut.ply");
+    assert_int_equal(tu_write_file(cut, data, len - 40), 0); /* the last shell nodes */
+    free(data);
+    tu_expect_status(cls_points_read_ply(cut, &back), CLS_ERROR_IO, "shell");
+    tu_expect_status(cls_points_read_ply(cut, &back), CLS_ERROR_IO, "field-cut.ply");
+    cls_points_destroy(pts);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_silhouette_sharpness),
+        cmocka_unit_test(test_no_lattice_pattern),
+        cmocka_unit_test(test_field_survives_ply),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }

@@ -90,16 +90,21 @@ typedef struct cls__volume {
     cls_field_params fp;
     cls__buf tau;
 } cls__volume;
+/* The points resampled onto the node grid of their spacing over lo..hi, grown
+ * by reach spacings: tents of reach spacings (1: the points' own values at
+ * the nodes; 2: a smoothing average, kernels/resample.cl). */
 cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *ci,
                          const cls__buf *cd, const cls__buf *lr, int n, double spacing,
-                         const double lo[3], const double hi[3], cls__volume *vol);
+                         const double lo[3], const double hi[3], int reach, cls__volume *vol);
 void cls__volume_release(cls_context *ctx, cls__volume *v);
 /* The density field of the points (cls_points.sdf; kernels/field.cl) on the
- * resampled grid: the distances into A.w, vol->fp, and every stored node's
- * optical depth towards the sun (travel direction sun_dir) in vol->tau. No
- * field (pts->sdf NULL): fp.on = 0 and a placeholder tau. */
+ * resampled grid: the distances into A.w, vol->fp, and with_tau, every stored
+ * node's optical depth towards the sun (travel direction sun_dir) in
+ * vol->tau (the march's). No field (pts->sdf NULL) or no with_tau: fp.on = 0
+ * or a placeholder tau. */
 cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma_e,
-                            const double sun_dir[3], int octaves, cls__volume *vol);
+                            const double sun_dir[3], int octaves, int with_tau,
+                            cls__volume *vol);
 /* For tests: a sparse volume from dense host grids over `dense` (nx*ny*nz
  * float4 nodes, x fastest; gb, gc may be NULL), storing the bricks with a
  * nonzero node (all_bricks: every brick, so nothing can be skipped: the dense

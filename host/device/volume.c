@@ -75,14 +75,14 @@ static cls_status unique_keys(uint64_t *k, size_t n, size_t *out)
 
 cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *ci,
                          const cls__buf *cd, const cls__buf *lr, int n, double h,
-                         const double lo[3], const double hi[3], cls__volume *vol)
+                         const double lo[3], const double hi[3], int reach, cls__volume *vol)
 {
     /* Nodes one spacing beyond the points on every side, so that the density
      * falls to zero inside the grid and the march sees the cloud's edge. */
     double glo[3], ghi[3];
     for (int c = 0; c < 3; ++c) {
-        glo[c] = lo[c] - h;
-        ghi[c] = hi[c] + h * 1.0001;
+        glo[c] = lo[c] - reach * h;
+        ghi[c] = hi[c] + reach * h * 1.0001;
     }
     cls__bins bins = {0};
     cls_grid bg;
@@ -91,25 +91,28 @@ cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *
         s = cls__grid_make(glo, ghi, h, &bg);
     if (s == CLS_OK)
         s = cls__bin(ctx, pos, n, &bg, &bins);
-    /* A point in cell c reaches nodes c + {0,1}^3 (tent of one spacing,
-     * binning cells of one spacing on the node lattice): their bricks are the
-     * occupied ones. */
+    /* A point in cell c reaches nodes c + {1 - reach .. reach}^3 (tents of
+     * reach spacings, binning cells of one spacing on the node lattice): their
+     * bricks are the occupied ones. */
     size_t nb = 0, nc = s == CLS_OK ? (size_t)bins.grid.ncells : 0;
     uint64_t *bkey = NULL;
     if (s == CLS_OK) {
-        bkey = malloc((nc ? nc : 1) * 8 * 8);
+        bkey = malloc((nc ? nc : 1) * 8 * (size_t)(8 * reach * reach * reach));
         if (!bkey)
             s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "render grid: out of host memory");
     }
     if (s == CLS_OK) {
+        const int span = 2 * reach, per = span * span * span;
         for (size_t i = 0; i < nc; ++i)
-            for (int o = 0; o < 8; ++o) {
+            for (int o = 0; o < per; ++o) {
                 const int32_t *c = bins.coord_host + 4 * i;
-                bkey[8 * i + o] = cls__key3((c[0] + (o & 1)) / CLS_BRICK,
-                                       (c[1] + ((o >> 1) & 1)) / CLS_BRICK,
-                                       (c[2] + ((o >> 2) & 1)) / CLS_BRICK);
+                int ox = o % span + 1 - reach, oy = (o / span) % span + 1 - reach,
+                    oz = o / (span * span) + 1 - reach;
+                bkey[(size_t)per * i + o] = cls__key3((c[0] + ox) / CLS_BRICK,
+                                                 (c[1] + oy) / CLS_BRICK,
+                                                 (c[2] + oz) / CLS_BRICK);
             }
-        s = unique_keys(bkey, 8 * nc, &nb);
+        s = unique_keys(bkey, (size_t)per * nc, &nb);
     }
     if (s == CLS_OK)
         s = volume_index(ctx, bkey, nb, vol);
@@ -127,7 +130,7 @@ cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *
                           sizeof(cl_mem), &bins.order.mem, sizeof(cl_mem), &bins.start.mem,
                           sizeof(cl_mem), &bins.count.mem, sizeof(cl_mem), &bins.hash.mem,
                           sizeof(cls_grid), &bins.grid, sizeof(cls_grid), &vol->nodes,
-                          sizeof(cl_mem), &vol->brick_coord.mem, sizeof(cl_mem), &vol->a.mem,
+                          sizeof(int), &reach, sizeof(cl_mem), &vol->brick_coord.mem, sizeof(cl_mem), &vol->a.mem,
                           sizeof(cl_mem), &vol->b.mem, sizeof(cl_mem), &vol->c.mem, (size_t)0);
     if (s == CLS_OK)
         s = cls__run1d(ctx, CLS_K_RESAMPLE_GRID, nb * CLS_BRICK_NODES, 0);
@@ -253,7 +256,7 @@ cls_status cls__upload_pos(cls_context *ctx, const cls_points *pts, cls__buf *po
 }
 
 cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma_e,
-                            const double sun_dir[3], int octaves, cls__volume *vol)
+                            const double sun_dir[3], int octaves, int with_tau, cls__volume *vol)
 {
     memset(&vol->fp, 0, sizeof vol->fp);
     const cls_grid *g = &vol->nodes;
@@ -291,7 +294,7 @@ cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma
     if (s == CLS_OK)
         s = cls__finish(ctx);
     cls__buf_release(ctx, &nodes);
-    size_t nn = (size_t)g->ncells * CLS_BRICK_NODES;
+    size_t nn = with_tau ? (size_t)g->ncells * CLS_BRICK_NODES : 0;
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &vol->tau, (nn ? nn : 1) * 4, NULL,
                             "density field: optical depths");

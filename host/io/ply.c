@@ -648,8 +648,18 @@ static cls_status read_data(FILE *f, const ply_header *h, cls_points *pts, doubl
 }
 
 /* The shell of the density field: h->nshell nodes of x y z sdf floats. */
-static cls_status read_shell(FILE *f, const ply_header *h, cls_points *pts, const char *path)
+static cls_status read_shell(FILE *f, const ply_header *h, cls_points *pts, long long file_size,
+                             const char *path)
 {
+    /* Refuse a count the file cannot hold before allocating for it. */
+    off_t pos = ftello(f);
+    unsigned long long left =
+        pos >= 0 && file_size > pos ? (unsigned long long)(file_size - pos) : 0;
+    if (h->nshell > left / (h->format == FMT_ASCII ? 8 : 16))
+        return cls__fail(CLS_ERROR_IO,
+                         "%s: header claims %zu shell nodes but only %llu bytes of data follow "
+                         "(truncated or corrupt)",
+                         path, h->nshell, left);
     pts->shell = malloc((h->nshell ? h->nshell : 1) * 16);
     if (!pts->shell)
         return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
@@ -790,7 +800,7 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
      * density resampled from the points). */
     int field = h.have_field[F_SDF] && h.have_spec && h.shell_ok && h.shell_props == 4;
     if (s == CLS_OK && field)
-        s = read_shell(f, &h, pts, path);
+        s = read_shell(f, &h, pts, file_size, path);
     if (pts && (!field || s != CLS_OK)) {
         free(pts->sdf);
         pts->sdf = NULL;

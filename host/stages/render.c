@@ -72,8 +72,38 @@ typedef struct render_plan {
     int coarse;               /* read the points' density, not their field */
 } render_plan;
 
-/* The points' fBm octaves (stages/points.c, fbm01). */
+/* With the density field, the solved light is resampled with tents of two
+ * spacings: the march reads only its density-weighted means, which this
+ * smooths of the lattice-scale noise that the forward peak of the phase
+ * function turns into a pattern (tests/test_field.c). */
+#define CLS_FIELD_REACH 2
+/* The points' fBm octaves (stages/points.c, fbm01), and at most this many
+ * finer ones that a view's pixels resolve (kernels/field.cl). */
 #define CLS_FIELD_OCTAVES 5
+#define CLS_FIELD_EXTRA_OCTAVES 4
+
+/* The fBm octaves a view resolves: the points' five, and one more for each
+ * halving (by 2.03) of the wavelength while it stays above two pixel
+ * footprints at the cloud's nearest part. */
+static int view_octaves(const cls_points *pts, const render_plan *p)
+{
+    if (!pts->sdf || !(pts->field.noise > 0))
+        return CLS_FIELD_OCTAVES;
+    double lo[3], hi[3], r = 0, d = 0;
+    cls__points_bounds(pts, lo, hi);
+    for (int c = 0; c < 3; ++c) {
+        double e = 0.5 * (hi[c] - lo[c]), m = pts->origin[c] + 0.5 * (lo[c] + hi[c]);
+        r += e * e;
+        d += (p->su.cam.eye[c] - m) * (p->su.cam.eye[c] - m);
+    }
+    double near = fmax(sqrt(d) - sqrt(r), pts->spacing);
+    double foot = 2.0 * tan(0.5 * p->su.cam.yfov_deg * M_PI / 180.0) / p->su.height * near;
+    double finest = pts->field.nscale / pow(2.03, CLS_FIELD_OCTAVES - 1);
+    int extra = 0;
+    while (extra < CLS_FIELD_EXTRA_OCTAVES && finest / pow(2.03, extra + 1) >= 2.0 * foot)
+        extra++;
+    return CLS_FIELD_OCTAVES + extra;
+}
 
 /* The device side of a render: inputs, the grid, and the march's outputs. */
 typedef struct render_bufs {
@@ -347,9 +377,10 @@ static cls_status view_phase(cls_context *ctx, const cls_points *pts, const cls_
     return s;
 }
 
-/* Uploads the points and resamples them onto the render grid. */
+/* Uploads the points and resamples them onto the render grid (for the march:
+ * tents of CLS_FIELD_REACH spacings where the field gives the density). */
 static cls_status build_grid(cls_context *ctx, const cls_points *pts, const render_plan *p,
-                             render_bufs *b, cls_render_stats *rs)
+                             int march, render_bufs *b, cls_render_stats *rs)
 {
     const int n = (int)pts->n;
     double lo[3], hi[3];
@@ -384,7 +415,8 @@ static cls_status build_grid(cls_context *ctx, const cls_points *pts, const rend
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &b->tab, CLS__PHASE_BUF_BYTES(p->table), p->table, "phase table");
     if (s == CLS_OK)
-        s = cls__resample(ctx, &b->pos, &b->ci, &b->cd, &b->lr, n, pts->spacing, lo, hi, &b->vol);
+        s = cls__resample(ctx, &b->pos, &b->ci, &b->cd, &b->lr, n, pts->spacing, lo, hi,
+                          march && pts->sdf && !p->coarse ? CLS_FIELD_REACH : 1, &b->vol);
     rs->seconds_resample = cls__now() - t0;
     /* The cloud's own density field on the grid, with the sun's optical
      * depths through it (kernels/field.cl). */
@@ -397,11 +429,13 @@ static cls_status build_grid(cls_context *ctx, const cls_points *pts, const rend
         fpts = &coarse;
     }
     if (s == CLS_OK)
-        s = cls__field_build(ctx, fpts, p->mp.sigma_e, p->su.sun_dir, CLS_FIELD_OCTAVES, &b->vol);
+        s = cls__field_build(ctx, fpts, p->mp.sigma_e, p->su.sun_dir, view_octaves(pts, p),
+                             march, &b->vol);
     rs->seconds_field = cls__now() - t0;
     rs->field = b->vol.fp.on;
+    rs->field_octaves = b->vol.fp.on ? b->vol.fp.octaves : 0;
     if (b->vol.fp.on)
-        rs->field_bytes = (size_t)b->vol.nodes.ncells * CLS_BRICK_NODES * 8;
+        rs->field_bytes = (size_t)b->vol.nodes.ncells * CLS_BRICK_NODES * (march ? 8 : 4);
     if (s == CLS_OK) {
         const cls_grid *g = &b->vol.nodes;
         rs->grid_cells = (size_t)g->ncells * CLS_BRICK_NODES;
@@ -501,7 +535,9 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
     ctx->bytes_peak = ctx->bytes_live;
     render_bufs b;
     memset(&b, 0, sizeof b);
-    s = build_grid(ctx, pts, &p, &b, &rs);
+    /* the wide tents only for the march: the export writes the points'
+     * own density, the path tracer reads the field's */
+    s = build_grid(ctx, pts, &p, !export_path && o->method != CLS_METHOD_PATHTRACE, &b, &rs);
     if (s == CLS_OK && export_path)
         s = cls__export_density_write(ctx, &b.vol, &p.su, export_path);
     else if (s == CLS_OK && o->method == CLS_METHOD_PATHTRACE)

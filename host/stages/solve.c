@@ -163,7 +163,7 @@ static cls_status direct_light(solve_run *r)
     double lo[3], hi[3];
     cls__points_bounds(r->pts, lo, hi);
     double t0 = cls__now();
-    cls_status s = cls__resample(ctx, &b->pos, &b->zero4, &b->cd, &b->lr, r->n, h, lo, hi, &b->vol);
+    cls_status s = cls__resample(ctx, &b->pos, &b->zero4, &b->cd, &b->lr, r->n, h, lo, hi, 1, &b->vol);
     cls_direct_params dp = {(float)r->sun[0], (float)r->sun[1], (float)r->sun[2], r->pp.sigma_e,
                             (float)(0.5 * h), r->n};
     if (s == CLS_OK)
