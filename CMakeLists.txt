@@ -48,13 +48,13 @@ set(CLS_KERNEL_SOURCES
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/grid.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/phase.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/ray.cl
+  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/field.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/direct.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/binning.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/scatter.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/farfield.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/update.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/resample.cl
-  ${CMAKE_CURRENT_SOURCE_DIR}/kernels/field.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/march.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/pathtrace.cl
   ${CMAKE_CURRENT_SOURCE_DIR}/kernels/probe.cl)

@@ -1,10 +1,19 @@
 /* Stage 1 direct light: the transmittance towards the sun (§3),
- * Cd = exp(-sigma_e * integral of D ds), per unit white sun. */
+ * Cd = exp(-sigma_e * integral of D ds), per unit white sun, through the
+ * cloud's density field where the points carry one (fp.on, field.cl: the
+ * density the render draws), else the density resampled from the points. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
 #include "grid.cl"
 #include "ray.cl"
+#include "field.cl"
 #endif
+
+static float direct_density(const cls_grid g, __global const uint4 *bricks,
+                            __global const float4 *ga, const cls_field_params fp, float3 p)
+{
+    return fp.on ? field_density(g, bricks, ga, fp, p) : grid_density(g, bricks, ga, p);
+}
 
 /* Ray/box exit distance along dir from p inside or on the box [lo, hi]. */
 static float box_exit(float3 p, float3 dir, float3 lo, float3 hi)
@@ -18,7 +27,8 @@ static float box_exit(float3 p, float3 dir, float3 lo, float3 hi)
 
 __kernel void direct_light(__global const float4 *pos, const cls_direct_params dp,
                            const cls_grid g, __global const uint4 *bricks,
-                           __global const float4 *gridA, __global float *cd)
+                           __global const float4 *gridA, const cls_field_params fp,
+                           __global float *cd)
 {
     int i = get_global_id(0);
     if (i >= dp.n)
@@ -33,7 +43,7 @@ __kernel void direct_light(__global const float4 *pos, const cls_direct_params d
      * would jump whenever the step count changes). */
     int full = (int)(len / dp.step);
     float3 inv = 1.0f / to_sun;
-    float prev = grid_density(g, bricks, gridA, p), tau = 0.0f;
+    float prev = direct_density(g, bricks, gridA, fp, p), tau = 0.0f;
     for (int k = 1; k <= full; ++k) {
         /* Empty space: skip the samples that are exactly 0 (ray.cl). */
         if (prev == 0.0f) {
@@ -43,12 +53,12 @@ __kernel void direct_light(__global const float4 *pos, const cls_direct_params d
                 continue;
             }
         }
-        float cur = grid_density(g, bricks, gridA, p + to_sun * (dp.step * (float)k));
+        float cur = direct_density(g, bricks, gridA, fp, p + to_sun * (dp.step * (float)k));
         tau += 0.5f * (prev + cur) * dp.step;
         prev = cur;
     }
     float rest = len - dp.step * (float)full;
     if (rest > 0.0f)
-        tau += 0.5f * (prev + grid_density(g, bricks, gridA, p + to_sun * len)) * rest;
+        tau += 0.5f * (prev + direct_density(g, bricks, gridA, fp, p + to_sun * len)) * rest;
     cd[i] = exp(-dp.sigma_e * tau);
 }

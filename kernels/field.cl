@@ -128,6 +128,20 @@ __kernel void field_write(__global const float4 *nodes, const int n, const cls_g
         ga[id].w = e.w;
 }
 
+/* The field densely on a lattice m times finer than the grid's nodes over
+ * its box (dims the fine lattice's), x fastest: the density export. */
+__kernel void field_sample(const cls_grid g, __global const uint4 *bricks,
+                           __global const float4 *ga, const cls_field_params fp, const int4 dims,
+                           const float fine, __global float *out)
+{
+    long id = get_global_id(0);
+    if (id >= (long)dims.x * dims.y * dims.z)
+        return;
+    int x = (int)(id % dims.x), y = (int)((id / dims.x) % dims.y), z = (int)(id / ((long)dims.x * dims.y));
+    float3 p = (float3)(g.ox, g.oy, g.oz) + (float3)(x, y, z) * fine;
+    out[id] = field_density(g, bricks, ga, fp, p);
+}
+
 /* Optical depth towards the sun from every stored node, by the trapezoidal
  * rule in steps of dp.step to the grid's exit, stopped once sigma_e tau
  * passes 12 (a transmittance below 6e-6). */

@@ -38,7 +38,8 @@ static void direct_volume(const cls__volume *vol, int n, const float *pos4,
     tu_assert_ok(cls__buf_create(ctx, &out, (size_t)n * 4, NULL, "direct light"));
     tu_assert_ok(cls__set_args(ctx, CLS_K_DIRECT_LIGHT, sizeof(cl_mem), &pos.mem, sizeof *dp, dp,
                                sizeof(cls_grid), &vol->nodes, sizeof(cl_mem), &vol->bricks.mem,
-                               sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem), &out.mem, (size_t)0));
+                               sizeof(cl_mem), &vol->a.mem, sizeof vol->fp, &vol->fp,
+                               sizeof(cl_mem), &out.mem, (size_t)0));
     tu_assert_ok(cls__run1d(ctx, CLS_K_DIRECT_LIGHT, (size_t)n, 0));
     tu_assert_ok(cls__buf_read(ctx, &out, cd, (size_t)n * 4));
     cls__buf_release(ctx, &pos);

@@ -693,14 +693,16 @@ static void test_hg_formula_matches_hg_table(void **state)
     assert_true(tot < 0.01 && mean < 0.01 && pxmax < 0.05 && pxsum < 0.015);
     /* g 0.85, a cloud's g: the single HG overstates the forward peak at wide
      * cones (up to 3.9 times at 34 degrees), which the orders iteration uses
-     * where the light has spread (acos R). Measured: Co 14.4 % in total and
-     * 13.5 % on average, the image 58 % of its peak at the worst pixel and
-     * 8.1 % in sum. The bounds are those plus about 10 %, so this documents
-     * the limit of the analytic path and catches a change of it. */
+     * where the light has spread (acos R). Measured: Co 14.1 % in total and
+     * 12.9 % on average, the image 67 % of its peak at the worst pixel (58 %
+     * when the march read the resampled density and direct light) and 7.9 %
+     * in sum. The bounds are those
+     * plus about 10 %, so this documents the limit of the analytic path and
+     * catches a change of it. */
     hg_paths(0.85, 3, &tot, &mean, &pxmax, &pxsum);
     print_message("hg 0.85: Co total %.3e, Co mean %.3e; image max %.3e of peak, sum %.3e\n", tot,
                   mean, pxmax, pxsum);
-    assert_true(tot < 0.16 && mean < 0.15 && pxmax < 0.65 && pxsum < 0.09);
+    assert_true(tot < 0.16 && mean < 0.15 && pxmax < 0.75 && pxsum < 0.09);
     /* an HG g the formula cannot take is refused, through the API too */
     cls_points *pts = default_cloud(1.0 / 12);
     cls_solve_options so = {0};

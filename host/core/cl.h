@@ -32,6 +32,7 @@
     X(RESAMPLE_GRID, resample_grid)   /* resample.cl  */                \
     X(FIELD_WRITE, field_write)       /* field.cl     */                \
     X(FIELD_TAU, field_tau)           /* field.cl     */                \
+    X(FIELD_SAMPLE, field_sample)     /* field.cl     */                \
     X(MARCH, march)                   /* march.cl     */                \
     X(PATHTRACE, pathtrace)           /* pathtrace.cl */                \
     X(STRUCT_LAYOUT, struct_layout)   /* probe.cl     */

@@ -153,8 +153,8 @@ cls_status cls__enqueue_direct(cls_context *ctx, const cls__buf *pos, const cls_
 {
     cls_status s = cls__set_args(ctx, CLS_K_DIRECT_LIGHT, sizeof(cl_mem), &pos->mem, sizeof *dp,
                                  dp, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
-                                 &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem),
-                                 &cd->mem, (size_t)0);
+                                 &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof vol->fp,
+                                 &vol->fp, sizeof(cl_mem), &cd->mem, (size_t)0);
     return s == CLS_OK ? cls__run1d(ctx, CLS_K_DIRECT_LIGHT, (size_t)dp->n, 0) : s;
 }
 

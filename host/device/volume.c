@@ -86,6 +86,7 @@ cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *
     }
     cls__bins bins = {0};
     cls_grid bg;
+    memset(&vol->fp, 0, sizeof vol->fp); /* no field until cls__field_build */
     cls_status s = cls__grid_make(glo, ghi, h, &vol->nodes);
     if (s == CLS_OK)
         s = cls__grid_make(glo, ghi, h, &bg);

@@ -1,6 +1,8 @@
-/* The density export: the node grid the march and the path tracer read,
+/* The density export: the density the march and the path tracer read,
  * written densely as raw little-endian float32 with a JSON description, for an
- * external renderer. */
+ * external renderer: the points' density field sampled at half the node
+ * spacing where they carry one, else the resampled node grid. The OpenVDB
+ * export writes the resampled nodes with their light. */
 #include "stages/stages.h"
 
 #include <errno.h>
@@ -96,6 +98,47 @@ static cls_status write_vdb(cls_context *ctx, const cls__volume *vol, const cls_
     return s;
 }
 
+/* The density field (vol->fp.on) at nodes CLS_EXPORT_FINE times finer than
+ * the grid's over its box: dims and the values (malloc'd) into *out. */
+#define CLS_EXPORT_FINE 2
+static cls_status sample_field(cls_context *ctx, const cls__volume *vol, int dims[3], float **out,
+                               const char *path)
+{
+    const cls_grid *g = &vol->nodes;
+    dims[0] = (g->nx - 1) * CLS_EXPORT_FINE + 1;
+    dims[1] = (g->ny - 1) * CLS_EXPORT_FINE + 1;
+    dims[2] = (g->nz - 1) * CLS_EXPORT_FINE + 1;
+    double total = (double)dims[0] * dims[1] * dims[2];
+    if (total > (double)(1u << 28))
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                         "%s: the dense grid of the density field would have %dx%dx%d nodes "
+                         "(more than 2^28, %.1f GB); export a coarser spacing, one cloud at a "
+                         "time, or the resampled density (--density-field off)",
+                         path, dims[0], dims[1], dims[2], 4.0 * total / 1e9);
+    size_t n = (size_t)total;
+    cls__buf b = {0};
+    cls_status s = cls__buf_create(ctx, &b, n * 4, NULL, "density export: the field");
+    cl_int4 d4 = {{dims[0], dims[1], dims[2], 0}};
+    float fine = g->cell / CLS_EXPORT_FINE;
+    if (s == CLS_OK)
+        s = cls__set_args(ctx, CLS_K_FIELD_SAMPLE, sizeof(cls_grid), g, sizeof(cl_mem),
+                          &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof vol->fp, &vol->fp,
+                          sizeof d4, &d4, sizeof fine, &fine, sizeof(cl_mem), &b.mem, (size_t)0);
+    if (s == CLS_OK)
+        s = cls__run1d(ctx, CLS_K_FIELD_SAMPLE, n, 0);
+    *out = s == CLS_OK ? malloc(n * 4) : NULL;
+    if (s == CLS_OK && !*out)
+        s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+    if (s == CLS_OK)
+        s = cls__buf_read(ctx, &b, *out, n * 4);
+    cls__buf_release(ctx, &b);
+    if (s != CLS_OK) {
+        free(*out);
+        *out = NULL;
+    }
+    return s;
+}
+
 cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
                                      const cls__render_setup *su, const char *path)
 {
@@ -111,16 +154,29 @@ cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
                          path, g->nx, g->ny, g->nz, 4.0 * g->nx * g->ny * g->nz / 1e9);
     if (cls__ends_with_ci(path, ".vdb"))
         return write_vdb(ctx, vol, su, path);
-    float *ga = malloc(n * 16), *dens = malloc(n * sizeof *dens), dmax = 0;
-    cls_status s = ga && dens ? CLS_OK
-                              : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
-    if (s == CLS_OK)
-        s = cls__volume_read_dense(ctx, vol, ga, NULL, NULL);
-    for (size_t i = 0; s == CLS_OK && i < n; ++i) {
-        dens[i] = ga[4 * i];
-        dmax = fmaxf(dmax, dens[i]);
+    /* The grid written: the density field where the points carry one (what
+     * the march and the path tracer sample), CLS_EXPORT_FINE times finer than
+     * the nodes; else the resampled nodes. */
+    int dims[3] = {g->nx, g->ny, g->nz};
+    double h = g->cell;
+    float *dens = NULL, dmax = 0;
+    cls_status s = CLS_OK;
+    if (vol->fp.on) {
+        s = sample_field(ctx, vol, dims, &dens, path);
+        n = (size_t)dims[0] * dims[1] * dims[2];
+        h = g->cell / CLS_EXPORT_FINE;
+    } else {
+        float *ga = malloc(n * 16);
+        dens = malloc(n * sizeof *dens);
+        s = ga && dens ? CLS_OK : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+        if (s == CLS_OK)
+            s = cls__volume_read_dense(ctx, vol, ga, NULL, NULL);
+        for (size_t i = 0; s == CLS_OK && i < n; ++i)
+            dens[i] = ga[4 * i];
+        free(ga);
     }
-    free(ga);
+    for (size_t i = 0; s == CLS_OK && i < n; ++i)
+        dmax = fmaxf(dmax, dens[i]);
     if (s != CLS_OK) {
         free(dens);
         return s;
@@ -150,7 +206,6 @@ cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
         if (f) {
             const double *o = su->pts->origin;
             double w0[3] = {o[0] + g->ox, o[1] + g->oy, o[2] + g->oz};
-            double h = g->cell;
             const cls_camera *c = &su->cam;
             /* the file's base name: the JSON refers to the raw file beside it */
             const char *base = strrchr(path, '/');
@@ -164,15 +219,15 @@ cls_status cls__export_density_write(cls_context *ctx, const cls__volume *vol,
             }
             fprintf(f, "\",\n  \"dtype\": \"float32\",\n  \"endianness\": \"little\",\n"
                        "  \"order\": \"x fastest, then y, then z: index = (z * ny + y) * nx + x\",\n");
-            fprintf(f, "  \"dims\": [%d, %d, %d],\n", g->nx, g->ny, g->nz);
+            fprintf(f, "  \"dims\": [%d, %d, %d],\n", dims[0], dims[1], dims[2]);
             fprintf(f, "  \"value\": \"density D in [0, 1] at the nodes; extinction sigma = sigma_e * D, "
                        "interpolated trilinearly between nodes, 0 outside the lattice\",\n");
             fprintf(f, "  \"max_value\": %.9g,\n", dmax);
             fprintf(f, "  \"origin\": [%.17g, %.17g, %.17g],\n", w0[0], w0[1], w0[2]);
             fprintf(f, "  \"spacing\": %.17g,\n", h);
             fprintf(f, "  \"bounds_min\": [%.17g, %.17g, %.17g],\n", w0[0], w0[1], w0[2]);
-            fprintf(f, "  \"bounds_max\": [%.17g, %.17g, %.17g],\n", w0[0] + (g->nx - 1) * h,
-                    w0[1] + (g->ny - 1) * h, w0[2] + (g->nz - 1) * h);
+            fprintf(f, "  \"bounds_max\": [%.17g, %.17g, %.17g],\n", w0[0] + (dims[0] - 1) * h,
+                    w0[1] + (dims[1] - 1) * h, w0[2] + (dims[2] - 1) * h);
             fprintf(f, "  \"local_origin\": [%.17g, %.17g, %.17g],\n", o[0], o[1], o[2]);
             fprintf(f, "  \"sigma_e\": %.9g,\n", su->sigma_e);
             fprintf(f, "  \"sun_direction\": [%.17g, %.17g, %.17g],\n", su->sun_dir[0],

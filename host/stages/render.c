@@ -535,8 +535,8 @@ static cls_status render_impl(cls_context *ctx, const cls_points *pts, const cls
     ctx->bytes_peak = ctx->bytes_live;
     render_bufs b;
     memset(&b, 0, sizeof b);
-    /* the wide tents only for the march: the export writes the points'
-     * own density, the path tracer reads the field's */
+    /* the wide tents only for the march: the export and the path tracer
+     * read the field's density (or the points' own where there is none) */
     s = build_grid(ctx, pts, &p, !export_path && o->method != CLS_METHOD_PATHTRACE, &b, &rs);
     if (s == CLS_OK && export_path)
         s = cls__export_density_write(ctx, &b.vol, &p.su, export_path);

@@ -153,8 +153,8 @@ static cls_status upload(solve_run *r)
     return s;
 }
 
-/* Direct light: the density is resampled to the grid the render uses, and
- * each point marches towards the sun through it. */
+/* Direct light: the density is resampled to the grid the render uses (and
+ * the field put on it), and each point marches towards the sun through it. */
 static cls_status direct_light(solve_run *r)
 {
     cls_context *ctx = r->ctx;
@@ -164,6 +164,10 @@ static cls_status direct_light(solve_run *r)
     cls__points_bounds(r->pts, lo, hi);
     double t0 = cls__now();
     cls_status s = cls__resample(ctx, &b->pos, &b->zero4, &b->cd, &b->lr, r->n, h, lo, hi, 1, &b->vol);
+    /* through the cloud's own density field where the points carry one (the
+     * density the render draws), with the points' own octaves */
+    if (s == CLS_OK)
+        s = cls__field_build(ctx, r->pts, r->pp.sigma_e, r->sun, 5, 0, &b->vol);
     cls_direct_params dp = {(float)r->sun[0], (float)r->sun[1], (float)r->sun[2], r->pp.sigma_e,
                             (float)(0.5 * h), r->n};
     if (s == CLS_OK)
