@@ -22,7 +22,8 @@ typedef struct sample_t {
 /* With the density field (fp.on) the sample's density is the field's at p,
  * the sun's light exp(-sigma_e tau) from the nodes' optical depths, and the
  * scattered light, its ratio R and direction the points' density-weighted
- * means (B / A.x, A.z / A.x, C), which the field's density multiplies: the
+ * means (B / A.x, and over tents of two spacings A.z / A.y and C), which the
+ * field's density multiplies: the
  * silhouette and the single scattering are as sharp as the field, the
  * multiple scattering as smooth as the points, and thin edges keep their
  * light. Without it, the resampled products as they are. */
@@ -66,7 +67,9 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
     s.sigma = mp.sigma_e * dens;
     float k = mp.sigma_e * CLS_INV_4PI;
     float ll = length(c.xyz);
-    float r = a.x > 0.0f ? clamp(a.z / a.x, 0.0f, 1.0f) : 0.0f;
+    /* R: through the wide tents (A.y) with the field (resample.cl) */
+    float rden = fp.on ? a.y : a.x;
+    float r = rden > 0.0f ? clamp(a.z / rden, 0.0f, 1.0f) : 0.0f;
     if (!(ll > 0.0f))
         r = 0.0f; /* no direction resampled: treat the scattered light as isotropic */
     /* The gathered light arrives from neighbours spread over a cone, so its

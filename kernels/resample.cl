@@ -13,11 +13,14 @@
  * multiply it in. Points are found through a binning grid with cells of the
  * node spacing (binning.cl), so a node visits 27 cells.
  *
- * reach 2 widens the tents to two spacings (weights / 8, so that they still
- * sum to one on a lattice): a node then averages its neighbours, which
- * smooths the solved light of lattice-scale noise (the march with the
- * density field reads only its density-weighted means, kernels/march.cl);
- * a node visits 125 cells.
+ * reach 2 is the march's layout with the density field (kernels/march.cl):
+ * the density and the scattered light through tents of one spacing, and the
+ * light's direction and ratio R through tents of two (weights / 8, so that
+ * they still sum to one on a lattice), which average a node's neighbours:
+ * A = (D, D2, D2 R2, h), B = (D Co, 0), C = (D2 L2, 0), the 2 marking the
+ * wide tents. The forward peak of the phase function turns lattice-scale
+ * noise in R and L into a pattern (tests/test_field.c); the scattered light
+ * itself keeps its spacing's accuracy. A node visits 125 cells.
  *
  * Only occupied bricks of CLS_BRICK^3 nodes are stored (cls_shared.h): the
  * bricks that hold a node within one spacing of a point. Work-item id is node
@@ -45,9 +48,9 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
         iz = bc.z * CLS_BRICK + l / (CLS_BRICK * CLS_BRICK);
     float3 x = (float3)(nodes.ox, nodes.oy, nodes.oz) + (float3)(ix, iy, iz) * nodes.cell;
     int3 c0 = convert_int3_rtn((x - (float3)(bins.ox, bins.oy, bins.oz)) * bins.inv_cell);
-    float dsum = 0.0f, cdsum = 0.0f, rsum = 0.0f;
+    float dsum = 0.0f, cdsum = 0.0f, rsum = 0.0f, dsum2 = 0.0f;
     float3 cosum = (float3)(0.0f), lsum = (float3)(0.0f);
-    const float inv_reach = 1.0f / (float)reach, w3 = inv_reach * inv_reach * inv_reach;
+    const int wide = reach > 1;
     for (int dz = -reach; dz <= reach; ++dz)
     for (int dy = -reach; dy <= reach; ++dy)
     for (int dx = -reach; dx <= reach; ++dx) {
@@ -58,24 +61,35 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
         for (uint j = s; j < s + k; ++j) {
             uint p = order[j];
             float4 pp = pos[p];
-            float3 t = 1.0f - fabs(pp.xyz - x) * (nodes.inv_cell * inv_reach);
-            if (any(t <= (float3)(0.0f)))
-                continue;
-            float wd = t.x * t.y * t.z * w3 * pp.w; /* tent weight times density */
+            float3 u = fabs(pp.xyz - x) * nodes.inv_cell;
+            float3 t = 1.0f - u, t2 = 1.0f - 0.5f * u;
             float4 l = lr[p];
             float dcd = cd[p];
-            dsum += wd;
-            cdsum += wd * dcd;
-            cosum += wd * fmax(ci[p].xyz - dcd, (float3)(0.0f));
-            lsum += wd * l.xyz;
-            rsum += wd * l.w;
+            if (all(t > (float3)(0.0f))) {
+                float wd = t.x * t.y * t.z * pp.w; /* tent weight times density */
+                dsum += wd;
+                cdsum += wd * dcd;
+                cosum += wd * fmax(ci[p].xyz - dcd, (float3)(0.0f));
+                if (!wide) {
+                    lsum += wd * l.xyz;
+                    rsum += wd * l.w;
+                }
+            }
+            if (wide && all(t2 > (float3)(0.0f))) {
+                float wd2 = t2.x * t2.y * t2.z * 0.125f * pp.w;
+                dsum2 += wd2;
+                lsum += wd2 * l.xyz;
+                rsum += wd2 * l.w;
+            }
         }
     }
     /* Irregular point sets can overlap their tents: D stays a density. */
     float scale = dsum > 1.0f ? 1.0f / dsum : 1.0f;
+    float scale2 = wide ? (dsum2 > 1.0f ? 1.0f / dsum2 : 1.0f) : scale;
     /* w: the surface's signed distance, one spacing outside until the
      * density field writes it (field.cl, field_write) */
-    ga[id] = (float4)(dsum * scale, cdsum * scale, rsum * scale, nodes.cell);
+    ga[id] = (float4)(dsum * scale, wide ? dsum2 * scale2 : cdsum * scale, rsum * scale2,
+                      nodes.cell);
     gb[id] = (float4)(cosum * scale, 0.0f);
-    gc[id] = (float4)(lsum * scale, 0.0f);
+    gc[id] = (float4)(lsum * scale2, 0.0f);
 }

@@ -196,12 +196,13 @@ static void test_no_lattice_pattern(void **state)
     }
     printf("ball lit from the side: high-pass residual %.5f with the field, %.5f resampled\n",
            res[0], res[1]);
-    /* Measured on PoCL: 0.0162 with the field (the solved light averaged over
-     * tents of two spacings), 0.0361 resampled (0.0290 with the field's
-     * density and direct light but the points' light at one spacing): the
-     * pattern on the lit side is the solved light's lattice, which the wider
-     * tents smooth. What is left is mostly the Mie layer's bright patch on
-     * the lit side, whose edge still shows the lattice faintly. */
+    /* Measured on PoCL: 0.0174 with the field (the light's R and L averaged
+     * over tents of two spacings), 0.0393 resampled; 0.029 with the field's
+     * density and direct light but R and L through tents of one spacing: the
+     * pattern on the lit side is the lattice of the solved light's direction
+     * and ratio, which the Mie phase's forward peak turns into stripes. What
+     * is left is mostly the Mie layer's bright patch on the lit side, whose
+     * edge still shows the lattice faintly. */
     assert_true(res[0] < 0.6 * res[1]);
     assert_true(res[0] < 0.02);
     cls_points_destroy(pts);

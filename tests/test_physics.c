@@ -165,7 +165,7 @@ static void test_orders_converges_to_path_tracer(void **state)
      * 1296 pixel-channel differences) is good to ~4 % of noise^2: that
      * uncertainty must stay under a quarter of the finest error^2, so
      * noise < 2.5 err (with the density field the finest error fell below
-     * the noise: 0.010 against 0.017 at 4096 spp). */
+     * the noise: 0.0084 against 0.017 at 4096 spp). */
     for (int k = 0; k < 3; ++k)
         assert_true(0.04 * noise[k] * noise[k] < 0.25 * err[2] * err[2]);
     /* Monotone, and by a clear step each time (1.5x finer spacing). */

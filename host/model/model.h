@@ -171,12 +171,12 @@ double cls__points_extent(const cls_points *pts);
 /* sdf (n[0] n[1] n[2] nodes, x fastest, node (i,j,k) at x0 + (i,j,k) h in the
  * local frame, world = local + ctr) from the triangles (world space, 9 doubles
  * each) and the inside flags: exact distances at the nodes next to the
- * surface (and, given the chamfer depth in spacings, down to 3 spacings
- * inside), the chamfer estimate deeper, +infinity for outside nodes away
- * from it. Negative inside. */
+ * surface (and, given the chamfer depth in spacings, down to a spacing below
+ * a soft edge's ramp), the chamfer estimate deeper, +infinity for outside
+ * nodes away from it. Negative inside. */
 cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3], const int n[3],
                             const double x0[3], double h, const unsigned char *inside,
-                            const float *depth, float *sdf);
+                            const float *depth, double ramp, float *sdf);
 
 /* ---- the phase function as a value (model/phase_spec.c) */
 /* Records the solve's phase in pts (copying a table path). */

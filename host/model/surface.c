@@ -7,6 +7,7 @@
 #include "model/model.h"
 
 #include <math.h>
+#include <pthread.h>
 #include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
@@ -91,13 +92,90 @@ static int on_boundary(const int n[3], const unsigned char *inside, int i, int j
     return 0;
 }
 
+/* The distances of every node in the lattice's z-slabs t, t + stride, ...:
+ * threads write disjoint nodes. */
+typedef struct sdf_job {
+    const double *tri, *ctr;
+    const int *n;
+    const double *x0;
+    double h;
+    const unsigned char *inside;
+    const float *depth;
+    float *sdf;
+    const uint32_t *start, *list;
+    int gn[3];
+    double reach, cell;
+    int t, stride;
+} sdf_job;
+
+static void *sdf_worker(void *arg)
+{
+    const sdf_job *J = arg;
+    const double *tri = J->tri, *ctr = J->ctr, *x0 = J->x0, h = J->h, reach = J->reach,
+                 cell = J->cell;
+    const int *n = J->n, *gn = J->gn;
+    const unsigned char *inside = J->inside;
+    const float *depth = J->depth;
+    float *sdf = J->sdf;
+    const uint32_t *start = J->start, *list = J->list;
+    for (int k = J->t; k < n[2]; k += J->stride)
+        for (int j = 0; j < n[1]; ++j)
+            for (int i = 0; i < n[0]; ++i) {
+                size_t id = (size_t)node_at(n, i, j, k);
+                int in = inside[id] != 0;
+                /* chamfer depth: the surface lies about half a spacing beyond
+                 * the last inside node (as the points' soft edge had it) */
+                double approx = in ? (depth ? (depth[id] - 0.5) * h : reach) : INFINITY;
+                int near = on_boundary(n, inside, i, j, k) ||
+                           (in && depth && (depth[id] - 0.5) * h <= reach);
+                if (!near) {
+                    sdf[id] = in ? (float)-approx : INFINITY;
+                    continue;
+                }
+                double p[3] = {x0[0] + i * h, x0[1] + j * h, x0[2] + k * h};
+                int g[3];
+                for (int c = 0; c < 3; ++c)
+                    g[c] = (int)fmin(fmax(floor((p[c] - x0[c]) / cell), 0), gn[c] - 1);
+                size_t q = ((size_t)g[2] * gn[1] + g[1]) * gn[0] + g[0];
+                double best = reach * reach;
+                for (uint32_t e = start[q]; e < start[q + 1]; ++e) {
+                    const double *v = tri + 9 * (size_t)list[e];
+                    double a[3], b[3], c3[3];
+                    for (int c = 0; c < 3; ++c) {
+                        a[c] = v[c] - ctr[c];
+                        b[c] = v[3 + c] - ctr[c];
+                        c3[c] = v[6 + c] - ctr[c];
+                    }
+                    double qp[3];
+                    double d2 = tri_dist2(p, a, b, c3, qp);
+                    if (!(d2 < best))
+                        continue;
+                    /* Overlapping meshes (the default cloud's puffs) bury parts
+                     * of each other's surfaces inside the union: only a point
+                     * near nodes of both kinds lies on the cloud's surface. */
+                    int qi = (int)lround((qp[0] - x0[0]) / h), qj = (int)lround((qp[1] - x0[1]) / h),
+                        qk = (int)lround((qp[2] - x0[2]) / h);
+                    if (node_at(n, qi, qj, qk) >= 0 && !on_boundary(n, inside, qi, qj, qk))
+                        continue;
+                    best = d2;
+                }
+                double d = sqrt(best);
+                if (d >= reach) /* nothing within reach: the chamfer's estimate */
+                    d = in ? approx : reach;
+                sdf[id] = (float)(in ? -d : d);
+            }
+    return NULL;
+}
+
 cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3], const int n[3],
                             const double x0[3], double h, const unsigned char *inside,
-                            const float *depth, float *sdf)
+                            const float *depth, double ramp, float *sdf)
 {
-    /* Exact distances out to `reach`: the nodes next to the surface and, for
-     * a soft edge, the inside nodes up to 3 spacings deep (the edge's ramp). */
-    const double reach = 3.5 * h, cell = 4.0 * h;
+    /* Exact distances out to `reach`: the nodes next to the surface (within
+     * sqrt 3 spacings of it) and, for a soft edge, the inside nodes down to a
+     * spacing below its ramp (deeper, the density no longer depends on the
+     * depth). Buckets of 2 spacings. */
+    const double reach = fmin(fmax(2.0 * h, ramp + 1.5 * h), 4.5 * h), cell = 2.0 * h;
     int gn[3];
     for (int c = 0; c < 3; ++c)
         gn[c] = (int)fmin(ceil((n[c] - 1) * h / cell) + 1, 1024);
@@ -147,51 +225,21 @@ cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3],
         }
         free(fill);
     }
-    for (int k = 0; k < n[2]; ++k)
-        for (int j = 0; j < n[1]; ++j)
-            for (int i = 0; i < n[0]; ++i) {
-                size_t id = (size_t)node_at(n, i, j, k);
-                int in = inside[id] != 0;
-                /* chamfer depth: the surface lies about half a spacing beyond
-                 * the last inside node (as the points' soft edge had it) */
-                double approx = in ? (depth ? (depth[id] - 0.5) * h : reach) : INFINITY;
-                int near = on_boundary(n, inside, i, j, k) || (in && depth && depth[id] <= 3.0f);
-                if (!near) {
-                    sdf[id] = in ? (float)-approx : INFINITY;
-                    continue;
-                }
-                double p[3] = {x0[0] + i * h, x0[1] + j * h, x0[2] + k * h};
-                int g[3];
-                for (int c = 0; c < 3; ++c)
-                    g[c] = (int)fmin(fmax(floor((p[c] - x0[c]) / cell), 0), gn[c] - 1);
-                size_t q = ((size_t)g[2] * gn[1] + g[1]) * gn[0] + g[0];
-                double best = reach * reach;
-                for (uint32_t e = start[q]; e < start[q + 1]; ++e) {
-                    const double *v = tri + 9 * (size_t)list[e];
-                    double a[3], b[3], c3[3];
-                    for (int c = 0; c < 3; ++c) {
-                        a[c] = v[c] - ctr[c];
-                        b[c] = v[3 + c] - ctr[c];
-                        c3[c] = v[6 + c] - ctr[c];
-                    }
-                    double qp[3];
-                    double d2 = tri_dist2(p, a, b, c3, qp);
-                    if (!(d2 < best))
-                        continue;
-                    /* Overlapping meshes (the default cloud's puffs) bury parts
-                     * of each other's surfaces inside the union: only a point
-                     * near nodes of both kinds lies on the cloud's surface. */
-                    int qi = (int)lround((qp[0] - x0[0]) / h), qj = (int)lround((qp[1] - x0[1]) / h),
-                        qk = (int)lround((qp[2] - x0[2]) / h);
-                    if (node_at(n, qi, qj, qk) >= 0 && !on_boundary(n, inside, qi, qj, qk))
-                        continue;
-                    best = d2;
-                }
-                double d = sqrt(best);
-                if (d >= reach) /* nothing within reach: the chamfer's estimate */
-                    d = in ? approx : reach;
-                sdf[id] = (float)(in ? -d : d);
-            }
+    enum { THREADS = 8 };
+    pthread_t th[THREADS];
+    sdf_job jobs[THREADS];
+    int started = 0;
+    for (int t = 0; t < THREADS; ++t) {
+        jobs[t] = (sdf_job){tri, ctr, n, x0, h, inside, depth, sdf, start, list, {gn[0], gn[1], gn[2]},
+                            reach, cell, t, THREADS};
+        if (pthread_create(&th[t], NULL, sdf_worker, &jobs[t]) == 0)
+            started |= 1 << t;
+        else
+            sdf_worker(&jobs[t]);
+    }
+    for (int t = 0; t < THREADS; ++t)
+        if (started & (1 << t))
+            pthread_join(th[t], NULL);
     free(start);
     free(list);
     return CLS_OK;

@@ -1443,7 +1443,8 @@ cls_status cls_points_create(const cls_scene *scene, const cls_points_options *o
     if (s == CLS_OK && !(sdf = malloc(total * sizeof *sdf)))
         s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "density field: out of host memory");
     if (s == CLS_OK)
-        s = cls__surface_sdf(scene->tri, scene->ntri, f.ctr, L.n, L.x0, h, inside, dist, sdf);
+        s = cls__surface_sdf(scene->tri, scene->ntri, f.ctr, L.n, L.x0, h, inside, dist, f.edge,
+                             sdf);
     cls_points *pts = NULL;
     if (s == CLS_OK)
         s = cls__points_alloc(n, &pts);

@@ -72,10 +72,11 @@ typedef struct render_plan {
     int coarse;               /* read the points' density, not their field */
 } render_plan;
 
-/* With the density field, the solved light is resampled with tents of two
- * spacings: the march reads only its density-weighted means, which this
- * smooths of the lattice-scale noise that the forward peak of the phase
- * function turns into a pattern (tests/test_field.c). */
+/* With the density field, the march's grid holds the light's ratio R and
+ * direction L through tents of two spacings (kernels/resample.cl): averaged
+ * over a node's neighbours, they lose the lattice-scale noise that the
+ * forward peak of the phase function turns into a pattern
+ * (tests/test_field.c); the scattered light keeps the tents of one. */
 #define CLS_FIELD_REACH 2
 /* The points' fBm octaves (stages/points.c, fbm01), and at most this many
  * finer ones that a view's pixels resolve (kernels/field.cl). */
