@@ -152,6 +152,8 @@ typedef struct cls_field_params {
     cls_uint seed;
     cls_int octaves;          /* fBm octaves (the points' 5, more for finer pixels)  */
     cls_int on;               /* 0: no field, the density resampled from the points  */
+    cls_float last_weight;    /* weight in (0, 1] of an octave beyond the points' 5
+                                 that is the last: detail fades in as a camera nears */
 } cls_field_params;
 
 /* Reference path tracer (pathtrace.cl). */
@@ -241,6 +243,7 @@ typedef struct cls_pt_params {
     X(cls_field_params, seed) \
     X(cls_field_params, octaves) \
     X(cls_field_params, on) \
+    X(cls_field_params, last_weight) \
     X(cls_pt_params, majorant) \
     X(cls_pt_params, inv_majorant) \
     X(cls_pt_params, albedo) \
@@ -258,7 +261,7 @@ _Static_assert(sizeof(cls_grid) == 40, "cls_grid layout");
 _Static_assert(sizeof(cls_pass_params) == 48, "cls_pass_params layout");
 _Static_assert(sizeof(cls_march_params) == 124, "cls_march_params layout");
 _Static_assert(sizeof(cls_direct_params) == 24, "cls_direct_params layout");
-_Static_assert(sizeof(cls_field_params) == 32, "cls_field_params layout");
+_Static_assert(sizeof(cls_field_params) == 36, "cls_field_params layout");
 #endif
 
 #endif /* CLS_SHARED_H */

@@ -46,10 +46,11 @@ static float field_value_noise(float3 p, uint seed)
 /* fBm with gain 1/2 and lacunarity 2.03: the points' CLS_FIELD_BASE_OCTAVES
  * normalised to [0, 1] (host/stages/points.c, fbm01), and the finer octaves a
  * view's pixels resolve added about zero (v - 1/2), so that the detail they
- * add keeps the density the points were solved with in the mean; clamped
- * to [0, 1]. */
+ * add keeps the density the points were solved with in the mean, the last
+ * of them weighted by last_weight (so that detail fades in continuously as a
+ * camera nears, without popping between frames); clamped to [0, 1]. */
 #define CLS_FIELD_BASE_OCTAVES 5
-static float field_fbm01(float3 p, uint seed, int octaves)
+static float field_fbm01(float3 p, uint seed, int octaves, float last_weight)
 {
     float sum = 0.0f, amp = 0.5f, norm = 0.0f;
     for (int o = 0; o < octaves; ++o) {
@@ -58,7 +59,7 @@ static float field_fbm01(float3 p, uint seed, int octaves)
             sum += amp * v;
             norm += amp;
         } else {
-            sum += amp * (v - 0.5f);
+            sum += (o == octaves - 1 ? last_weight : 1.0f) * amp * (v - 0.5f);
         }
         p *= 2.03f;
         amp *= 0.5f;
@@ -80,7 +81,7 @@ static float field_value(const cls_field_params fp, float3 p, float sdf)
         return 0.0f;
     float d = fp.dens * e;
     if (fp.noise > 0.0f)
-        d *= (1.0f - fp.noise) + fp.noise * field_fbm01(p * fp.inv_nscale, fp.seed, fp.octaves);
+        d *= (1.0f - fp.noise) + fp.noise * field_fbm01(p * fp.inv_nscale, fp.seed, fp.octaves, fp.last_weight);
     return d;
 }
 

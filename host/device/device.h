@@ -103,8 +103,8 @@ void cls__volume_release(cls_context *ctx, cls__volume *v);
  * vol->tau (the march's). No field (pts->sdf NULL) or no with_tau: fp.on = 0
  * or a placeholder tau. */
 cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma_e,
-                            const double sun_dir[3], int octaves, int with_tau,
-                            cls__volume *vol);
+                            const double sun_dir[3], int octaves, float last_weight,
+                            int with_tau, cls__volume *vol);
 /* For tests: a sparse volume from dense host grids over `dense` (nx*ny*nz
  * float4 nodes, x fastest; gb, gc may be NULL), storing the bricks with a
  * nonzero node (all_bricks: every brick, so nothing can be skipped: the dense

@@ -257,7 +257,8 @@ cls_status cls__upload_pos(cls_context *ctx, const cls_points *pts, cls__buf *po
 }
 
 cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma_e,
-                            const double sun_dir[3], int octaves, int with_tau, cls__volume *vol)
+                            const double sun_dir[3], int octaves, float last_weight,
+                            int with_tau, cls__volume *vol)
 {
     memset(&vol->fp, 0, sizeof vol->fp);
     const cls_grid *g = &vol->nodes;
@@ -273,6 +274,7 @@ cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma
     fp->seed = f->seed;
     fp->octaves = octaves;
     fp->on = 1;
+    fp->last_weight = last_weight;
     size_t m = pts->n + pts->nshell;
     float *tmp = malloc((m ? m : 1) * 16);
     if (!tmp)

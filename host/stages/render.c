@@ -85,9 +85,12 @@ typedef struct render_plan {
 
 /* The fBm octaves a view resolves: the points' five, and one more for each
  * halving (by 2.03) of the wavelength while it stays above two pixel
- * footprints at the cloud's nearest part. */
-static int view_octaves(const cls_points *pts, const render_plan *p)
+ * footprints at the cloud's nearest part, the last weighted by how far it
+ * is (*last_weight, in (0, 1]): the count varies continuously with the
+ * camera's distance. */
+static int view_octaves(const cls_points *pts, const render_plan *p, float *last_weight)
 {
+    *last_weight = 1.0f;
     if (!pts->sdf || !(pts->field.noise > 0))
         return CLS_FIELD_OCTAVES;
     double lo[3], hi[3], r = 0, d = 0;
@@ -100,9 +103,12 @@ static int view_octaves(const cls_points *pts, const render_plan *p)
     double near = fmax(sqrt(d) - sqrt(r), pts->spacing);
     double foot = 2.0 * tan(0.5 * p->su.cam.yfov_deg * M_PI / 180.0) / p->su.height * near;
     double finest = pts->field.nscale / pow(2.03, CLS_FIELD_OCTAVES - 1);
-    int extra = 0;
-    while (extra < CLS_FIELD_EXTRA_OCTAVES && finest / pow(2.03, extra + 1) >= 2.0 * foot)
-        extra++;
+    /* octaves past the points' that stay above two footprints, continuously */
+    double e = fmin(log(finest / (2.0 * foot)) / log(2.03), CLS_FIELD_EXTRA_OCTAVES);
+    if (!(e > 0))
+        return CLS_FIELD_OCTAVES;
+    int extra = (int)ceil(e);
+    *last_weight = (float)(e - (extra - 1));
     return CLS_FIELD_OCTAVES + extra;
 }
 
@@ -429,8 +435,10 @@ static cls_status build_grid(cls_context *ctx, const cls_points *pts, const rend
         coarse.sdf = NULL;
         fpts = &coarse;
     }
+    float last_weight = 1.0f;
+    int octaves = view_octaves(pts, p, &last_weight);
     if (s == CLS_OK)
-        s = cls__field_build(ctx, fpts, p->mp.sigma_e, p->su.sun_dir, view_octaves(pts, p),
+        s = cls__field_build(ctx, fpts, p->mp.sigma_e, p->su.sun_dir, octaves, last_weight,
                              march, &b->vol);
     rs->seconds_field = cls__now() - t0;
     rs->field = b->vol.fp.on;
