@@ -143,6 +143,10 @@ typedef struct cls_direct_params {
  * samples it: D = dens x [(1 - noise) + noise fbm(p / nscale)] x edge(sdf),
  * sdf the signed distance to the surface interpolated from the render
  * grid's channel A.w, edge a smoothstep over `edge` (a step when hard). */
+/* The fBm octaves of the points' density (host/stages/points.c) and of the
+ * field before a view adds finer ones. */
+#define CLS_FIELD_BASE_OCTAVES 5
+
 typedef struct cls_field_params {
     cls_float dens;           /* base density                                       */
     cls_float noise;          /* fBm amplitude in [0, 1]                             */

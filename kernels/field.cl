@@ -49,7 +49,6 @@ static float field_value_noise(float3 p, uint seed)
  * add keeps the density the points were solved with in the mean, the last
  * of them weighted by last_weight (so that detail fades in continuously as a
  * camera nears, without popping between frames); clamped to [0, 1]. */
-#define CLS_FIELD_BASE_OCTAVES 5
 static float field_fbm01(float3 p, uint seed, int octaves, float last_weight)
 {
     float sum = 0.0f, amp = 0.5f, norm = 0.0f;

@@ -214,17 +214,7 @@ static void test_no_lattice_pattern(void **state)
 static void test_field_survives_ply(void **state)
 {
     (void)state;
-    cls_scene *sc;
-    tu_assert_ok(cls_scene_create(&sc));
-    tu_assert_ok(cls_scene_add_default_cloud(sc));
-    cls_points_options po = {0};
-    po.spacing_rel = 1.0 / 16;
-    po.noise = CLS_TOOL_NOISE;
-    po.edge_rel = CLS_TOOL_EDGE_REL;
-    po.seed = CLS_TOOL_SEED;
-    cls_points *pts, *back;
-    tu_assert_ok(cls_points_create(sc, &po, &pts));
-    cls_scene_destroy(sc);
+    cls_points *pts = tu_tool_cloud(1.0 / 16), *back;
     cls_solve_options so = {0};
     so.passes = 2;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));

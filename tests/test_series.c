@@ -18,18 +18,7 @@
  * coarse enough for a test: about 1,700 points. */
 static cls_points *cloud(void)
 {
-    cls_scene *sc;
-    tu_assert_ok(cls_scene_create(&sc));
-    tu_assert_ok(cls_scene_add_default_cloud(sc));
-    cls_points_options po = {0};
-    po.spacing_rel = 1.0 / 20.0;
-    po.noise = CLS_TOOL_NOISE;
-    po.edge_rel = CLS_TOOL_EDGE_REL;
-    po.seed = CLS_TOOL_SEED;
-    cls_points *pts;
-    tu_assert_ok(cls_points_create(sc, &po, &pts));
-    cls_scene_destroy(sc);
-    return pts;
+    return tu_tool_cloud(1.0 / 20.0);
 }
 
 static cls_phase phase_of(int kind)

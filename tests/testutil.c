@@ -161,3 +161,19 @@ size_t tu_uv_sphere(double radius, int stacks, int slices, const double (*holes)
     *nidx = n;
     return nv;
 }
+
+cls_points *tu_tool_cloud(double spacing_rel)
+{
+    cls_scene *sc;
+    tu_assert_ok(cls_scene_create(&sc));
+    tu_assert_ok(cls_scene_add_default_cloud(sc));
+    cls_points_options po = {0};
+    po.spacing_rel = spacing_rel;
+    po.noise = CLS_TOOL_NOISE;
+    po.edge_rel = CLS_TOOL_EDGE_REL;
+    po.seed = CLS_TOOL_SEED;
+    cls_points *pts;
+    tu_assert_ok(cls_points_create(sc, &po, &pts));
+    cls_scene_destroy(sc);
+    return pts;
+}

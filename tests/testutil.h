@@ -59,6 +59,10 @@ char *tu_slurp(const char *path, size_t *len);
 size_t tu_uv_sphere(double radius, int stacks, int slices, const double (*holes)[3], int nholes,
                     double hole_r, float **out_xyz, uint32_t **out_idx, size_t *nidx);
 
+/* The built-in cloud as the clscatter tool fills it (its fBm noise, soft
+ * edge and seed) at spacing_rel of its extent. */
+cls_points *tu_tool_cloud(double spacing_rel);
+
 /* Writes a file; returns 0 on success. */
 int tu_write_file(const char *path, const void *data, size_t len);
 /* Runs a shell command, returns its exit status (or -1). Output goes to `log` if non-NULL. */

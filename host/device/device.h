@@ -100,8 +100,8 @@ void cls__volume_release(cls_context *ctx, cls__volume *v);
 /* The density field of the points (cls_points.sdf; kernels/field.cl) on the
  * resampled grid: the distances into A.w, vol->fp, and with_tau, every stored
  * node's optical depth towards the sun (travel direction sun_dir) in
- * vol->tau (the march's). No field (pts->sdf NULL) or no with_tau: fp.on = 0
- * or a placeholder tau. */
+ * vol->tau (the march's). No field (pts or pts->sdf NULL) or no with_tau:
+ * fp.on = 0 or a placeholder tau. */
 cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma_e,
                             const double sun_dir[3], int octaves, float last_weight,
                             int with_tau, cls__volume *vol);

@@ -262,7 +262,7 @@ cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma
 {
     memset(&vol->fp, 0, sizeof vol->fp);
     const cls_grid *g = &vol->nodes;
-    if (!pts->sdf) /* no field: a placeholder the kernels never read */
+    if (!pts || !pts->sdf) /* no field: a placeholder the kernels never read */
         return cls__buf_create(ctx, &vol->tau, 4, NULL, "density field: optical depths");
     const cls__field_spec *f = &pts->field;
     cls_field_params *fp = &vol->fp;

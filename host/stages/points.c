@@ -276,11 +276,12 @@ static double value_noise(double x, double y, double z, uint32_t seed)
     return acc;
 }
 
-/* Five octaves, gain 1/2: result in [0, 1]. */
+/* CLS_FIELD_BASE_OCTAVES (five) octaves, gain 1/2: result in [0, 1]. The
+ * render's field evaluates the same in float (kernels/field.cl). */
 static double fbm01(double x, double y, double z, uint32_t seed)
 {
     double sum = 0, amp = 0.5, norm = 0;
-    for (int o = 0; o < 5; ++o) {
+    for (int o = 0; o < CLS_FIELD_BASE_OCTAVES; ++o) {
         sum += amp * value_noise(x, y, z, seed + (uint32_t)o * 101u);
         norm += amp;
         x *= 2.03; y *= 2.03; z *= 2.03;

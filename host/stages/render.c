@@ -78,9 +78,8 @@ typedef struct render_plan {
  * forward peak of the phase function turns into a pattern
  * (tests/test_field.c); the scattered light keeps the tents of one. */
 #define CLS_FIELD_REACH 2
-/* The points' fBm octaves (stages/points.c, fbm01), and at most this many
- * finer ones that a view's pixels resolve (kernels/field.cl). */
-#define CLS_FIELD_OCTAVES 5
+/* At most this many fBm octaves finer than the points' CLS_FIELD_BASE_OCTAVES
+ * that a view's pixels resolve (kernels/field.cl). */
 #define CLS_FIELD_EXTRA_OCTAVES 4
 
 /* The fBm octaves a view resolves: the points' five, and one more for each
@@ -92,7 +91,7 @@ static int view_octaves(const cls_points *pts, const render_plan *p, float *last
 {
     *last_weight = 1.0f;
     if (!pts->sdf || !(pts->field.noise > 0))
-        return CLS_FIELD_OCTAVES;
+        return CLS_FIELD_BASE_OCTAVES;
     double lo[3], hi[3], r = 0, d = 0;
     cls__points_bounds(pts, lo, hi);
     for (int c = 0; c < 3; ++c) {
@@ -102,14 +101,14 @@ static int view_octaves(const cls_points *pts, const render_plan *p, float *last
     }
     double near = fmax(sqrt(d) - sqrt(r), pts->spacing);
     double foot = 2.0 * tan(0.5 * p->su.cam.yfov_deg * M_PI / 180.0) / p->su.height * near;
-    double finest = pts->field.nscale / pow(2.03, CLS_FIELD_OCTAVES - 1);
+    double finest = pts->field.nscale / pow(2.03, CLS_FIELD_BASE_OCTAVES - 1);
     /* octaves past the points' that stay above two footprints, continuously */
     double e = fmin(log(finest / (2.0 * foot)) / log(2.03), CLS_FIELD_EXTRA_OCTAVES);
     if (!(e > 0))
-        return CLS_FIELD_OCTAVES;
+        return CLS_FIELD_BASE_OCTAVES;
     int extra = (int)ceil(e);
     *last_weight = (float)(e - (extra - 1));
-    return CLS_FIELD_OCTAVES + extra;
+    return CLS_FIELD_BASE_OCTAVES + extra;
 }
 
 /* The device side of a render: inputs, the grid, and the march's outputs. */
@@ -421,25 +420,19 @@ static cls_status build_grid(cls_context *ctx, const cls_points *pts, const rend
     free(tmp);
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &b->tab, CLS__PHASE_BUF_BYTES(p->table), p->table, "phase table");
+    const int field = pts->sdf && !p->coarse;
     if (s == CLS_OK)
         s = cls__resample(ctx, &b->pos, &b->ci, &b->cd, &b->lr, n, pts->spacing, lo, hi,
-                          march && pts->sdf && !p->coarse ? CLS_FIELD_REACH : 1, &b->vol);
+                          march && field ? CLS_FIELD_REACH : 1, &b->vol);
     rs->seconds_resample = cls__now() - t0;
     /* The cloud's own density field on the grid, with the sun's optical
      * depths through it (kernels/field.cl). */
     t0 = cls__now();
-    cls_points coarse;
-    const cls_points *fpts = pts;
-    if (p->coarse) {
-        coarse = *pts;
-        coarse.sdf = NULL;
-        fpts = &coarse;
-    }
     float last_weight = 1.0f;
     int octaves = view_octaves(pts, p, &last_weight);
     if (s == CLS_OK)
-        s = cls__field_build(ctx, fpts, p->mp.sigma_e, p->su.sun_dir, octaves, last_weight,
-                             march, &b->vol);
+        s = cls__field_build(ctx, field ? pts : NULL, p->mp.sigma_e, p->su.sun_dir, octaves,
+                             last_weight, march, &b->vol);
     rs->seconds_field = cls__now() - t0;
     rs->field = b->vol.fp.on;
     rs->field_octaves = b->vol.fp.on ? b->vol.fp.octaves : 0;

@@ -167,7 +167,8 @@ static cls_status direct_light(solve_run *r)
     /* through the cloud's own density field where the points carry one (the
      * density the render draws), with the points' own octaves */
     if (s == CLS_OK)
-        s = cls__field_build(ctx, r->pts, r->pp.sigma_e, r->sun, 5, 1.0f, 0, &b->vol);
+        s = cls__field_build(ctx, r->pts, r->pp.sigma_e, r->sun, CLS_FIELD_BASE_OCTAVES,
+                             1.0f, 0, &b->vol);
     cls_direct_params dp = {(float)r->sun[0], (float)r->sun[1], (float)r->sun[2], r->pp.sigma_e,
                             (float)(0.5 * h), r->n};
     if (s == CLS_OK)
