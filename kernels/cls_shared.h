@@ -34,8 +34,33 @@ typedef float cls_float;
  * (0.53 degrees across) and is used for the sun and the camera. */
 #define CLS_PHASE_LEVELS 8
 #define CLS_PHASE_CONE0 0.004651f
+
+/* The light a point scatters in `orders` is not a beam: its directions
+ * spread about L with mean resultant length R (the mean cosine of the
+ * arriving light about L). The table models that light as light scattered n
+ * times from a beam by the phase function itself: Legendre moments
+ * (chi_l / chi_0)^n, chi_l the phase function's, with n = ln R / ln(chi_1 /
+ * chi_0) so that the first moment is R. The light it scatters has the moments
+ * chi_l (chi_l / chi_0)^n: for R = 1 the phase itself (a beam), for R = 0
+ * isotropic, for HG(g) the family HG(g R) exactly (the analytic path,
+ * phase_closure_hg), and for Mie it keeps a share of the forward peak that a
+ * Henyey-Greenstein lobe of mean cosine R would smear (the built-in cloud's Mie
+ * multiple scattering at 160x120 came out 1.32 of the path tracer's with
+ * HG(R) light and 1.18 with this family, both on 9 blocks; 1.13 on 17). Either keeps the first moment g R, which
+ * the closure R x phase + (1 - R) x isotropic of the thesis does not (0.81
+ * of the path tracer's for HG 0.85). The table holds CLS_PHASE_RLEVELS such
+ * families of the CLS_PHASE_LEVELS cone levels: block r (rows r LEVELS to
+ * r LEVELS + LEVELS - 1) for 1 - R = eps_r, with eps_0 = 0 (the cone
+ * averages alone), eps_r = CLS_PHASE_EPS1 CLS_PHASE_EPSX^(r - 1) for
+ * r = 1 .. RLEVELS - 2 (0.005 to 0.567) and eps = 1 for the last (R = 0,
+ * isotropic). Kernels interpolate between blocks linearly in the level
+ * coordinate phase_rlevel (phase.cl); with 9 blocks instead of 17 the
+ * built-in cloud's HG read through the table came out 2 % brighter. */
+#define CLS_PHASE_RLEVELS 17
+#define CLS_PHASE_EPS1 0.005f
+#define CLS_PHASE_EPSX 1.40204f
 #ifndef __OPENCL_C_VERSION__
-#define CLS_PHASE_TABLE_BYTES ((size_t)CLS_PHASE_LEVELS * CLS_PHASE_N * 16)
+#define CLS_PHASE_TABLE_BYTES ((size_t)CLS_PHASE_RLEVELS * CLS_PHASE_LEVELS * CLS_PHASE_N * 16)
 #endif
 
 /* How the kernels evaluate the phase function: from the table above, or, for
@@ -96,6 +121,37 @@ typedef struct cls_grid {
 #define CLS_KEY_REACH_BIT 0x80000000u
 
 enum { CLS_MODE_THESIS = 0, CLS_MODE_ORDERS = 1 };
+
+/* The transfer of `orders` (scatter.cl) as a quadrature over the lattice's
+ * cells: a point stands for the cube of side h around it, and the light a
+ * destination receives from a source is the transfer kernel
+ * f(r) = exp(-sigma r) / r^2 averaged over the source's cube, not its value
+ * at the centre. For a cube of side h, <f> = f + (h^2 / 24) Laplacian f + ...,
+ * and for this f the Laplacian is f (sigma^2 + 2 sigma / r + 2 / r^2), so
+ *     <f> / f = 1 + (h^2 / 12) (1 / r^2 + sigma / r + sigma^2 / 2),
+ * CLS_CELL_K(h^2 / 12, 1 / r, sigma) with sigma = sigma_e (D_src + D_dst) / 2.
+ * Both f and its cell average are convex, so the centre value alone, the
+ * midpoint rule, loses light: in an infinite uniform medium at h = 0.3 mean
+ * free paths, one order keeps 0.974 of the light scattered where it must keep
+ * all of it, and with this factor 1.003 (0.953 and 1.005 at 0.6).
+ * The factor is geometry, derived, not fitted. */
+#define CLS_CELL_K(k12, inv_r, sig) \
+    (1.0f + (k12) * ((inv_r) * (inv_r) + (sig) * (inv_r) + 0.5f * (sig) * (sig)))
+
+/* The self-cell term of `orders`: the light scattered in a point's own cube
+ * that scatters again there, seen from its centre, 1 - <exp(-sigma R(w))>
+ * over directions w, R(w) the distance from the centre to the cube's face
+ * along w. The average is a 2-point Gauss rule for the distribution of
+ * R / h over the sphere (nodes and weights from its moments; relative error
+ * below 3e-5 at every sigma h, checked in tests/test_k_scatter.c). */
+#define CLS_SELF_X1 0.55213831f
+#define CLS_SELF_X2 0.71080649f
+#define CLS_SELF_W1 0.63099909f
+#define CLS_SELF_W2 0.36900091f
+/* (host/physics/medium.c, cls__self_fraction, also cuts the cell at the
+ * cloud's surface; the kernels read its value per point.) */
+#define CLS_SELF_TERM(sigma_h) \
+    (1.0f - (CLS_SELF_W1 * exp(-(sigma_h) * CLS_SELF_X1) + CLS_SELF_W2 * exp(-(sigma_h) * CLS_SELF_X2)))
 enum { CLS_LSUMF_ARRIVING = 0, CLS_LSUMF_PRINTED = 1 };
 
 typedef struct cls_pass_params {
@@ -106,6 +162,9 @@ typedef struct cls_pass_params {
     cls_float a2;             /* radius^2 of the sphere of volume h^3: the closest
                                  distance the 1/d^2 fall-off is allowed to use       */
     cls_float a;              /* that radius                                         */
+    cls_float cell_k;         /* h^2 / 12: the cell average of the transfer (CLS_CELL_K) */
+    cls_float h;              /* the lattice spacing                                 */
+    cls_float g1_r, g1_g, g1_b; /* the phase function's first moment chi_1 (mean cosine) */
     cls_int mode;             /* CLS_MODE_*                                          */
     cls_int lsum_form;        /* CLS_LSUMF_*                                         */
     cls_int reach;            /* neighbour cells visited in each direction           */
@@ -196,6 +255,11 @@ typedef struct cls_pt_params {
     X(cls_pass_params, volume) \
     X(cls_pass_params, a2) \
     X(cls_pass_params, a) \
+    X(cls_pass_params, cell_k) \
+    X(cls_pass_params, h) \
+    X(cls_pass_params, g1_r) \
+    X(cls_pass_params, g1_g) \
+    X(cls_pass_params, g1_b) \
     X(cls_pass_params, mode) \
     X(cls_pass_params, lsum_form) \
     X(cls_pass_params, reach) \
@@ -262,7 +326,7 @@ typedef struct cls_pt_params {
 #ifndef __OPENCL_C_VERSION__
 _Static_assert(sizeof(cls_pt_params) == 40, "cls_pt_params layout");
 _Static_assert(sizeof(cls_grid) == 40, "cls_grid layout");
-_Static_assert(sizeof(cls_pass_params) == 48, "cls_pass_params layout");
+_Static_assert(sizeof(cls_pass_params) == 68, "cls_pass_params layout");
 _Static_assert(sizeof(cls_march_params) == 124, "cls_march_params layout");
 _Static_assert(sizeof(cls_direct_params) == 24, "cls_direct_params layout");
 _Static_assert(sizeof(cls_field_params) == 36, "cls_field_params layout");

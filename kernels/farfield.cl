@@ -28,9 +28,11 @@
  * destination: it subtends at most an edge over distance 1 / R = theta.
  *
  * A group sends (Eq 3 at its centroid)
- *     E exp(-sigma_e d (D_g + D_dst) / 2) / d^2 x (Am(Lg . w, cone) R_g + 1 - R_g)
+ *     E exp(-sigma_e d (D_g + D_dst) / 2) / d^2 x K x T(Lg . w, cone, R_g)
  * with D_g its light-weighted density, R_g its mean resultant length, Lg its
- * mean direction, and cone = max(a / d, sqrt(2) s_g / d, acos R_g): the
+ * mean direction, K the cell average of the transfer (CLS_CELL_K), T the
+ * light's closure (cls_shared.h, phase.cl: the phase convolved with the light
+ * of mean resultant R_g) and cone = max(a / d, sqrt(2) s_g / d): the
  * phase lobe widened as in scatter.cl, and by the group's own angular spread
  * (s_g the RMS radius of its light about the centroid; a uniform disc of
  * angular radius c has RMS radius c / sqrt 2), which the sum over its sources
@@ -44,7 +46,7 @@
  * evaluated at that part's mean distance d - s_g (1 - fraction).
  *
  * What does not depend on the destination (the centroid, sigma_e D_g / 2,
- * acos R_g, the spread's cone, 1 / (2 s_g)) is prepared once a pass per cell
+ * the table block of R_g, the spread's cone, 1 / (2 s_g)) is prepared once a pass per cell
  * with its sums (far_prep). Each work-group of far_gather is a destination
  * cell (as in scatter.cl); the candidate cells of a level, only those within
  * r_c + s of the cell's box along each axis, are looked up a tile at a time
@@ -77,7 +79,7 @@ static float3 far_centre(const cls_grid g, int3 c, float s)
  * sums every pass: what far_gather needs that does not depend on the
  * destination.
  *     p0 = (centroid, sigma_e D_g / 2)
- *     p1 = (E (rgb), acos R_g)
+ *     p1 = (E (rgb), the table block coordinate of R_g, or R_g for HG)
  *     p2 = (mean direction Lg, R_g)
  *     p3 = (s_g, max(a, sqrt 2 s_g), 1 / (2 s_g), r_c + 2 s_g or -1 when dark) */
 static void far_prep(const cls_grid g, const cls_pass_params pp, int3 c, float s, float4 a0,
@@ -91,7 +93,7 @@ static void far_prep(const cls_grid g, const cls_pass_params pp, int3 c, float s
     const float3 m = a2.xyz * iw;
     const float lm = length(m), rg = fmin(lm, 1.0f);
     out[0] = (float4)(cen, 0.5f * pp.sigma_e * a0.w * iw);
-    out[1] = (float4)(a0.xyz, acos(rg));
+    out[1] = (float4)(a0.xyz, pp.phase_eval == CLS_PHASE_EVAL_HG ? rg : phase_rlevel(rg));
     out[2] = (float4)(lm > 0.0f ? m / lm : (float3)(0.0f, 0.0f, 1.0f), rg);
     out[3] = (float4)(sg, fmax(pp.a, fault == FAR_FAULT_NO_SPREAD ? 0.0f : 1.41421356f * sg),
                       1.0f / fmax(2.0f * sg, 1e-30f),
@@ -214,32 +216,40 @@ static float far_sum8(float8 v)
     return b.x + b.y;
 }
 
-/* One lane's two table rows (levels l and l + 1 at row i), blended. */
+/* One lane's four table rows (levels l and l + 1 of blocks b and b + 1 at
+ * row i), blended. */
+#define FAR_BLOCK (CLS_PHASE_LEVELS * CLS_PHASE_N)
 #define FAR_ROWS(S)                                                                            \
     {                                                                                          \
-        __global const float4 *r = table + ix.S;                                               \
+        __global const float4 *r = table + ix.S, *q = r + FAR_BLOCK;                           \
         const float4 v = mix(mix(r[0], r[1], tu.S), mix(r[CLS_PHASE_N], r[CLS_PHASE_N + 1], tu.S), \
                              tl.S);                                                            \
-        ar.S = v.x;                                                                            \
-        ag.S = v.y;                                                                            \
-        ab.S = v.z;                                                                            \
+        const float4 w = mix(mix(q[0], q[1], tu.S), mix(q[CLS_PHASE_N], q[CLS_PHASE_N + 1], tu.S), \
+                             tl.S);                                                            \
+        const float4 x = mix(v, w, tb.S);                                                      \
+        ar.S = x.x;                                                                            \
+        ag.S = x.y;                                                                            \
+        ab.S = x.z;                                                                            \
     }
 
-/* phase_cone (phase.cl) in 8 lanes: the table at cos c, cone `cone`. */
-static void far_phase_table(__global const float4 *table, float8 c, float8 cone, float8 *pr,
-                            float8 *pg, float8 *pb)
+/* phase_closure (phase.cl) in 8 lanes: the table at cos c, cone `cone`, block
+ * coordinate rl (phase_rlevel). */
+static void far_phase_table(__global const float4 *table, float8 c, float8 cone, float8 rl,
+                            float8 *pr, float8 *pg, float8 *pb)
 {
     const int H = CLS_PHASE_N / 2;
     const float8 lf = clamp(far_log2(cone * (1.0f / CLS_PHASE_CONE0)), 0.0f,
                             (float)(CLS_PHASE_LEVELS - 1) - 1e-4f);
     const int8 l = convert_int8(lf);
     const float8 tl = lf - convert_float8(l);
+    const int8 b = convert_int8(rl);
+    const float8 tb = rl - convert_float8(b);
     c = clamp(c, -1.0f, 1.0f);
     const int8 back = c < 0.0f; /* -1 where true */
     const float8 u = sqrt(select(1.0f - c, 1.0f + c, back)) * (float)(H - 1);
     const int8 i = min(convert_int8(u), H - 2);
     const float8 tu = u - convert_float8(i);
-    const int8 ix = l * CLS_PHASE_N + (back & H) + i;
+    const int8 ix = b * FAR_BLOCK + l * CLS_PHASE_N + (back & H) + i;
     float8 ar, ag, ab;
     FAR_ROWS(s0) FAR_ROWS(s1) FAR_ROWS(s2) FAR_ROWS(s3)
     FAR_ROWS(s4) FAR_ROWS(s5) FAR_ROWS(s6) FAR_ROWS(s7)
@@ -268,7 +278,7 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                 __global float4 *lsum_out, __global uint *count)
 {
     /* the stage, a lane per group: centroid, half the extinction of D_g, E,
-     * acos R_g, Lg, R_g, s_g, the spread cone's radius, 1 / (2 s_g) */
+     * R_g's block, Lg, R_g, s_g, the spread cone's radius, 1 / (2 s_g) */
     __local float sx[FAR_CAP], sy[FAR_CAP], sz[FAR_CAP], sk[FAR_CAP];
     __local float ser[FAR_CAP], seg[FAR_CAP], seb[FAR_CAP], sac[FAR_CAP];
     __local float slx[FAR_CAP], sly[FAR_CAP], slz[FAR_CAP], srg[FAR_CAP];
@@ -410,28 +420,32 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                     const float8 inside = clamp(0.5f + (rp - d) * vload8(0, sis + j), 0.0f, 1.0f);
                     /* and that part's mean distance, nearer than the centroid */
                     const float8 de = fmax(d - sg * (1.0f - inside), pp.a);
-                    const float8 ad = inside * far_exp(-kx * de) / (de * de);
+                    /* the transfer averaged over a source's cell, at the
+                     * group's distance (cls_shared.h) */
+                    const float8 kc = CLS_CELL_K(pp.cell_k, 1.0f / de, 2.0f * kx);
+                    const float8 ad = inside * kc * far_exp(-kx * de) / (de * de);
                     wx *= id;
                     wy *= id;
                     wz *= id;
                     const float8 gx = vload8(0, slx + j), gy = vload8(0, sly + j),
                                  gz = vload8(0, slz + j), rg = vload8(0, srg + j);
-                    const float8 cone = fmax(vload8(0, scs + j) * id, vload8(0, sac + j));
+                    const float8 cone = vload8(0, scs + j) * id;
                     const float8 ct = gx * wx + gy * wy + gz * wz;
                     float8 ar, ag, ab;
                     if (pp.phase_eval == CLS_PHASE_EVAL_HG) {
                         /* phase_cone_hg (phase.cl) */
+                        /* phase_closure_hg (phase.cl) */
                         const float8 cn = clamp(cone, CLS_PHASE_CONE0,
                                                 CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1)));
-                        const float8 gg = pp.hg_g * 0.5f * (1.0f + cos(cn));
+                        const float8 gg = pp.hg_g * 0.5f * (1.0f + cos(cn)) * rg;
                         const float8 dd = fmax(1.0f + gg * gg - 2.0f * gg * clamp(ct, -1.0f, 1.0f), 1e-12f);
                         ar = ag = ab = (1.0f - gg * gg) / (dd * sqrt(dd));
                     } else {
-                        far_phase_table(table, ct, cone, &ar, &ag, &ab);
+                        far_phase_table(table, ct, cone, vload8(0, sac + j), &ar, &ag, &ab);
                     }
-                    const float8 ar1 = ad * vload8(0, ser + j) * mad(ar, rg, 1.0f - rg);
-                    const float8 ag1 = ad * vload8(0, seg + j) * mad(ag, rg, 1.0f - rg);
-                    const float8 ab1 = ad * vload8(0, seb + j) * mad(ab, rg, 1.0f - rg);
+                    const float8 ar1 = ad * vload8(0, ser + j) * ar;
+                    const float8 ag1 = ad * vload8(0, seg + j) * ag;
+                    const float8 ab1 = ad * vload8(0, seb + j) * ab;
                     cr += ar1;
                     cg += ag1;
                     cb += ab1;

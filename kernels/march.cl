@@ -72,16 +72,29 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
     float r = rden > 0.0f ? clamp(a.z / rden, 0.0f, 1.0f) : 0.0f;
     if (!(ll > 0.0f))
         r = 0.0f; /* no direction resampled: treat the scattered light as isotropic */
-    /* The gathered light arrives from neighbours spread over a cone, so its
-     * Mie lobe is the phase function averaged over that cone. */
-    float cone = mp.resultant_cone ? fmax(mp.scatter_cone, acos(r)) : mp.scatter_cone;
-    float3 am = ll > 0.0f ? phase_eval_cone(table, mp.phase_eval, mp.hg_g, dot(c.xyz / ll, to_eye), cone)
-                          : (float3)(1.0f);
     float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
     /* D Cd: equal channels */
     s.direct = k * mp.mie_scale * am_sun * (fp.on ? dens * cd : a.y) * sun;
-    s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
-    s.iso = k * mp.iso_scale * (1.0f - r) * co_scale * b.xyz * sun;
+    if (mp.resultant_cone) {
+        /* `orders`: the scattered light an HG lobe of mean cosine R about L
+         * (cls_shared.h), seen from a point (the sun's level); the layers
+         * part it by R, the share that arrived coherent (mie) and the rest
+         * (iso) */
+        float3 am = ll > 0.0f ? phase_eval_closure(table, mp.phase_eval, mp.hg_g, dot(c.xyz / ll, to_eye),
+                                                   CLS_PHASE_CONE0, r)
+                              : (float3)(1.0f);
+        s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
+        s.iso = k * mp.iso_scale * am * (1.0f - r) * co_scale * b.xyz * sun;
+    } else {
+        /* `thesis` (Eq 8): the gathered light arrives from neighbours spread
+         * over a cone, so its Mie lobe is the phase function averaged over
+         * that cone */
+        float3 am = ll > 0.0f ? phase_eval_cone(table, mp.phase_eval, mp.hg_g, dot(c.xyz / ll, to_eye),
+                                                mp.scatter_cone)
+                              : (float3)(1.0f);
+        s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
+        s.iso = k * mp.iso_scale * (1.0f - r) * co_scale * b.xyz * sun;
+    }
     return s;
 }
 

@@ -1,5 +1,6 @@
 /* Phase functions in the kernels: the cone-averaged table lookup, the analytic
- * Henyey-Greenstein path, and luminance. Values are relative to isotropic. */
+ * Henyey-Greenstein path, the light's closure of `orders` (cls_shared.h) and
+ * luminance. Values are relative to isotropic. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
 #endif
@@ -60,6 +61,50 @@ static float3 phase_eval_cone(__global const float4 *table, int eval, float g, f
                               float cone)
 {
     return eval == CLS_PHASE_EVAL_HG ? phase_cone_hg(g, c, cone) : phase_cone(table, c, cone);
+}
+
+/* The level coordinate of the table's blocks (cls_shared.h) for light of
+ * mean resultant length R: block r at eps = 1 - R = eps_r, linear in eps up
+ * to eps_1, in log eps up to the last series block, then linear to eps = 1. */
+static float phase_rlevel(float r)
+{
+    const float e = 1.0f - clamp(r, 0.0f, 1.0f);
+    const float top = (float)(CLS_PHASE_RLEVELS - 2);
+    const float emax = CLS_PHASE_EPS1 * pown(CLS_PHASE_EPSX, CLS_PHASE_RLEVELS - 3);
+    float lv = e <= CLS_PHASE_EPS1 ? e * (1.0f / CLS_PHASE_EPS1)
+               : e <= emax        ? 1.0f + log(e * (1.0f / CLS_PHASE_EPS1)) / log(CLS_PHASE_EPSX)
+                                  : top + (e - emax) / (1.0f - emax);
+    return clamp(lv, 0.0f, (float)(CLS_PHASE_RLEVELS - 1) - 1e-4f);
+}
+
+/* The light scattered from light of mean resultant length R about L, at
+ * cos(theta) = c from L, for a source seen under `cone` (cls_shared.h): the
+ * two nearest cone levels of the two nearest blocks. */
+static float3 phase_closure(__global const float4 *table, float c, float cone, float r)
+{
+    const float rl = phase_rlevel(r);
+    const int b = (int)rl;
+    const float tb = rl - (float)b;
+    float3 lo = phase_cone(table + b * CLS_PHASE_LEVELS * CLS_PHASE_N, c, cone);
+    if (tb == 0.0f)
+        return lo;
+    return mix(lo, phase_cone(table + (b + 1) * CLS_PHASE_LEVELS * CLS_PHASE_N, c, cone), tb);
+}
+
+/* The same for Henyey-Greenstein: HG(g) convolved with HG(R) is HG(g R), and
+ * the cone's cap multiplies the first moment by (1 + cos cone) / 2
+ * (phase_cone_hg). */
+static float3 phase_closure_hg(float g, float c, float cone, float r)
+{
+    cone = clamp(cone, CLS_PHASE_CONE0, CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1)));
+    return (float3)(hg_rel(g * clamp(r, 0.0f, 1.0f) * 0.5f * (1.0f + cos(cone)), clamp(c, -1.0f, 1.0f)));
+}
+
+static float3 phase_eval_closure(__global const float4 *table, int eval, float g, float c,
+                                 float cone, float r)
+{
+    return eval == CLS_PHASE_EVAL_HG ? phase_closure_hg(g, c, cone, r)
+                                     : phase_closure(table, c, cone, r);
 }
 
 static float lum3(float3 v)

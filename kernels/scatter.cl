@@ -25,9 +25,19 @@
 #include "phase.cl"
 #endif
 
+/* The direction sum of the self-cell term: light scattered in the point's
+ * own cell from its light (mean resultant R along L) travels on with the
+ * mean cosine R chi_1, chi_1 the phase function's first moment per channel
+ * (the closure of cls_shared.h); counting it as isotropic would lower R. */
+static float3 self_direction(const cls_pass_params pp, float3 self, float4 lr)
+{
+    return (lum3(self * (float3)(pp.g1_r, pp.g1_g, pp.g1_b)) * lr.w) * lr.xyz;
+}
+
 __kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
 void scatter_pass(__global const float4 *pos, __global const float4 *lr,
-                  __global const float4 *csrc, __global const uint *cell_start,
+                  __global const float4 *csrc, __global const float4 *aux,
+                  __global const uint *cell_start,
                   __global const uint *cell_count, __global const int4 *cell_coord,
                   __global const uint4 *cell_hash, const cls_grid g,
                   const cls_pass_params pp, __global const float4 *table,
@@ -96,24 +106,28 @@ void scatter_pass(__global const float4 *pos, __global const float4 *lr,
                     if (d > 0.0f) {
                         w /= d;
                         /* The lobe is widened by the cone the volume element
-                         * subtends and, in `orders`, by the spread of the source's
-                         * own light: a mean resultant length R means directions
-                         * spread over about acos(R). */
+                         * subtends and, in `orders`, convolved with the
+                         * source's own light, of mean resultant length R
+                         * (the closure of cls_shared.h). */
                         float cone = pp.a / d; /* ~ the half-angle, a/d < 0.62 */
-                        if (pp.mode == CLS_MODE_ORDERS)
-                            cone = fmax(cone, acos(ls.w));
-                        am = phase_eval_cone(table, pp.phase_eval, pp.hg_g, dot(ls.xyz, w), cone);
+                        am = pp.mode == CLS_MODE_ORDERS
+                                 ? phase_eval_closure(table, pp.phase_eval, pp.hg_g, dot(ls.xyz, w), cone, ls.w)
+                                 : phase_eval_cone(table, pp.phase_eval, pp.hg_g, dot(ls.xyz, w), cone);
                     } else {
                         am = (float3)(1.0f); /* coincident: no direction, isotropic */
                     }
-                    float3 blend = am * ls.w + (1.0f - ls.w);
+                    /* `orders`: the source's light an HG lobe of mean cosine R
+                     * (cls_shared.h); `thesis`: R x Mie + (1 - R) x isotropic */
+                    float3 blend = pp.mode == CLS_MODE_ORDERS ? am : am * ls.w + (1.0f - ls.w);
                     float3 dir = pp.lsum_form == CLS_LSUMF_PRINTED ? ls.xyz : w;
                     if (pp.mode == CLS_MODE_ORDERS) {
                         /* Physical transfer: the source is a volume element h^3
                          * scattering sigma_e D of its light with phase Am / 4 pi,
                          * falling off as 1/d^2 and attenuated by Ad. The direction
                          * sum is weighted by the light that arrives. */
-                        float geom = pp.sigma_e * ps.w * pp.volume * CLS_INV_4PI / fmax(d2, pp.a2);
+                        float geom = pp.sigma_e * ps.w * pp.volume * CLS_INV_4PI / fmax(d2, pp.a2) *
+                                     CLS_CELL_K(pp.cell_k, fmin(1.0f / d, 1.0f / pp.a),
+                                                0.5f * (ps.w + pd.w) * pp.sigma_e);
                         float3 add = (ad * geom) * blend * tc[j].xyz;
                         co += add;
                         float wl = lum3(add);
@@ -129,12 +143,14 @@ void scatter_pass(__global const float4 *pos, __global const float4 *lr,
         }
         if (active) {
             if (pp.mode == CLS_MODE_ORDERS) {
-                /* Self-cell term: light scattered within the point's own volume
-                 * element (a sphere of radius a) that scatters again before it
-                 * leaves; it is the r < a part of the transfer integral. */
-                float3 self = (1.0f - exp(-pp.sigma_e * pd.w * pp.a)) * csrc[di].xyz;
+                /* Self-cell term: light scattered within the point's own cell
+                 * (a cube of side h, cut at the cloud's surface) that
+                 * scatters again there, seen from the point: the own cell's
+                 * part of the transfer integral (aux.x, cls__self_fraction). */
+                float3 self = aux[di].x * csrc[di].xyz;
                 co += self;
-                lw += lum3(self); /* no direction: it lowers the resultant */
+                lw += lum3(self);
+                lsum += self_direction(pp, self, lr[di]);
             }
             co_out[di] = (float4)(co, 0.0f);
             lsum_out[di] = (float4)(lsum, lw);
@@ -160,13 +176,15 @@ void scatter_pass(__global const float4 *pos, __global const float4 *lr,
  *
  * What depends on the source alone is computed once a tile at load, into
  * structure-of-arrays local memory: sigma_e D / 2 of Eq 3, the light
- * premultiplied by the transfer's sigma_e D h^3 / 4 pi, R and 1 - R, and the
- * cone level of acos(R) (log2 of it over CLS_PHASE_CONE0). A pair takes the
- * cone level as the larger of that and the level of a/d, which is
- * log2(a / CONE0) - log2(d^2) / 2: no acos, no division by d but one, and
- * exp2 and log2 as polynomials (a few ulps). The maths is scatter_pass's up
- * to float rounding. The HG formula's cone enters as cos(cone) = min(cos(a/d),
- * R) clamped to the level range, cos(a/d) by its Taylor series in (a/d)^2. */
+ * premultiplied by the transfer's sigma_e D h^3 / 4 pi, and the table block
+ * coordinate of R (phase_rlevel), the same for every lane of a source. A pair
+ * takes the cone level of a/d, which is log2(a / CONE0) - log2(d^2) / 2: no
+ * acos, no division by d but one, and exp2 and log2 as polynomials (a few
+ * ulps); it reads two cone levels of two blocks. The maths is scatter_pass's
+ * up to float rounding. The HG formula's cone enters as cos(a/d) clamped to
+ * the level range, by its Taylor series in (a/d)^2, and R as HG(g R). Each
+ * pair's kernel is its cell average (CLS_CELL_K), the self-cell term the
+ * host's per point (aux.x). */
 
 #ifndef SCATTER_LANES
 #if defined(__AVX__)
@@ -268,8 +286,7 @@ typedef struct scatter_tile {
     float x[CLS_WG_SCATTER], y[CLS_WG_SCATTER], z[CLS_WG_SCATTER];
     float k[CLS_WG_SCATTER];            /* sigma_e D / 2 (Eq 3)                   */
     float lx[CLS_WG_SCATTER], ly[CLS_WG_SCATTER], lz[CLS_WG_SCATTER];
-    float r[CLS_WG_SCATTER], q[CLS_WG_SCATTER]; /* R, 1 - R                       */
-    float b[CLS_WG_SCATTER];            /* cone level of acos R (table); R (HG)   */
+    float b[CLS_WG_SCATTER];            /* block coordinate of R (table); R (HG)  */
     float cr[CLS_WG_SCATTER], cg[CLS_WG_SCATTER], cb[CLS_WG_SCATTER];
 } scatter_tile;
 
@@ -301,7 +318,7 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
     sv c = clamp(lx * wx + ly * wy + lz * wz, -1.0f, 1.0f);
     sv ar, ag, ab;
     if (hg) {
-        /* cos of the cone clamp(max(a/d, acos R), CONE0, its widest level) */
+        /* cos of the cone clamp(a/d, CONE0, its widest level) */
         const float cmax = CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1));
         sv x2 = fmin(pp.a2 / d2, (sv)(cmax * cmax));
         sv cs = fma(x2, (sv)(-1.0f / 3628800.0f), (sv)(1.0f / 40320.0f));
@@ -309,14 +326,17 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
         cs = fma(cs, x2, (sv)(1.0f / 24.0f));
         cs = fma(cs, x2, (sv)(-0.5f));
         cs = fma(cs, x2, (sv)(1.0f));
-        cs = clamp(fmin(cs, (sv)(ts->b[j])), (sv)(cos(cmax)), (sv)(cos(CLS_PHASE_CONE0)));
-        sv gg = pp.hg_g * 0.5f * (1.0f + cs);
+        cs = clamp(cs, (sv)(cos(cmax)), (sv)(cos(CLS_PHASE_CONE0)));
+        sv gg = pp.hg_g * 0.5f * (1.0f + cs) * ts->b[j]; /* phase_closure_hg */
         sv dd = fmax(1.0f + gg * gg - 2.0f * gg * c, (sv)(1e-12f)); /* hg_rel */
         ar = ag = ab = (1.0f - gg * gg) / (dd * sqrt(dd));
     } else {
         /* phase_cone and phase_level (phase.cl): both cone levels at one angle */
-        sv lf = fmax(lvl_a - 0.5f * scatter_log2(d2), (sv)(ts->b[j]));
-        lf = clamp(lf, 0.0f, (float)(CLS_PHASE_LEVELS - 1) - 1e-4f);
+        sv lf = clamp(lvl_a - 0.5f * scatter_log2(d2), 0.0f, (float)(CLS_PHASE_LEVELS - 1) - 1e-4f);
+        /* the source's block (phase_closure), the same in every lane */
+        const float rl = ts->b[j];
+        const int blk = (int)rl;
+        const float tb = rl - (float)blk;
         const int H = CLS_PHASE_N / 2;
         si back = c < 0.0f;
         sv u = sqrt(select(1.0f - c, 1.0f + c, back)) * (float)(H - 1);
@@ -328,10 +348,13 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
          * floats (r, g, b, 0 twice), one load a level; blend the levels, then
          * the samples, and gather the lanes' rgb into vectors */
         si o = 4 * (l * CLS_PHASE_N + select((si)(0), (si)(H), back) + i);
+        __global const float *tb0 = tf + 4 * blk * CLS_PHASE_LEVELS * CLS_PHASE_N;
+        __global const float *tb1 = tb0 + 4 * CLS_PHASE_LEVELS * CLS_PHASE_N;
         float4 res[SCATTER_LANES];
         for (int k = 0; k < SCATTER_LANES; ++k) {
-            __global const float *e = tf + SV_LANE(o, k);
-            float8 m = mix(vload8(0, e), vload8(0, e + 4 * CLS_PHASE_N), SV_LANE(tl, k));
+            __global const float *e0 = tb0 + SV_LANE(o, k), *e1 = tb1 + SV_LANE(o, k);
+            float8 m = mix(mix(vload8(0, e0), vload8(0, e0 + 4 * CLS_PHASE_N), SV_LANE(tl, k)),
+                           mix(vload8(0, e1), vload8(0, e1 + 4 * CLS_PHASE_N), SV_LANE(tl, k)), tb);
             res[k] = mix(m.lo, m.hi, SV_LANE(t, k));
         }
         ar = SV_FROM_LANES(res, x);
@@ -342,11 +365,12 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
     ar = select((sv)(1.0f), ar, far);
     ag = select((sv)(1.0f), ag, far);
     ab = select((sv)(1.0f), ab, far);
-    const float r = ts->r[j], q = ts->q[j];
-    sv g = select((sv)(0.0f), ad / fmax(d2, (sv)(pp.a2)), use);
-    sv addr = g * (ar * r + q) * ts->cr[j];
-    sv addg = g * (ag * r + q) * ts->cg[j];
-    sv addb = g * (ab * r + q) * ts->cb[j];
+    /* the kernel averaged over the source's cell (cls_shared.h) */
+    const sv kc = CLS_CELL_K(pp.cell_k, fmin(inv, (sv)(1.0f / pp.a)), ts->k[j] + a->hd);
+    sv g = select((sv)(0.0f), ad * kc / fmax(d2, (sv)(pp.a2)), use);
+    sv addr = g * ar * ts->cr[j];
+    sv addg = g * ag * ts->cg[j];
+    sv addb = g * ab * ts->cb[j];
     a->cr += addr;
     a->cg += addg;
     a->cb += addb;
@@ -365,7 +389,8 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
 
 
 static void scatter_orders_body(__global const float4 *pos, __global const float4 *lr,
-                                __global const float4 *csrc, __global const uint *cell_start,
+                                __global const float4 *csrc, __global const float4 *aux,
+                                __global const uint *cell_start,
                                 __global const uint *cell_count,
                                 __global const int4 *cell_coord,
                                 __global const uint4 *cell_hash, const cls_grid g,
@@ -445,10 +470,7 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
                     ts->lx[lid] = ls.x;
                     ts->ly[lid] = ls.y;
                     ts->lz[lid] = ls.z;
-                    ts->r[lid] = ls.w;
-                    ts->q[lid] = 1.0f - ls.w;
-                    /* -inf for R = 1: the level of a/d decides */
-                    ts->b[lid] = hg ? ls.w : log2(acos(ls.w) * (1.0f / CLS_PHASE_CONE0));
+                    ts->b[lid] = hg ? clamp(ls.w, 0.0f, 1.0f) : phase_rlevel(ls.w);
                     const float gs = gsrc * ps.w;
                     ts->cr[lid] = gs * cs.x;
                     ts->cg[lid] = gs * cs.y;
@@ -477,12 +499,12 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
                 if (di < 0)
                     continue;
                 /* Self-cell term, as in scatter_pass. */
-                const float4 pd = pos[di];
-                float3 self = (1.0f - exp(-pp.sigma_e * pd.w * pp.a)) * csrc[di].xyz;
+                float3 self = aux[di].x * csrc[di].xyz;
                 float3 co = (float3)(SV_LANE(acc.cr, k), SV_LANE(acc.cg, k), SV_LANE(acc.cb, k));
                 co_out[di] = (float4)(co + self, 0.0f);
-                lsum_out[di] = (float4)(SV_LANE(acc.lx, k), SV_LANE(acc.ly, k), SV_LANE(acc.lz, k),
-                                        SV_LANE(acc.lw, k) + lum3(self));
+                const float3 sd = self_direction(pp, self, lr[di]);
+                lsum_out[di] = (float4)(SV_LANE(acc.lx, k) + sd.x, SV_LANE(acc.ly, k) + sd.y,
+                                        SV_LANE(acc.lz, k) + sd.z, SV_LANE(acc.lw, k) + lum3(self));
                 pairs_out[di] = (uint)SV_LANE(acc.pairs, k);
             }
         }
@@ -492,21 +514,21 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
 /* `orders` with the phase table (CLS_PHASE_EVAL_TABLE, _ISO). */
 __kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
 void scatter_orders(__global const float4 *pos, __global const float4 *lr,
-                    __global const float4 *csrc, __global const uint *cell_start,
+                    __global const float4 *csrc, __global const float4 *aux, __global const uint *cell_start,
                     __global const uint *cell_count, __global const int4 *cell_coord,
                     __global const uint4 *cell_hash, const cls_grid g, const cls_pass_params pp,
                     __global const float4 *table, __global float4 *co_out,
                     __global float4 *lsum_out, __global uint *pairs_out)
 {
     __local scatter_tile ts;
-    scatter_orders_body(pos, lr, csrc, cell_start, cell_count, cell_coord, cell_hash, g, pp,
+    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
                         table, co_out, lsum_out, pairs_out, &ts, 0);
 }
 
 /* `orders` with the HG formula (CLS_PHASE_EVAL_HG). */
 __kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
 void scatter_orders_hg(__global const float4 *pos, __global const float4 *lr,
-                       __global const float4 *csrc, __global const uint *cell_start,
+                       __global const float4 *csrc, __global const float4 *aux, __global const uint *cell_start,
                        __global const uint *cell_count, __global const int4 *cell_coord,
                        __global const uint4 *cell_hash, const cls_grid g,
                        const cls_pass_params pp, __global const float4 *table,
@@ -514,6 +536,6 @@ void scatter_orders_hg(__global const float4 *pos, __global const float4 *lr,
                        __global uint *pairs_out)
 {
     __local scatter_tile ts;
-    scatter_orders_body(pos, lr, csrc, cell_start, cell_count, cell_coord, cell_hash, g, pp,
+    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
                         table, co_out, lsum_out, pairs_out, &ts, 1);
 }

@@ -1,7 +1,7 @@
 /* Numerical stability at the extremes: every solved and rendered value stays
  * finite, non-negative and within physical bounds, and results change
  * smoothly near the edges. Each case names its tolerance and why. */
-#include "testutil.h"
+#include "testutil_kernels.h"
 #include "stages/stages.h"
 #include "physics/phase.h"
 
@@ -407,17 +407,8 @@ static void test_float_pass_on_1e5_points_matches_double(void **state)
     cls_phase iso = {CLS_PHASE_ISOTROPIC, 0, 0, NULL};
     tu_assert_ok(cls__phase_table(&iso, table));
     cls_pass_params pp;
-    memset(&pp, 0, sizeof pp);
-    pp.sigma_e = 10;
-    pp.eps = 0.05f;
     double rc = -log(0.05) / 10.0;
-    pp.cutoff2 = (float)(rc * rc);
-    pp.volume = (float)(h * h * h);
-    pp.a = (float)(cbrt(3.0 / (4.0 * M_PI)) * h);
-    pp.a2 = pp.a * pp.a;
-    pp.mode = CLS_MODE_ORDERS;
-    pp.reach = 1;
-    pp.n = n;
+    tu_orders_params(&pp, h, 10.0, 0.05, rc, n);
     float *co = malloc((size_t)n * 16), *ls = malloc((size_t)n * 16);
     tu_assert_ok(cls__scatter_pass_host(tu_context(), n, pos, lr, c4, &pp, rc, table, co, ls, NULL, NULL));
     for (int t = 0; t < 300; ++t) {
@@ -435,12 +426,14 @@ static void test_float_pass_on_1e5_points_matches_double(void **state)
             double d = sqrt(d2), ad = exp(-d * 0.5 * (ps[3] + pd[3]) * pp.sigma_e);
             if (ad < pp.eps)
                 continue;
-            double geom = pp.sigma_e * ps[3] * pp.volume / (4 * M_PI) / fmax(d2, pp.a2);
+            double geom = pp.sigma_e * ps[3] * pp.volume / (4 * M_PI) / fmax(d2, pp.a2) *
+                          CLS_CELL_K((double)pp.cell_k, fmin(1 / d, 1 / (double)pp.a),
+                                     0.5 * (ps[3] + pd[3]) * pp.sigma_e);
             for (int c = 0; c < 3; ++c)
                 acc[c] += ad * geom * c4[4 * j + c]; /* isotropic: blend = 1 */
         }
         for (int c = 0; c < 3; ++c)
-            acc[c] += (1 - exp(-pp.sigma_e * pd[3] * pp.a)) * c4[4 * di + c];
+            acc[c] += CLS_SELF_TERM((double)pp.sigma_e * pd[3] * pp.h) * c4[4 * di + c];
         for (int c = 0; c < 3; ++c)
             tu_assert_near(co[4 * di + c], acc[c], 1e-9, 1e-4, "Co against double", (size_t)di);
     }

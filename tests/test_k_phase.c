@@ -4,6 +4,7 @@
  * 0 the function itself, each level's forward value the exact cone average,
  * and the HG formula's cone average against the table's levels. */
 #include "testutil_kernels.h"
+#include "physics/phase.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -170,6 +171,75 @@ static void test_phase_table_isotropic_is_one(void **state)
                 fail_msg("isotropic table[%zu].%d: got %.9g, expected 1", k, ch, t[4 * k + ch]);
 }
 
+/* The blocks of the light's closure (cls_shared.h): every row of block r
+ * keeps the phase's normalisation, its first moment is the phase's times
+ * R_r = 1 - eps_r (times the cone level's cap factor (1 + cos alpha) / 2),
+ * and for HG the family is HG(g R) itself, which the analytic path
+ * (phase_closure_hg) evaluates: the Legendre series of the table agrees with
+ * the formula at the sun's level. A family with the isotropic share of the
+ * thesis, R x phase + (1 - R), keeps the normalisation but not HG(g R). */
+static void check_blocks(int which, double g_hg)
+{
+    const float *table = tu_phase_table(which);
+    tu_chk c;
+    tu_chk_init(&c, g_hg > 0 ? "closure blocks, HG 0.85" : "closure blocks, Mie");
+    double chi1[3];
+    for (int ch = 0; ch < 3; ++ch) {
+        const float *row0 = table; /* block 0, level 0: the phase (on the sun's disc) */
+        double m = 0;
+        const int H = CLS_PHASE_N / 2;
+        for (int half = 0; half < 2; ++half)
+            for (int i = 0; i + 1 < H; ++i) {
+                double c0 = cos(ref_table_theta(half * H + i)), c1 = cos(ref_table_theta(half * H + i + 1));
+                m += 0.25 * (c0 - c1) * (row0[4 * (half * H + i) + ch] * c0 + row0[4 * (half * H + i + 1) + ch] * c1) *
+                     (half ? -1.0 : 1.0);
+            }
+        chi1[ch] = m;
+    }
+    for (int b = 1; b < CLS_PHASE_RLEVELS; ++b) {
+        const double R = 1.0 - cls__phase_block_eps(b);
+        for (int l = 0; l < CLS_PHASE_LEVELS; l += 3) {
+            const float *row = table + (size_t)4 * CLS_PHASE_N * (b * CLS_PHASE_LEVELS + l);
+            const double alpha = (double)CLS_PHASE_CONE0 * ldexp(1.0, l);
+            for (int ch = 0; ch < 3; ++ch) {
+                char what[96];
+                snprintf(what, sizeof what, "block %d (R %.3f) level %d: normalisation", b, R, l);
+                tu_chk_near(&c, what, (size_t)ch, ref_table_integral(row, ch), 1.0, 0.0, 2e-3);
+                double m = 0;
+                const int H = CLS_PHASE_N / 2;
+                for (int half = 0; half < 2; ++half)
+                    for (int i = 0; i + 1 < H; ++i) {
+                        double c0 = cos(ref_table_theta(half * H + i)),
+                               c1 = cos(ref_table_theta(half * H + i + 1));
+                        m += 0.25 * (c0 - c1) *
+                             (row[4 * (half * H + i) + ch] * c0 + row[4 * (half * H + i + 1) + ch] * c1) *
+                             (half ? -1.0 : 1.0);
+                    }
+                snprintf(what, sizeof what, "block %d (R %.3f) level %d: first moment", b, R, l);
+                tu_chk_near(&c, what, (size_t)ch, m, chi1[ch] * R * 0.5 * (1.0 + cos(alpha)), 2e-3, 0.0);
+            }
+        }
+        if (g_hg > 0) /* HG(g) with light HG(R): HG(g R) */
+            for (int i = 0; i < CLS_PHASE_N; i += 61) {
+                const double ct = cos(ref_table_theta(i)), gr = g_hg * R;
+                const double d = 1.0 + gr * gr - 2.0 * gr * ct, want = (1.0 - gr * gr) / (d * sqrt(d));
+                char what[96];
+                snprintf(what, sizeof what, "block %d (R %.3f), sun's level: HG(g R)", b, R);
+                tu_chk_near(&c, what, (size_t)i,
+                            table[(size_t)4 * (CLS_PHASE_N * (size_t)(b * CLS_PHASE_LEVELS) + i)], want,
+                            1e-3, 0.01);
+            }
+    }
+    tu_chk_finish(&c);
+}
+
+static void test_phase_table_closure_blocks(void **state)
+{
+    (void)state;
+    check_blocks(TU_TAB_HG085, 0.85);
+    check_blocks(TU_TAB_MIE, 0.0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -178,6 +248,7 @@ int main(void)
         cmocka_unit_test(test_hg_formula_cone_average_vs_table),
         cmocka_unit_test(test_phase_table_builtin_mie_normalised_and_smoothed),
         cmocka_unit_test(test_phase_table_isotropic_is_one),
+        cmocka_unit_test(test_phase_table_closure_blocks),
     };
     return cmocka_run_group_tests_name("kernels: phase tables", tests, tu_kernel_setup,
                                        tu_kernel_teardown);

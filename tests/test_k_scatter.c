@@ -13,6 +13,7 @@
  * other and a rerun, bit for bit. */
 #include "testutil_kernels.h"
 #include "device/device.h"
+#include "physics/phase.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -68,15 +69,7 @@ static void make_scatter_case(scatter_case *sc)
     /* The cutoff is 4 spacings (~270 neighbours); sigma_e makes Ad < eps cut
      * dense pairs before the cutoff, so both rules matter. */
     sc->rc = 4.0 * h;
-    memset(&sc->pp, 0, sizeof sc->pp);
-    double a = cbrt(3.0 / (4.0 * REF_PI)) * h;
-    sc->pp.sigma_e = 12.0f;
-    sc->pp.eps = 0.05f;
-    sc->pp.cutoff2 = (float)(sc->rc * sc->rc);
-    sc->pp.volume = (float)(h * h * h);
-    sc->pp.a = (float)a;
-    sc->pp.a2 = (float)(a * a);
-    sc->pp.n = n;
+    tu_orders_params(&sc->pp, h, 12.0, 0.05, sc->rc, n);
 }
 
 static void free_scatter_case(scatter_case *sc)
@@ -184,6 +177,12 @@ static void run_scatter_mode(int mode)
             pp.mode = mode;
             pp.phase_eval = tabs[t].eval;
             pp.hg_g = tabs[t].eval == CLS_PHASE_EVAL_HG ? 0.7f : 0.0f;
+            /* the self-cell term's direction needs the phase's first moment */
+            float g1[3];
+            cls__phase_first_moment(table, pp.phase_eval, 0.7f, g1);
+            pp.g1_r = g1[0];
+            pp.g1_g = g1[1];
+            pp.g1_b = g1[2];
             pp.lsum_form = form == 0 ? CLS_LSUMF_ARRIVING : CLS_LSUMF_PRINTED;
             scatter_ref ref;
             ref_scatter(&sc, &pp, table, &ref);

@@ -6,7 +6,9 @@
  * neighbour intercepts is again sigma_e D V times what it gathered. Light that
  * leaves the cloud is lost, none is made: the intercepted power of order k+1
  * can never exceed the scattered power of order k. */
-#include "testutil.h"
+#include "testutil_kernels.h"
+#include "stages/stages.h"
+#include "physics/phase.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -96,7 +98,7 @@ static void test_orders_never_create_light_thick(void **state)
 #define CONV_W 24
 #define CONV_H 18
 
-static double conv_error(double spacing_rel, double *pt_noise)
+static double conv_error(double spacing_rel, const cls_phase *phase, double *pt_noise)
 {
     cls_scene *sc;
     tu_assert_ok(cls_scene_create(&sc));
@@ -110,14 +112,14 @@ static double conv_error(double spacing_rel, double *pt_noise)
     so.sigma_e_rel = 4.0;
     so.eps = 0.005;
     so.iteration = CLS_ITER_ORDERS;
-    so.phase.kind = CLS_PHASE_ISOTROPIC;
+    so.phase = *phase;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
 
     cls_render_options ro = {0};
     ro.width = CONV_W;
     ro.height = CONV_H;
     ro.no_sky = 1;
-    ro.phase.kind = CLS_PHASE_ISOTROPIC;
+    ro.phase = *phase;
     cls_image *pm, *pa, *pb;
     tu_assert_ok(cls_render(tu_context(), pts, &ro, &pm, NULL));
     ro.method = CLS_METHOD_PATHTRACE;
@@ -149,18 +151,17 @@ static double conv_error(double spacing_rel, double *pt_noise)
     return sqrt(num / den);
 }
 
-static void test_orders_converges_to_path_tracer(void **state)
+static void check_convergence(const cls_phase *phase, const char *name)
 {
-    (void)state;
     const double sp[3] = {1.0 / 12, 1.0 / 18, 1.0 / 27};
     double err[3], noise[3];
     for (int k = 0; k < 3; ++k) {
-        err[k] = conv_error(sp[k], &noise[k]);
-        print_message("spacing 1/%.0f: relative RMS error against the path tracer %.4f "
+        err[k] = conv_error(sp[k], phase, &noise[k]);
+        print_message("%s, spacing 1/%.0f: relative RMS error against the path tracer %.4f "
                       "(path tracer noise %.4f)\n",
-                      1.0 / sp[k], err[k], noise[k]);
+                      name, 1.0 / sp[k], err[k], noise[k]);
     }
-    print_message("rate: error ~ h^%.2f\n", log(err[0] / err[2]) / log(sp[0] / sp[2]));
+    print_message("%s rate: error ~ h^%.2f\n", name, log(err[0] / err[2]) / log(sp[0] / sp[2]));
     /* The noise is removed from the error above, and its own estimate (from
      * 1296 pixel-channel differences) is good to ~4 % of noise^2: that
      * uncertainty must stay under a quarter of the finest error^2, so
@@ -173,12 +174,99 @@ static void test_orders_converges_to_path_tracer(void **state)
     assert_true(err[2] < 0.9 * err[1]);
 }
 
+static void test_orders_converges_to_path_tracer(void **state)
+{
+    (void)state;
+    cls_phase iso = {0};
+    iso.kind = CLS_PHASE_ISOTROPIC;
+    check_convergence(&iso, "isotropic");
+}
+
+/* ---- the transfer as a quadrature over the lattice's cells ----
+ * A ball of optical radius 3 (sigma_e = 3, radius 1, density 1) on a lattice
+ * of spacing h = 0.3 mean free paths, every point with light 1 and the
+ * isotropic phase: one pass gathers at each point the light scattered once
+ * by the whole ball that reaches it,
+ *     G(x) = int sigma exp(-sigma |x - y|) / (4 pi |x - y|^2) dy
+ *          = 1/4pi int (1 - exp(-sigma s(x, w))) dw,
+ * s the distance to the ball's surface along w (a 64 x 128 direction rule
+ * here). At the points more than 2 h inside, cls_shared.h's cell average
+ * and the self-cell cube must give G within 0.6 %; the midpoint rule of
+ * the thesis (the kernel at the cell's centre and a ball of radius a for the
+ * self term) loses 2.6 % of it, which this bound rejects. */
+static void test_transfer_is_the_cell_integral(void **state)
+{
+    (void)state;
+    const double sigma = 3.0, h = 0.1;
+    const int m = (int)ceil(1.0 / h) + 1;
+    float *pos = malloc((size_t)(2 * m + 1) * (2 * m + 1) * (2 * m + 1) * 16);
+    int n = 0;
+    for (int i = -m; i <= m; ++i)
+        for (int j = -m; j <= m; ++j)
+            for (int k = -m; k <= m; ++k) {
+                double x = (i + 0.01734) * h, y = (j + 0.02468) * h, z = (k + 0.03102) * h;
+                if (x * x + y * y + z * z >= 1.0)
+                    continue;
+                float *p = pos + 4 * (size_t)n++;
+                p[0] = (float)x, p[1] = (float)y, p[2] = (float)z, p[3] = 1.0f;
+            }
+    float *lr = calloc((size_t)n, 16), *c4 = calloc((size_t)n, 16), *co = malloc((size_t)n * 16);
+    for (int i = 0; i < n; ++i) {
+        lr[4 * i + 2] = 1.0f;
+        lr[4 * i + 3] = 1.0f;
+        c4[4 * i] = c4[4 * i + 1] = c4[4 * i + 2] = 1.0f;
+    }
+    float *table = malloc(CLS_PHASE_TABLE_BYTES);
+    cls_phase iso = {0};
+    iso.kind = CLS_PHASE_ISOTROPIC;
+    tu_assert_ok(cls__phase_table(&iso, table));
+    cls_pass_params pp; /* no cutoff inside the ball: all of it within reach */
+    tu_orders_params(&pp, h, sigma, 1e-6, 2.12, n);
+    tu_assert_ok(cls__scatter_pass_host(tu_context(), n, pos, lr, c4, &pp, 2.2, table, co, NULL,
+                                        NULL, NULL));
+    enum { NU = 64, NP = 128 };
+    double sum_ratio = 0, worst = 0;
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+        const float *p = pos + 4 * (size_t)i;
+        double r2 = (double)p[0] * p[0] + (double)p[1] * p[1] + (double)p[2] * p[2];
+        if (sqrt(r2) > 1.0 - 2.0 * h || i % 7)
+            continue;
+        double g = 0;
+        for (int a = 0; a < NU; ++a) {
+            double mu = -1.0 + 2.0 * (a + 0.5) / NU, st = sqrt(1.0 - mu * mu);
+            for (int b = 0; b < NP; ++b) {
+                double ph = 2.0 * M_PI * (b + 0.5) / NP, w[3] = {st * cos(ph), st * sin(ph), mu};
+                double pw = p[0] * w[0] + p[1] * w[1] + p[2] * w[2];
+                double s = -pw + sqrt(pw * pw - (r2 - 1.0));
+                g += (1.0 - exp(-sigma * s)) / (NU * NP);
+            }
+        }
+        double ratio = co[4 * i + 1] / g;
+        sum_ratio += ratio;
+        worst = fmax(worst, fabs(ratio - 1.0));
+        count++;
+    }
+    print_message("transfer against the exact integral over the ball, %d points more than 2 h "
+                  "inside: mean ratio %.4f, worst %.4f\n",
+                  count, sum_ratio / count, worst);
+    assert_true(count > 50);
+    assert_true(fabs(sum_ratio / count - 1.0) < 0.006);
+    assert_true(worst < 0.012);
+    free(pos);
+    free(lr);
+    free(c4);
+    free(co);
+    free(table);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_orders_never_create_light_default),
         cmocka_unit_test(test_orders_never_create_light_thick),
         cmocka_unit_test(test_orders_converges_to_path_tracer),
+        cmocka_unit_test(test_transfer_is_the_cell_integral),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }

@@ -80,8 +80,11 @@ static errs compare(const double *a, const double *ref, size_t n)
  * to 1e-5 (the commit that added the tail: the built-in cloud at its default
  * spacing and the bunny, three phases; this coarse cloud: printed below), the
  * true RMS came out 0.4 to 1.0 times the estimate and the true largest error
- * 0.2 to 0.9 times the estimated largest; the bounds allow 1.5 times. */
-#define TAIL_EST_MARGIN 1.5
+ * 0.2 to 0.9 times the estimated largest. With the light's closure of
+ * cls_shared.h the points' own ratios settle later for HG 0.85 on this
+ * coarse cloud: 1.67 times the estimate (1.70e-3, under the tolerance 2e-3
+ * all the same), 0.6 to 1.0 for Mie and isotropic; the bounds allow 2. */
+#define TAIL_EST_MARGIN 2.0
 
 static void check_tail(int phase, int tail)
 {

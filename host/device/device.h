@@ -125,9 +125,10 @@ cls_status cls__enqueue_permute(cls_context *ctx, const cls__buf *src, const cls
 cls_status cls__enqueue_direct(cls_context *ctx, const cls__buf *pos, const cls_direct_params *dp,
                                const cls__volume *vol, cls__buf *cd);
 /* One scattering pass over points in cell order (kernels/scatter.cl):
- * scatter_pass for `thesis`, scatter_orders(_hg) for `orders`. */
+ * scatter_pass for `thesis`, scatter_orders(_hg) for `orders`. aux: a float4
+ * a point, x the self-cell fraction (physics/medium.h, cls__self_fraction). */
 cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls__buf *lr,
-                                const cls__buf *src, const cls__bins *bins,
+                                const cls__buf *src, const cls__buf *aux, const cls__bins *bins,
                                 const cls_pass_params *pp, const cls__buf *table, cls__buf *co,
                                 cls__buf *lsum, cls__buf *pairs);
 /* The pass update (kernels/update.cl). It also writes per work-group

@@ -2,6 +2,8 @@
  * benchmark: upload, one launch, download, in the caller's order. */
 #include "device/device.h"
 
+#include <math.h>
+
 #include <stdlib.h>
 #include <string.h>
 
@@ -45,8 +47,17 @@ cls_status cls__scatter_pass_host(cls_context *ctx, int n, const float *pos4, co
         }
     cls_grid g;
     cls__bins bins = {0};
-    cls__buf pos = {0}, posq = {0}, lrq = {0}, cq = {0}, co = {0}, ls = {0}, pr = {0}, tab = {0};
+    cls__buf pos = {0}, posq = {0}, lrq = {0}, cq = {0}, co = {0}, ls = {0}, pr = {0}, tab = {0},
+             auxq = {0};
     uint32_t *order = malloc((size_t)(n ? n : 1) * 4);
+    /* the self-cell fractions, with no surface known */
+    float *aux4 = calloc((size_t)(n ? n : 1), 16);
+    if (order && !aux4) {
+        free(order);
+        order = NULL;
+    }
+    for (int i = 0; aux4 && i < n; ++i)
+        aux4[4 * i] = (float)CLS_SELF_TERM((double)pp->sigma_e * pos4[4 * i + 3] * pp->h);
     cls_status s = order ? cls__grid_make(lo, hi, cell, &g)
                          : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "out of host memory");
     if (s == CLS_OK)
@@ -62,6 +73,8 @@ cls_status cls__scatter_pass_host(cls_context *ctx, int n, const float *pos4, co
     if (s == CLS_OK)
         s = upload_permuted(ctx, n, c4, order, &cq, "light (cell order)");
     if (s == CLS_OK)
+        s = upload_permuted(ctx, n, aux4, order, &auxq, "self-cell fractions (cell order)");
+    if (s == CLS_OK)
         s = cls__buf_create(ctx, &tab, CLS_PHASE_TABLE_BYTES, table, "phase table");
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &co, (size_t)n * 16, NULL, "Co");
@@ -73,7 +86,7 @@ cls_status cls__scatter_pass_host(cls_context *ctx, int n, const float *pos4, co
         s = cls__finish(ctx);
     double t0 = cls__now();
     if (s == CLS_OK)
-        s = cls__enqueue_scatter(ctx, &posq, &lrq, &cq, &bins, pp, &tab, &co, &ls, &pr);
+        s = cls__enqueue_scatter(ctx, &posq, &lrq, &cq, &auxq, &bins, pp, &tab, &co, &ls, &pr);
     if (s == CLS_OK)
         s = cls__finish(ctx);
     if (seconds)
@@ -84,11 +97,12 @@ cls_status cls__scatter_pass_host(cls_context *ctx, int n, const float *pos4, co
         s = download_unpermuted(ctx, n, &ls, order, 16, lsum4);
     if (s == CLS_OK && pairs)
         s = download_unpermuted(ctx, n, &pr, order, 4, pairs);
-    cls__buf *bl[] = {&pos, &posq, &lrq, &cq, &co, &ls, &pr, &tab};
+    cls__buf *bl[] = {&pos, &posq, &lrq, &cq, &co, &ls, &pr, &tab, &auxq};
     for (size_t i = 0; i < sizeof bl / sizeof bl[0]; ++i)
         cls__buf_release(ctx, bl[i]);
     cls__bins_release(ctx, &bins);
     free(order);
+    free(aux4);
     return s;
 }
 

@@ -7,7 +7,7 @@
 #include <string.h>
 
 cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls__buf *lr,
-                                const cls__buf *src, const cls__bins *bins,
+                                const cls__buf *src, const cls__buf *aux, const cls__bins *bins,
                                 const cls_pass_params *pp, const cls__buf *table, cls__buf *co,
                                 cls__buf *lsum, cls__buf *pairs)
 {
@@ -18,6 +18,7 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
                                                         : CLS_K_SCATTER_ORDERS;
     cls_status s = cls__set_args(ctx, k, sizeof(cl_mem), &pos->mem,
                                  sizeof(cl_mem), &lr->mem, sizeof(cl_mem), &src->mem,
+                                 sizeof(cl_mem), &aux->mem,
                                  sizeof(cl_mem), &bins->start.mem, sizeof(cl_mem),
                                  &bins->count.mem, sizeof(cl_mem), &bins->coord.mem,
                                  sizeof(cl_mem), &bins->hash.mem, sizeof(cls_grid), &bins->grid,

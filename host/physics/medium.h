@@ -28,6 +28,12 @@ cls_status cls__solve_settings(const cls_points *pts, const cls_solve_options *o
 cls_status cls__solve_settings_why(const cls_points *pts, const cls_solve_options *o,
                                    cls_pass_params *pp, double *cutoff, double *d_min,
                                    char *why, size_t why_cap);
+/* The self-cell term of `orders` (kernels/scatter.cl): the fraction of a
+ * point's light scattered in its own cell that scatters again there, seen
+ * from the point, for a cell of optical size sigma_h = sigma_e D h whose
+ * centre lies depth_h spacings inside the cloud's surface (INFINITY: none
+ * near, or no surface known). */
+double cls__self_fraction(double sigma_h, double depth_h);
 /* sigma_e and the sun direction of unsolved points, from solve options (NULL = defaults). */
 cls_status cls__medium(const cls_points *pts, const cls_solve_options *medium, double *sigma_e,
                        double sun_dir[3]);

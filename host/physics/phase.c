@@ -233,34 +233,239 @@ static int phase_eval_mode(const cls_phase *ph, float *g)
     return ph->kind == CLS_PHASE_HG && !ph->tabulate ? CLS_PHASE_EVAL_HG : CLS_PHASE_EVAL_TABLE;
 }
 
-/* The cone averages of every entry, shared out in chunks among threads;
- * each entry is computed alone, so the table does not depend on them. */
-#define CONE_THREADS_MAX 8
-#define CONE_CHUNK 64
+/* Work shared out among threads in chunks of CHUNK items: fn(arg, i) for
+ * every i < total. Each item is computed alone, so the result does not
+ * depend on the threads. */
+#define THREADS_MAX 8
+#define CHUNK 16
+typedef struct par_job {
+    void (*fn)(void *arg, int i);
+    void *arg;
+    int total;
+    atomic_int next; /* the first item not yet taken */
+} par_job;
+
+static void *par_worker(void *p)
+{
+    par_job *job = p;
+    for (;;) {
+        int e0 = atomic_fetch_add(&job->next, CHUNK);
+        if (e0 >= job->total)
+            return NULL;
+        for (int e = e0; e < e0 + CHUNK && e < job->total; ++e)
+            job->fn(job->arg, e);
+    }
+}
+
+static void parallel_for(int total, void (*fn)(void *arg, int i), void *arg)
+{
+    par_job job = {fn, arg, total, 0};
+    long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
+    int nth = ncpu < 1 ? 1 : ncpu > THREADS_MAX ? THREADS_MAX : (int)ncpu;
+    pthread_t tid[THREADS_MAX];
+    int started[THREADS_MAX] = {0};
+    for (int k = 1; k < nth; ++k)
+        started[k] = pthread_create(&tid[k], NULL, par_worker, &job) == 0;
+    par_worker(&job); /* and whatever threads could not start leave */
+    for (int k = 1; k < nth; ++k)
+        if (started[k])
+            pthread_join(tid[k], NULL);
+}
+
+/* Block 0 of the table: the cone average of every entry. */
 typedef struct cone_job {
     const fine_grid *g;
     float *table4;
-    atomic_int next; /* the first entry (level x CLS_PHASE_N + i) not yet taken */
 } cone_job;
 
-static void *cone_worker(void *arg)
+static void cone_entry(void *arg, int e)
 {
-    cone_job *job = arg;
-    const int total = CLS_PHASE_LEVELS * CLS_PHASE_N;
-    for (;;) {
-        int e0 = atomic_fetch_add(&job->next, CONE_CHUNK);
-        if (e0 >= total)
-            return NULL;
-        for (int e = e0; e < e0 + CONE_CHUNK && e < total; ++e) {
-            const int l = e / CLS_PHASE_N, i = e % CLS_PHASE_N;
-            double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l), v[3];
-            cone_average(job->g, cls__phase_theta(i), alpha, v);
-            float *out = job->table4 + (size_t)4 * e;
-            for (int c = 0; c < 3; ++c)
-                out[c] = (float)v[c];
-            out[3] = 0.0f;
+    const cone_job *job = arg;
+    const int l = e / CLS_PHASE_N, i = e % CLS_PHASE_N;
+    double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l), v[3];
+    cone_average(job->g, cls__phase_theta(i), alpha, v);
+    float *out = job->table4 + (size_t)4 * e;
+    for (int c = 0; c < 3; ++c)
+        out[c] = (float)v[c];
+    out[3] = 0.0f;
+}
+
+/* 1 - R of block r (cls_shared.h). */
+double cls__phase_block_eps(int r)
+{
+    if (r <= 0)
+        return 0.0;
+    if (r >= CLS_PHASE_RLEVELS - 1)
+        return 1.0;
+    return (double)CLS_PHASE_EPS1 * pow((double)CLS_PHASE_EPSX, r - 1);
+}
+
+/* The blocks r >= 1 (cls_shared.h): the phase convolved with a cap of each
+ * cone level and with the light of mean resultant R_r, by their Legendre
+ * series,
+ *     T(theta) = sum_l (2 l + 1) chi_l cap_l (chi_l / chi_0)^n P_l(cos theta),
+ * n = ln R_r / ln(chi_1 / chi_0), chi_l = 1/2 int p P_l(mu) dmu over the fine
+ * samples (trapezoid in theta), cap_l = (P_{l-1} - P_{l+1})(cos alpha) /
+ * ((2 l + 1)(1 - cos alpha)). A block's series ends after its last term above
+ * RL_TINY, at most RL_LMAX. */
+#define RL_TINY 1e-6
+#define RL_LMAX 4096
+#define RL_BLOCKS (CLS_PHASE_RLEVELS - 2) /* the blocks with a series */
+typedef struct rl_job {
+    int lmax[RL_BLOCKS + 1];
+    double *coef; /* [l][block][level][channel], (RL_LMAX + 1) x RL_BLOCKS x LEVELS x 3 */
+    float *table4;
+} rl_job;
+
+#define RL_STRIDE (RL_BLOCKS * CLS_PHASE_LEVELS * 3)
+
+static void rl_entry(void *arg, int i)
+{
+    const rl_job *job = arg;
+    const double mu = cos(cls__phase_theta(i));
+    double acc[RL_STRIDE] = {0};
+    double p0 = 1.0, p1 = mu;
+    int nb = RL_BLOCKS; /* blocks whose series reach l: lmax falls with the block */
+    for (int l = 0; l <= job->lmax[0]; ++l) {
+        const double pl = l == 0 ? 1.0 : l == 1 ? mu : p1;
+        while (nb > 0 && job->lmax[nb - 1] < l)
+            --nb;
+        const double *cf = job->coef + (size_t)l * RL_STRIDE;
+        for (int k = 0; k < nb * CLS_PHASE_LEVELS * 3; ++k)
+            acc[k] += cf[k] * pl;
+        if (l >= 1) { /* P_{l+1} from P_l, P_{l-1} */
+            double pn = ((2.0 * l + 1.0) * mu * p1 - l * p0) / (l + 1.0);
+            p0 = p1;
+            p1 = pn;
         }
     }
+    for (int b = 0; b < RL_BLOCKS; ++b)
+        for (int lv = 0; lv < CLS_PHASE_LEVELS; ++lv) {
+            float *out = job->table4 +
+                         4 * ((size_t)((b + 1) * CLS_PHASE_LEVELS + lv) * CLS_PHASE_N + i);
+            for (int c = 0; c < 3; ++c) {
+                double v = acc[(b * CLS_PHASE_LEVELS + lv) * 3 + c];
+                out[c] = (float)(v > 0.0 ? v : 0.0); /* a convolution of positive functions */
+            }
+            out[3] = 0.0f;
+        }
+}
+
+/* The moments chi_l (l <= lmax) of the fine samples, per channel: the
+ * samples in MOMENT_PARTS parts (one a thread), each part's sums into its own
+ * slot, the slots added in order, so the result does not depend on the
+ * threads. */
+#define MOMENT_PARTS 16
+typedef struct moment_job {
+    const fine_grid *g;
+    int lmax;
+    double *part; /* MOMENT_PARTS x (lmax + 1) x 3 */
+} moment_job;
+
+static void moment_part(void *arg, int k)
+{
+    const moment_job *job = arg;
+    const fine_grid *g = job->g;
+    const int lmax = job->lmax;
+    double *chi = job->part + (size_t)k * (lmax + 1) * 3;
+    const size_t j0 = g->m * (size_t)k / MOMENT_PARTS, j1 = g->m * (size_t)(k + 1) / MOMENT_PARTS;
+    for (size_t j = j0; j < j1; ++j) {
+        /* the trapezoid's weight of sample j in 1/2 int f sin(t) dt */
+        double lo = j > 0 ? g->th[j - 1] : g->th[j], hi = j + 1 < g->m ? g->th[j + 1] : g->th[j];
+        double w = 0.25 * (hi - lo) * g->sn[j];
+        const double mu = g->cs[j], f[3] = {w * g->val[0][j], w * g->val[1][j], w * g->val[2][j]};
+        double p0 = 1.0, p1 = mu;
+        for (int l = 0; l <= lmax; ++l) {
+            const double pl = l == 0 ? 1.0 : l == 1 ? mu : p1;
+            for (int c = 0; c < 3; ++c)
+                chi[3 * l + c] += f[c] * pl;
+            if (l >= 1) {
+                double pn = ((2.0 * l + 1.0) * mu * p1 - l * p0) / (l + 1.0);
+                p0 = p1;
+                p1 = pn;
+            }
+        }
+    }
+}
+
+static cls_status moments(const fine_grid *g, int lmax, double *chi)
+{
+    const size_t per = (size_t)(lmax + 1) * 3;
+    moment_job job = {g, lmax, calloc(MOMENT_PARTS * per, sizeof(double))};
+    if (!job.part)
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    parallel_for(MOMENT_PARTS, moment_part, &job);
+    memset(chi, 0, per * sizeof *chi);
+    for (int k = 0; k < MOMENT_PARTS; ++k)
+        for (size_t e = 0; e < per; ++e)
+            chi[e] += job.part[k * per + e];
+    free(job.part);
+    return CLS_OK;
+}
+
+/* The light's moments relative to chi_0 in block b >= 1: (chi_l / chi_0)^n,
+ * n = ln R / ln(chi_1 / chi_0) (cls_shared.h). */
+static double light_moment(const double *chi, int b, int l, int c)
+{
+    const double u = chi[3 * l + c] / chi[c], u1 = chi[3 + c] / chi[c];
+    const double n = log(1.0 - cls__phase_block_eps(b)) / log(u1);
+    return u > 0.0 ? pow(u, n) : 0.0;
+}
+
+static cls_status r_blocks(const fine_grid *g, float *table4)
+{
+    rl_job job;
+    const int lmax = RL_LMAX;
+    double *chi = malloc((size_t)(lmax + 1) * 3 * sizeof *chi);
+    job.coef = calloc((size_t)(lmax + 1) * RL_STRIDE, sizeof *job.coef);
+    cls_status st = chi && job.coef ? moments(g, lmax, chi)
+                                    : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    if (st != CLS_OK) {
+        free(chi);
+        free(job.coef);
+        return st;
+    }
+    /* A block's series ends after its last term above RL_TINY (of a table
+     * whose isotropic value is 1); blocks of smaller R end sooner. */
+    for (int b = 0; b < RL_BLOCKS; ++b) {
+        int last = 1;
+        for (int l = 1; l <= lmax; ++l)
+            for (int c = 0; c < 3; ++c)
+                if ((2.0 * l + 1.0) * fabs(chi[3 * l + c]) * light_moment(chi, b + 1, l, c) > RL_TINY)
+                    last = l;
+        job.lmax[b] = b > 0 && last > job.lmax[b - 1] ? job.lmax[b - 1] : last;
+    }
+    job.lmax[RL_BLOCKS] = -1;
+    for (int lv = 0; lv < CLS_PHASE_LEVELS; ++lv) {
+        const double x = cos(CLS_PHASE_CONE0 * ldexp(1.0, lv)), omx = 1.0 - x;
+        double q0 = 1.0, q1 = x; /* P_{l-1}, P_l at cos alpha */
+        for (int l = 0; l <= lmax; ++l) {
+            double cap = 1.0;
+            if (l >= 1) {
+                double q2 = ((2.0 * l + 1.0) * x * q1 - l * q0) / (l + 1.0);
+                cap = (q0 - q2) / ((2.0 * l + 1.0) * omx);
+                q0 = q1;
+                q1 = q2;
+            }
+            for (int b = 0; b < RL_BLOCKS; ++b) {
+                if (l > job.lmax[b])
+                    break;
+                for (int c = 0; c < 3; ++c)
+                    job.coef[(size_t)l * RL_STRIDE + (b * CLS_PHASE_LEVELS + lv) * 3 + c] =
+                        (2.0 * l + 1.0) * chi[3 * l + c] * cap * light_moment(chi, b + 1, l, c);
+            }
+        }
+    }
+    job.table4 = table4;
+    parallel_for(CLS_PHASE_N, rl_entry, &job);
+    /* the last block, R = 0: isotropic light scatters isotropically */
+    float *last = table4 + 4 * (size_t)(CLS_PHASE_RLEVELS - 1) * CLS_PHASE_LEVELS * CLS_PHASE_N;
+    for (size_t e = 0; e < (size_t)CLS_PHASE_LEVELS * CLS_PHASE_N; ++e)
+        for (int c = 0; c < 4; ++c)
+            last[4 * e + c] = c < 3 ? (float)chi[c] : 0.0f;
+    free(chi);
+    free(job.coef);
+    return CLS_OK;
 }
 
 /* The table of ph into table4, from its source t (the table kinds; unread
@@ -292,21 +497,13 @@ static cls_status build_table(const cls_phase *ph, const cls__phase_csv *t, floa
         g.sn[j] = sin(th[j]);
         g.cs[j] = cos(th[j]);
     }
-    cone_job job = {&g, table4, 0};
-    long ncpu = sysconf(_SC_NPROCESSORS_ONLN);
-    int nth = ncpu < 1 ? 1 : ncpu > CONE_THREADS_MAX ? CONE_THREADS_MAX : (int)ncpu;
-    pthread_t tid[CONE_THREADS_MAX];
-    int started[CONE_THREADS_MAX] = {0};
-    for (int k = 1; k < nth; ++k)
-        started[k] = pthread_create(&tid[k], NULL, cone_worker, &job) == 0;
-    cone_worker(&job); /* and whatever threads could not start leave */
-    for (int k = 1; k < nth; ++k)
-        if (started[k])
-            pthread_join(tid[k], NULL);
+    cone_job job = {&g, table4};
+    parallel_for(CLS_PHASE_LEVELS * CLS_PHASE_N, cone_entry, &job);
+    cls_status st = r_blocks(&g, table4);
     free(th);
     free(val);
     free(fine);
-    return CLS_OK;
+    return st;
 }
 
 cls_status cls__phase_table(const cls_phase *ph, float *table4)
@@ -326,7 +523,7 @@ cls_status cls__phase_table(const cls_phase *ph, float *table4)
 
 /* Bump when the table's values would change for the same inputs: the fine
  * grid, the cone averaging, the evaluation of a kind, the table's layout. */
-#define PHASE_TABLE_ALGORITHM 1
+#define PHASE_TABLE_ALGORITHM 5
 
 /* The text every input of the table is in: the format and the library, the
  * kernels' table shape, the fine grid and this code's revision, the host's
@@ -356,10 +553,11 @@ static void cache_key(const cls_phase *ph, const cls__phase_csv *t, char *key, s
     uint32_t one_bits;
     memcpy(&one_bits, &one, sizeof one_bits);
     snprintf(key, cap,
-             "clscatter phase table\nlibrary %s\nalgorithm %d\nN %d\nlevels %d\ncone0 %a\n"
+             "clscatter phase table\nlibrary %s\nalgorithm %d\nN %d\nlevels %d x %d\ncone0 %a\n"
+             "closure %a %a\n"
              "fine %d\nfloat %zu %08x\nspec %s\nsource %s\n",
-             CLS_VERSION, PHASE_TABLE_ALGORITHM, CLS_PHASE_N, CLS_PHASE_LEVELS,
-             (double)CLS_PHASE_CONE0, FINE_H, sizeof(float), (unsigned)one_bits, spec, src);
+             CLS_VERSION, PHASE_TABLE_ALGORITHM, CLS_PHASE_N, CLS_PHASE_RLEVELS, CLS_PHASE_LEVELS,
+             (double)CLS_PHASE_CONE0, (double)CLS_PHASE_EPS1, (double)CLS_PHASE_EPSX, FINE_H, sizeof(float), (unsigned)one_bits, spec, src);
 }
 
 /* The table of ph into table4: from the cache folder when it holds this
@@ -416,6 +614,31 @@ cls_status cls__context_phase_table(cls_context *ctx, const cls_phase *ph, const
     }
     *out = ctx->phase_table;
     return CLS_OK;
+}
+
+void cls__phase_first_moment(const float *table4, int eval, float hg_g, float g1[3])
+{
+    if (eval == CLS_PHASE_EVAL_HG || !table4) {
+        g1[0] = g1[1] = g1[2] = eval == CLS_PHASE_EVAL_HG ? hg_g : 0.0f;
+        return;
+    }
+    /* chi_1 = 1/2 int p mu dmu over the sun's level, trapezoid in mu over the
+     * entries in increasing mu: the backward half as stored, then the forward
+     * half reversed */
+    double m[3] = {0, 0, 0}, pm = -1.0, pv[3] = {0, 0, 0};
+    for (int k = 0; k < CLS_PHASE_N; ++k) {
+        const int i = k < CLS_PHASE_N / 2 ? CLS_PHASE_N / 2 + k : CLS_PHASE_N - 1 - k;
+        const double mu = cos(cls__phase_theta(i));
+        for (int c = 0; c < 3; ++c) {
+            const double v = table4[4 * i + c] * mu;
+            if (k > 0)
+                m[c] += 0.25 * (mu - pm) * (v + pv[c]);
+            pv[c] = v;
+        }
+        pm = mu;
+    }
+    for (int c = 0; c < 3; ++c)
+        g1[c] = (float)m[c];
 }
 
 cls_status cls__context_phase_setup(cls_context *ctx, const cls_phase *ph, const float **table,

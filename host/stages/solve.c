@@ -12,7 +12,8 @@
 /* Device buffers of one solve. Point data lives in cell order once binned
  * (the q suffix); c[2] ping-pongs the orders of scattering by pass parity. */
 typedef struct solve_bufs {
-    cls__buf pos, posq, lr, lrq, ci, ciq, cd, c[2], lsum, lacc, pairs, table, zero4, sums;
+    cls__buf pos, posq, lr, lrq, ci, ciq, cd, c[2], lsum, lacc, pairs, table, zero4, sums, aux,
+        auxq;
     cls__volume vol;
     cls__bins bins;
     cls__far far;
@@ -43,7 +44,7 @@ typedef struct solve_run {
 
 static void release_all(cls_context *ctx, solve_bufs *b)
 {
-    cls__buf *list[] = {&b->pos, &b->posq, &b->lr, &b->lrq, &b->ci, &b->ciq, &b->cd,
+    cls__buf *list[] = {&b->aux, &b->auxq, &b->pos, &b->posq, &b->lr, &b->lrq, &b->ci, &b->ciq, &b->cd,
                         &b->c[0], &b->c[1], &b->lsum, &b->lacc, &b->pairs, &b->table, &b->zero4, &b->sums};
     for (size_t i = 0; i < sizeof list / sizeof list[0]; ++i)
         cls__buf_release(ctx, list[i]);
@@ -117,6 +118,11 @@ static cls_status plan_medium(solve_run *r)
     if (s == CLS_OK) {
         r->pp.phase_eval = eval;
         r->pp.hg_g = hg_g;
+        float g1[3];
+        cls__phase_first_moment(r->table, eval, hg_g, g1);
+        r->pp.g1_r = g1[0];
+        r->pp.g1_g = g1[1];
+        r->pp.g1_b = g1[2];
     }
     return s;
 }
@@ -225,6 +231,18 @@ static cls_status bin_points(solve_run *r)
         }
         s = cls__buf_create(ctx, &b->ci, (size_t)n * 16, r->host4, "light Ci");
     }
+    /* each point's self-cell fraction, its cell cut at the surface where the
+     * points know their distance to it (physics/medium.c) */
+    if (s == CLS_OK) {
+        const cls_points *pts = r->pts;
+        for (int i = 0; i < n; ++i) {
+            double depth = pts->sdf ? -(double)pts->sdf[i] / pts->spacing : INFINITY;
+            r->host4[4 * i] =
+                (float)cls__self_fraction((double)r->pp.sigma_e * pts->d[i] * pts->spacing, depth);
+            r->host4[4 * i + 1] = r->host4[4 * i + 2] = r->host4[4 * i + 3] = 0.0f;
+        }
+        s = cls__buf_create(ctx, &b->aux, (size_t)n * 16, r->host4, "self-cell fractions");
+    }
     const cls__buf *order = &b->bins.order;
     if (s == CLS_OK)
         s = cls__enqueue_permute(ctx, &b->pos, order, n, &b->posq, "positions (cell order)");
@@ -232,6 +250,8 @@ static cls_status bin_points(solve_run *r)
         s = cls__enqueue_permute(ctx, &b->lr, order, n, &b->lrq, "directions (cell order)");
     if (s == CLS_OK)
         s = cls__enqueue_permute(ctx, &b->ci, order, n, &b->ciq, "light Ci (cell order)");
+    if (s == CLS_OK)
+        s = cls__enqueue_permute(ctx, &b->aux, order, n, &b->auxq, "self-cell fractions (cell order)");
     /* `orders` starts its ping-pong from the direct light; `thesis` needs no copy */
     if (s == CLS_OK && r->pp.mode == CLS_MODE_ORDERS)
         s = cls__enqueue_permute(ctx, &b->ci, order, n, &b->c[0], "light order A");
@@ -438,7 +458,7 @@ static cls_status run_passes(solve_run *r)
         int orders = r->pp.mode == CLS_MODE_ORDERS;
         cls__buf *src = orders ? &b->c[k & 1] : &b->ciq;
         cls__buf *dst = orders ? &b->c[(k + 1) & 1] : &b->c[1];
-        s = cls__enqueue_scatter(ctx, &b->posq, &b->lrq, src, &b->bins, &r->pp, &b->table, dst,
+        s = cls__enqueue_scatter(ctx, &b->posq, &b->lrq, src, &b->auxq, &b->bins, &r->pp, &b->table, dst,
                                  &b->lsum, &b->pairs);
         if (s == CLS_OK) /* the grouped sources beyond the near block */
             s = cls__enqueue_far(ctx, &b->posq, &b->lrq, src, &b->bins, &r->pp, &b->table,

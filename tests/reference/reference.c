@@ -93,6 +93,36 @@ void ref_phase_eval(const float *table, int eval, double g, double c, double con
         ref_phase_cone(table, c, cone, out);
 }
 
+double ref_phase_rlevel(double r)
+{
+    const double e = 1.0 - (r < 0.0 ? 0.0 : r > 1.0 ? 1.0 : r);
+    const double e1 = (double)CLS_PHASE_EPS1, x = (double)CLS_PHASE_EPSX;
+    const double top = CLS_PHASE_RLEVELS - 2, emax = e1 * pow(x, CLS_PHASE_RLEVELS - 3);
+    double lv = e <= e1 ? e / e1 : e <= emax ? 1.0 + log(e / e1) / log(x) : top + (e - emax) / (1.0 - emax);
+    double hi = (double)(CLS_PHASE_RLEVELS - 1) - 1e-4;
+    return lv < 0.0 ? 0.0 : lv > hi ? hi : lv;
+}
+
+void ref_phase_closure(const float *table, int eval, double g, double c, double cone, double r,
+                       double out[3])
+{
+    if (eval == CLS_PHASE_EVAL_HG) {
+        ref_phase_cone_hg(g * (r < 0.0 ? 0.0 : r > 1.0 ? 1.0 : r), c, cone, out);
+        return;
+    }
+    const double rl = ref_phase_rlevel(r);
+    const int b = (int)rl;
+    const double t = rl - b;
+    const size_t blk = (size_t)4 * CLS_PHASE_LEVELS * CLS_PHASE_N;
+    ref_phase_cone(table + b * blk, c, cone, out);
+    if (t == 0.0)
+        return;
+    double o2[3];
+    ref_phase_cone(table + (b + 1) * blk, c, cone, o2);
+    for (int ch = 0; ch < 3; ++ch)
+        out[ch] += (o2[ch] - out[ch]) * t;
+}
+
 /* Each half has c = +-(1 - x^2) with the value linear in x = u / (H - 1) on
  * every entry interval, so each half is the integral of f(x) x dx over [0, 1],
  * which Simpson's rule integrates exactly interval by interval (f x is
@@ -216,32 +246,38 @@ uint32_t ref_scatter_point(const ref_pass *p, int i, double co_out[3], double ls
             for (int c = 0; c < 3; ++c)
                 wd[c] /= d;
             double cone = a / d; /* as kernels/scatter.cl: ~ the half-angle */
-            if (orders)
-                cone = fmax(cone, acos(R));
             double cth = ref_dot3(L, wd), lo3[3], hi3[3];
-            ref_phase_eval(p->table, pp->phase_eval, pp->hg_g, cth, cone, am);
+            /* `orders`: the source's light an HG lobe of mean cosine R (cls_shared.h) */
+#define REF_PHASE(cc, out) \
+    (orders ? ref_phase_closure(p->table, pp->phase_eval, pp->hg_g, (cc), cone, R, (out)) \
+            : ref_phase_eval(p->table, pp->phase_eval, pp->hg_g, (cc), cone, (out)))
+            REF_PHASE(cth, am);
             if (b) {
                 /* The kernel's float cos(theta) is good to a few ulps of 1 only:
                  * near the forward direction acos() then moves theta by
                  * dc / sin(theta), and where the table is steep (up to 2% an
                  * entry) that moves the phase value. dam bounds that change. */
-                ref_phase_eval(p->table, pp->phase_eval, pp->hg_g, cth - COS_ULPS, cone, lo3);
-                ref_phase_eval(p->table, pp->phase_eval, pp->hg_g, cth + COS_ULPS, cone, hi3);
+                REF_PHASE(cth - COS_ULPS, lo3);
+                REF_PHASE(cth + COS_ULPS, hi3);
+#undef REF_PHASE
                 for (int c = 0; c < 3; ++c)
                     dam[c] = fmax(fabs(lo3[c] - am[c]), fabs(hi3[c] - am[c]));
             }
         }
         double blend[3], dir[3], tco[3], tdir;
         for (int c = 0; c < 3; ++c) {
-            blend[c] = am[c] * R + (1.0 - R);
+            blend[c] = orders ? am[c] : am[c] * R + (1.0 - R);
             dir[c] = printed ? L[c] : wd[c];
         }
         double dco[3], ddir; /* the change that dam allows */
         if (orders) {
-            double geom = sigma * ps[3] * vol / (4.0 * REF_PI) / fmax(d2, a2);
+            /* the kernel averaged over the source's cell (cls_shared.h) */
+            double geom = sigma * ps[3] * vol / (4.0 * REF_PI) / fmax(d2, a2) *
+                          CLS_CELL_K((double)pp->cell_k, d > 0.0 ? fmin(1.0 / d, 1.0 / a) : 0.0,
+                                     0.5 * ((double)ps[3] + pd[3]) * sigma);
             for (int c = 0; c < 3; ++c) {
                 tco[c] = ad * geom * blend[c] * cs[c];
-                dco[c] = ad * geom * R * dam[c] * cs[c];
+                dco[c] = ad * geom * dam[c] * cs[c];
             }
             tdir = ref_lum(tco);
             ddir = ref_lum(dco);
@@ -285,8 +321,8 @@ uint32_t ref_scatter_point(const ref_pass *p, int i, double co_out[3], double ls
             ls[3] += tdir;
     }
     if (orders) {
-        /* The self-cell term: (1 - exp(-sigma D a)) of the point's own light. */
-        double f = 1.0 - exp(-sigma * pd[3] * a), self[3];
+        /* The self-cell term (cls_shared.h) of the point's own light. */
+        double f = CLS_SELF_TERM(sigma * pd[3] * (double)pp->h), self[3];
         for (int c = 0; c < 3; ++c) {
             self[c] = f * p->c4[4 * (size_t)i + c];
             co[c] += self[c];
@@ -294,6 +330,12 @@ uint32_t ref_scatter_point(const ref_pass *p, int i, double co_out[3], double ls
                 b->co_mag[c] += self[c];
         }
         ls[3] += ref_lum(self);
+        /* its direction: the point's own L, mean cosine R chi_1 (scatter.cl) */
+        const float *ld = p->lr4 + 4 * (size_t)i;
+        const double g1[3] = {pp->g1_r, pp->g1_g, pp->g1_b};
+        const double sg[3] = {self[0] * g1[0], self[1] * g1[1], self[2] * g1[2]};
+        for (int c = 0; c < 3; ++c)
+            ls[c] += ref_lum(sg) * ld[3] * ld[c];
     }
     memcpy(co_out, co, sizeof co);
     memcpy(ls_out, ls, sizeof ls);
@@ -449,17 +491,22 @@ static msample ref_march_sample(const ref_march_case *m, const double p[3],
     double k = mp->sigma_e / (4.0 * REF_PI);
     double ll = sqrt(ref_dot3(c, c));
     double r = a[0] > 0 && ll > 0 ? fmin(fmax(a[2] / a[0], 0.0), 1.0) : 0.0;
-    double cone = mp->resultant_cone ? fmax(mp->scatter_cone, acos(r)) : mp->scatter_cone;
     double am[3] = {1, 1, 1};
     if (ll > 0) {
         double l[3] = {c[0] / ll, c[1] / ll, c[2] / ll};
-        ref_phase_eval(m->table, mp->phase_eval, mp->hg_g, ref_dot3(l, to_eye), cone, am);
+        if (mp->resultant_cone) /* `orders`: the closure of cls_shared.h */
+            ref_phase_closure(m->table, mp->phase_eval, mp->hg_g, ref_dot3(l, to_eye),
+                              (double)CLS_PHASE_CONE0, r, am);
+        else
+            ref_phase_eval(m->table, mp->phase_eval, mp->hg_g, ref_dot3(l, to_eye),
+                           mp->scatter_cone, am);
     }
     const double sun[3] = {mp->sun_r, mp->sun_g, mp->sun_b};
     for (int ch = 0; ch < 3; ++ch) {
         s.direct[ch] = k * mp->mie_scale * am_sun[ch] * a[1] * sun[ch];
         s.mie[ch] = k * mp->mie_scale * am[ch] * r * b[ch] * sun[ch];
-        s.iso[ch] = k * mp->iso_scale * (1.0 - r) * b[ch] * sun[ch];
+        s.iso[ch] = k * mp->iso_scale * (mp->resultant_cone ? am[ch] : 1.0) * (1.0 - r) * b[ch] *
+                    sun[ch];
     }
     return s;
 }

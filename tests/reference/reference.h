@@ -45,6 +45,11 @@ void ref_phase_cone(const float *table, double c, double cone, double out[3]);
  * isotropic with g (1 + cos cone) / 2, the cone clamped to the table's level
  * range. */
 void ref_phase_cone_hg(double g, double c, double cone, double out[3]);
+/* phase_rlevel: the table's block coordinate for mean resultant length r. */
+double ref_phase_rlevel(double r);
+/* phase_eval_closure: light of mean resultant length r scattered (cls_shared.h). */
+void ref_phase_closure(const float *table, int eval, double g, double c, double cone, double r,
+                       double out[3]);
 /* phase_eval_cone: ref_phase_cone_hg when eval is CLS_PHASE_EVAL_HG, else
  * ref_phase_cone. */
 void ref_phase_eval(const float *table, int eval, double g, double c, double cone,
