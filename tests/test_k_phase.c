@@ -165,7 +165,7 @@ static void test_phase_table_isotropic_is_one(void **state)
 {
     (void)state;
     const float *t = tu_phase_table(TU_TAB_ISO);
-    for (size_t k = 0; k < (size_t)CLS_PHASE_LEVELS * CLS_PHASE_N; ++k)
+    for (size_t k = 0; k < (size_t)CLS_PHASE_RLEVELS * CLS_PHASE_LEVELS * CLS_PHASE_N; ++k)
         for (int ch = 0; ch < 3; ++ch)
             if (fabsf(t[4 * k + ch] - 1.0f) > 1e-6f)
                 fail_msg("isotropic table[%zu].%d: got %.9g, expected 1", k, ch, t[4 * k + ch]);
@@ -238,6 +238,29 @@ static void test_phase_table_closure_blocks(void **state)
     (void)state;
     check_blocks(TU_TAB_HG085, 0.85);
     check_blocks(TU_TAB_MIE, 0.0);
+    /* a backward phase (first moment < 0) read through the table: its blocks
+     * are HG(g R) too, finite and normalised */
+    cls_phase back = {0};
+    back.kind = CLS_PHASE_HG;
+    back.g = -0.3;
+    back.tabulate = 1;
+    float *t = malloc(CLS_PHASE_TABLE_BYTES);
+    assert_non_null(t);
+    tu_assert_ok(cls__phase_table(&back, t));
+    tu_chk c;
+    tu_chk_init(&c, "closure blocks, HG -0.3 tabulated");
+    for (int b = 1; b < CLS_PHASE_RLEVELS; ++b) {
+        const double gr = -0.3 * (1.0 - cls__phase_block_eps(b));
+        const float *row = t + (size_t)4 * CLS_PHASE_N * (b * CLS_PHASE_LEVELS);
+        tu_chk_near(&c, "normalisation", (size_t)b, ref_table_integral(row, 1), 1.0, 2e-3, 0.0);
+        for (int i = 0; i < CLS_PHASE_N; i += 127) {
+            const double ct = cos(ref_table_theta(i)), d = 1.0 + gr * gr - 2.0 * gr * ct;
+            tu_chk_near(&c, "HG(g R)", (size_t)i, row[4 * i + 1], (1.0 - gr * gr) / (d * sqrt(d)),
+                        1e-3, 0.01);
+        }
+    }
+    tu_chk_finish(&c);
+    free(t);
 }
 
 int main(void)

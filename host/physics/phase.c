@@ -404,11 +404,17 @@ static cls_status moments(const fine_grid *g, int lmax, double *chi)
 }
 
 /* The light's moments relative to chi_0 in block b >= 1: (chi_l / chi_0)^n,
- * n = ln R / ln(chi_1 / chi_0) (cls_shared.h). */
+ * n = ln R / ln(chi_1 / chi_0) (cls_shared.h). A phase function whose first
+ * moment is not in (0, 1) (isotropic, or backward like HG with g < 0) has no
+ * such family: its light is taken as an HG lobe of mean cosine R, moments
+ * R^l, the same family for HG. */
 static double light_moment(const double *chi, int b, int l, int c)
 {
+    const double R = 1.0 - cls__phase_block_eps(b);
     const double u = chi[3 * l + c] / chi[c], u1 = chi[3 + c] / chi[c];
-    const double n = log(1.0 - cls__phase_block_eps(b)) / log(u1);
+    if (!(u1 > 1e-6 && u1 < 1.0))
+        return pow(R, l);
+    const double n = log(R) / log(u1);
     return u > 0.0 ? pow(u, n) : 0.0;
 }
 
@@ -523,7 +529,7 @@ cls_status cls__phase_table(const cls_phase *ph, float *table4)
 
 /* Bump when the table's values would change for the same inputs: the fine
  * grid, the cone averaging, the evaluation of a kind, the table's layout. */
-#define PHASE_TABLE_ALGORITHM 5
+#define PHASE_TABLE_ALGORITHM 6
 
 /* The text every input of the table is in: the format and the library, the
  * kernels' table shape, the fine grid and this code's revision, the host's
