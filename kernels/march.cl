@@ -75,26 +75,21 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
     float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
     /* D Cd: equal channels */
     s.direct = k * mp.mie_scale * am_sun * (fp.on ? dens * cd : a.y) * sun;
-    if (mp.resultant_cone) {
-        /* `orders`: the scattered light an HG lobe of mean cosine R about L
-         * (cls_shared.h), seen from a point (the sun's level); the layers
-         * part it by R, the share that arrived coherent (mie) and the rest
-         * (iso) */
-        float3 am = ll > 0.0f ? phase_eval_closure(table, mp.phase_eval, mp.hg_g, dot(c.xyz / ll, to_eye),
-                                                   CLS_PHASE_CONE0, r)
-                              : (float3)(1.0f);
-        s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
-        s.iso = k * mp.iso_scale * am * (1.0f - r) * co_scale * b.xyz * sun;
-    } else {
-        /* `thesis` (Eq 8): the gathered light arrives from neighbours spread
-         * over a cone, so its Mie lobe is the phase function averaged over
-         * that cone */
-        float3 am = ll > 0.0f ? phase_eval_cone(table, mp.phase_eval, mp.hg_g, dot(c.xyz / ll, to_eye),
-                                                mp.scatter_cone)
-                              : (float3)(1.0f);
-        s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
-        s.iso = k * mp.iso_scale * (1.0f - r) * co_scale * b.xyz * sun;
-    }
+    /* `orders`: the scattered light is light of mean resultant R about L
+     * (cls_shared.h), seen from a point (the sun's level), and the layers part
+     * it by R, the share that arrived coherent (mie) and the rest (iso).
+     * `thesis` (Eq 8): the gathered light arrives from neighbours spread over
+     * a cone, so its Mie lobe is the phase function averaged over that cone,
+     * and the rest is isotropic. */
+    float3 am = (float3)(1.0f);
+    const float cs = ll > 0.0f ? dot(c.xyz / ll, to_eye) : 0.0f;
+    if (ll > 0.0f)
+        am = mp.resultant_cone
+                 ? phase_eval_closure(table, mp.phase_eval, mp.hg_g, cs, CLS_PHASE_CONE0, r)
+                 : phase_eval_cone(table, mp.phase_eval, mp.hg_g, cs, mp.scatter_cone);
+    const float3 ai = mp.resultant_cone ? am : (float3)(1.0f);
+    s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
+    s.iso = k * mp.iso_scale * ai * (1.0f - r) * co_scale * b.xyz * sun;
     return s;
 }
 

@@ -7,8 +7,6 @@
  * leaves the cloud is lost, none is made: the intercepted power of order k+1
  * can never exceed the scattered power of order k. */
 #include "testutil_kernels.h"
-#include "stages/stages.h"
-#include "physics/phase.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -98,7 +96,7 @@ static void test_orders_never_create_light_thick(void **state)
 #define CONV_W 24
 #define CONV_H 18
 
-static double conv_error(double spacing_rel, const cls_phase *phase, double *pt_noise)
+static double conv_error(double spacing_rel, double *pt_noise)
 {
     cls_scene *sc;
     tu_assert_ok(cls_scene_create(&sc));
@@ -112,14 +110,14 @@ static double conv_error(double spacing_rel, const cls_phase *phase, double *pt_
     so.sigma_e_rel = 4.0;
     so.eps = 0.005;
     so.iteration = CLS_ITER_ORDERS;
-    so.phase = *phase;
+    so.phase.kind = CLS_PHASE_ISOTROPIC;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
 
     cls_render_options ro = {0};
     ro.width = CONV_W;
     ro.height = CONV_H;
     ro.no_sky = 1;
-    ro.phase = *phase;
+    ro.phase.kind = CLS_PHASE_ISOTROPIC;
     cls_image *pm, *pa, *pb;
     tu_assert_ok(cls_render(tu_context(), pts, &ro, &pm, NULL));
     ro.method = CLS_METHOD_PATHTRACE;
@@ -151,17 +149,18 @@ static double conv_error(double spacing_rel, const cls_phase *phase, double *pt_
     return sqrt(num / den);
 }
 
-static void check_convergence(const cls_phase *phase, const char *name)
+static void test_orders_converges_to_path_tracer(void **state)
 {
+    (void)state;
     const double sp[3] = {1.0 / 12, 1.0 / 18, 1.0 / 27};
     double err[3], noise[3];
     for (int k = 0; k < 3; ++k) {
-        err[k] = conv_error(sp[k], phase, &noise[k]);
-        print_message("%s, spacing 1/%.0f: relative RMS error against the path tracer %.4f "
+        err[k] = conv_error(sp[k], &noise[k]);
+        print_message("spacing 1/%.0f: relative RMS error against the path tracer %.4f "
                       "(path tracer noise %.4f)\n",
-                      name, 1.0 / sp[k], err[k], noise[k]);
+                      1.0 / sp[k], err[k], noise[k]);
     }
-    print_message("%s rate: error ~ h^%.2f\n", name, log(err[0] / err[2]) / log(sp[0] / sp[2]));
+    print_message("rate: error ~ h^%.2f\n", log(err[0] / err[2]) / log(sp[0] / sp[2]));
     /* The noise is removed from the error above, and its own estimate (from
      * 1296 pixel-channel differences) is good to ~4 % of noise^2: that
      * uncertainty must stay under a quarter of the finest error^2, so
@@ -174,14 +173,6 @@ static void check_convergence(const cls_phase *phase, const char *name)
     assert_true(err[2] < 0.9 * err[1]);
 }
 
-static void test_orders_converges_to_path_tracer(void **state)
-{
-    (void)state;
-    cls_phase iso = {0};
-    iso.kind = CLS_PHASE_ISOTROPIC;
-    check_convergence(&iso, "isotropic");
-}
-
 /* ---- the transfer as a quadrature over the lattice's cells ----
  * A ball of optical radius 3 (sigma_e = 3, radius 1, density 1) on a lattice
  * of spacing h = 0.3 mean free paths, every point with light 1 and the
@@ -191,9 +182,9 @@ static void test_orders_converges_to_path_tracer(void **state)
  *          = 1/4pi int (1 - exp(-sigma s(x, w))) dw,
  * s the distance to the ball's surface along w (a 64 x 128 direction rule
  * here). At the points more than 2 h inside, cls_shared.h's cell average
- * and the self-cell cube must give G within 0.6 %; the midpoint rule of
- * the thesis (the kernel at the cell's centre and a ball of radius a for the
- * self term) loses 2.6 % of it, which this bound rejects. */
+ * and the self-cell cube must give G within 0.6 %; with the kernel's
+ * centre values alone (cell_k = 0) the mean comes out 0.968, which this
+ * bound rejects. */
 static void test_transfer_is_the_cell_integral(void **state)
 {
     (void)state;
@@ -216,10 +207,7 @@ static void test_transfer_is_the_cell_integral(void **state)
         lr[4 * i + 3] = 1.0f;
         c4[4 * i] = c4[4 * i + 1] = c4[4 * i + 2] = 1.0f;
     }
-    float *table = malloc(CLS_PHASE_TABLE_BYTES);
-    cls_phase iso = {0};
-    iso.kind = CLS_PHASE_ISOTROPIC;
-    tu_assert_ok(cls__phase_table(&iso, table));
+    const float *table = tu_phase_table(TU_TAB_ISO);
     cls_pass_params pp; /* no cutoff inside the ball: all of it within reach */
     tu_orders_params(&pp, h, sigma, 1e-6, 2.12, n);
     tu_assert_ok(cls__scatter_pass_host(tu_context(), n, pos, lr, c4, &pp, 2.2, table, co, NULL,
@@ -257,7 +245,6 @@ static void test_transfer_is_the_cell_integral(void **state)
     free(lr);
     free(c4);
     free(co);
-    free(table);
 }
 
 int main(void)
@@ -268,5 +255,5 @@ int main(void)
         cmocka_unit_test(test_orders_converges_to_path_tracer),
         cmocka_unit_test(test_transfer_is_the_cell_integral),
     };
-    return cmocka_run_group_tests(tests, NULL, tu_teardown);
+    return cmocka_run_group_tests(tests, NULL, tu_kernel_teardown);
 }

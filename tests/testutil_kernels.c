@@ -1,5 +1,6 @@
 #include "testutil_kernels.h"
 #include "physics/phase.h"
+#include "physics/medium.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -244,16 +245,7 @@ int tu_kernel_teardown(void **state)
 void tu_orders_params(cls_pass_params *pp, double h, double sigma_e, double eps, double cutoff,
                       int n)
 {
-    memset(pp, 0, sizeof *pp);
-    const double a = cbrt(3.0 / (4.0 * REF_PI)) * h;
-    pp->sigma_e = (float)sigma_e;
-    pp->eps = (float)eps;
-    pp->cutoff2 = (float)(cutoff * cutoff);
-    pp->volume = (float)(h * h * h);
-    pp->a = (float)a;
-    pp->a2 = (float)(a * a);
-    pp->cell_k = (float)(h * h / 12.0);
-    pp->h = (float)h;
+    cls__pass_geometry(pp, h, sigma_e, eps, cutoff);
     pp->mode = CLS_MODE_ORDERS;
     pp->reach = 1;
     pp->n = n;

@@ -74,10 +74,8 @@ const float *tu_phase_table(int which);
  * and the scatter cone as stages/render.c sets it for spacing h; resultant
  * sets resultant_cone. */
 void tu_march_params(cls_march_params *mp, double h, int resultant);
-/* Pass parameters of `orders` for points of spacing h, as the solve derives
- * them (physics/medium.c): extinction sigma_e, threshold eps, cutoff radius,
- * the volume element, its sphere's radius and the cell average's h^2 / 12;
- * reach 1, isotropic light directions (no phase's first moment). */
+/* Pass parameters of `orders` for points of spacing h, from the solve's own
+ * cls__pass_geometry (physics/medium.h); reach 1, no phase's first moment. */
 void tu_orders_params(cls_pass_params *pp, double h, double sigma_e, double eps, double cutoff,
                       int n);
 

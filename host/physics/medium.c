@@ -55,6 +55,20 @@ static cls_status sun_direction(const double given[3], double out[3])
     return CLS_OK;
 }
 
+void cls__pass_geometry(cls_pass_params *pp, double h, double sigma_e, double eps, double cutoff)
+{
+    double a = cbrt(3.0 / (4.0 * M_PI)) * h;
+    memset(pp, 0, sizeof *pp);
+    pp->sigma_e = (float)sigma_e;
+    pp->eps = (float)eps;
+    pp->cutoff2 = (float)(cutoff * cutoff);
+    pp->volume = (float)(h * h * h);
+    pp->a = (float)a;
+    pp->a2 = (float)(a * a);
+    pp->cell_k = (float)(h * h / 12.0);
+    pp->h = (float)h;
+}
+
 cls_status cls__solve_settings_why(const cls_points *pts, const cls_solve_options *o,
                                    cls_pass_params *pp, double *cutoff, double *d_min,
                                    char *why, size_t why_cap)
@@ -104,17 +118,7 @@ cls_status cls__solve_settings_why(const cls_points *pts, const cls_solve_option
     rc = fmin(rc, diag);
     if (d_min)
         *d_min = dmin;
-    double h = pts->spacing;
-    double a = cbrt(3.0 / (4.0 * M_PI)) * h;
-    memset(pp, 0, sizeof *pp);
-    pp->sigma_e = (float)sigma;
-    pp->eps = (float)eps;
-    pp->cutoff2 = (float)(rc * rc);
-    pp->volume = (float)(h * h * h);
-    pp->a = (float)a;
-    pp->a2 = (float)(a * a);
-    pp->cell_k = (float)(h * h / 12.0);
-    pp->h = (float)h;
+    cls__pass_geometry(pp, pts->spacing, sigma, eps, rc);
     pp->mode = o->iteration == CLS_ITER_THESIS ? CLS_MODE_THESIS : CLS_MODE_ORDERS;
     pp->lsum_form = o->lsum == CLS_LSUM_PRINTED ? CLS_LSUMF_PRINTED : CLS_LSUMF_ARRIVING;
     pp->n = (cls_int)pts->n;

@@ -20,6 +20,10 @@ cls_status cls__extinction(double sigma_e, double sigma_e_rel, double size, doub
 /* The solve's sun travel direction: o->sun_dir, or the default when all zero. */
 cls_status cls__solve_sun(const cls_solve_options *o, double out[3]);
 
+/* The pass parameters that follow from the spacing h, extinction, eps and
+ * cutoff radius (the volume element, its sphere's radius, the cell average's
+ * h^2 / 12); the rest zeroed. */
+void cls__pass_geometry(cls_pass_params *pp, double h, double sigma_e, double eps, double cutoff);
 /* The pass parameters and cutoff radius of a solve of pts with options o;
  * shared with the benchmark's reference loop. The _why form also gives the
  * density that sized the cutoff and the rule in words. */

@@ -431,13 +431,25 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
         free(job.coef);
         return st;
     }
+    /* The light's moments, [l][block][channel], once for every cone level. */
+    double *lm = malloc((size_t)(lmax + 1) * RL_BLOCKS * 3 * sizeof *lm);
+    if (!lm) {
+        free(chi);
+        free(job.coef);
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    }
+    for (int l = 0; l <= lmax; ++l)
+        for (int b = 0; b < RL_BLOCKS; ++b)
+            for (int c = 0; c < 3; ++c)
+                lm[((size_t)l * RL_BLOCKS + b) * 3 + c] = light_moment(chi, b + 1, l, c);
     /* A block's series ends after its last term above RL_TINY (of a table
      * whose isotropic value is 1); blocks of smaller R end sooner. */
     for (int b = 0; b < RL_BLOCKS; ++b) {
         int last = 1;
         for (int l = 1; l <= lmax; ++l)
             for (int c = 0; c < 3; ++c)
-                if ((2.0 * l + 1.0) * fabs(chi[3 * l + c]) * light_moment(chi, b + 1, l, c) > RL_TINY)
+                if ((2.0 * l + 1.0) * fabs(chi[3 * l + c]) * lm[((size_t)l * RL_BLOCKS + b) * 3 + c] >
+                    RL_TINY)
                     last = l;
         job.lmax[b] = b > 0 && last > job.lmax[b - 1] ? job.lmax[b - 1] : last;
     }
@@ -458,7 +470,7 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
                     break;
                 for (int c = 0; c < 3; ++c)
                     job.coef[(size_t)l * RL_STRIDE + (b * CLS_PHASE_LEVELS + lv) * 3 + c] =
-                        (2.0 * l + 1.0) * chi[3 * l + c] * cap * light_moment(chi, b + 1, l, c);
+                        (2.0 * l + 1.0) * chi[3 * l + c] * cap * lm[((size_t)l * RL_BLOCKS + b) * 3 + c];
             }
         }
     }
@@ -469,6 +481,7 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
     for (size_t e = 0; e < (size_t)CLS_PHASE_LEVELS * CLS_PHASE_N; ++e)
         for (int c = 0; c < 4; ++c)
             last[4 * e + c] = c < 3 ? (float)chi[c] : 0.0f;
+    free(lm);
     free(chi);
     free(job.coef);
     return CLS_OK;

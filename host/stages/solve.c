@@ -252,6 +252,8 @@ static cls_status bin_points(solve_run *r)
         s = cls__enqueue_permute(ctx, &b->ci, order, n, &b->ciq, "light Ci (cell order)");
     if (s == CLS_OK)
         s = cls__enqueue_permute(ctx, &b->aux, order, n, &b->auxq, "self-cell fractions (cell order)");
+    /* the passes read the cell order only (OpenCL frees it once the permute is done) */
+    cls__buf_release(ctx, &b->aux);
     /* `orders` starts its ping-pong from the direct light; `thesis` needs no copy */
     if (s == CLS_OK && r->pp.mode == CLS_MODE_ORDERS)
         s = cls__enqueue_permute(ctx, &b->ci, order, n, &b->c[0], "light order A");
