@@ -200,7 +200,8 @@ static const option k_options[] = {
     {.flag = "--quality", .metavar = "Q", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.quality), .zero = Z_ZERO, .fields = "quality",
      .needs = N_SCENE,
-     .help = "scales the automatic spacing as 1/Q (default 1; higher = finer)"},
+     .help = "scales the automatic spacing as 1/Q and the finest noise\n"
+             "octave the render adds (default 1; higher = finer)"},
     {.flag = "--pair-budget", .metavar = "P", .type = V_DOUBLE, .cmds = RS, .group = G_SCENE,
      .off = AT(popt.pair_budget), .zero = Z_ZERO, .fields = "pair_budget",
      .needs = N_SCENE,
@@ -280,9 +281,10 @@ static const option k_options[] = {
      .set = set_phase, .fields = "phase",
      .help = "mie | hg:G | hg-table:G | draine:D_UM | table:FILE | isotropic\n"
              "(default mie: the built-in Lorenz-Mie table, r_eff 10 um,\n"
-             "v_eff 0.1); hg:G evaluates the HG formula in the kernels\n"
-             "(cone average: HG of g (1 + cos c) / 2), hg-table:G reads\n"
-             "the same HG from the cone-averaged table like the others"},
+             "v_eff 0.1); hg:G evaluates the HG formula in the march and\n"
+             "the path tracer (cone average: HG of g (1 + cos c) / 2); the\n"
+             "orders passes read it from the table (exact cone averages);\n"
+             "hg-table:G reads the table everywhere like the others"},
     {.flag = "--sun-dir", .metavar = "X,Y,Z", .type = V_VEC3, .cmds = RS, .group = G_SCATTER,
      .off = AT(sopt.sun_dir), .zero = Z_ZERO, .fields = "sun_dir",
      .needs = N_SCENE,

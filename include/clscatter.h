@@ -376,7 +376,9 @@ typedef struct cls_phase {
     double diameter_um;       /* DRAINE, 5..50 */
     const char *path;         /* TABLE */
     int tabulate;             /* HG: 1 = read the tabulated, cone-averaged table like the
-                                 other kinds instead of the formula; 0 = the formula    */
+                                 other kinds instead of the formula; 0 = the formula in
+                                 the march and the path tracer (an `orders` solve reads
+                                 the table either way: its exact cone averages)         */
 } cls_phase;
 
 /* Parse "mie" (the built-in table), "hg:G" (HG formula in the kernels),

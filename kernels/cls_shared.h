@@ -21,7 +21,10 @@ typedef float cls_float;
  * 1 -+ cos(theta), found without acos, and the samples are nearly uniform in
  * angle and densest at the two ends, where Mie changes fastest (forward peak,
  * glory): steps of 0.04 degrees at 0 and 180, 0.056 at 90. Values are
- * relative to isotropic (4 pi p(theta)), stored as float4 (r, g, b, 0). */
+ * relative to isotropic (4 pi p(theta)), stored as float4 (r, g, b, m): m is
+ * the first moment of the luminance over the entry's cone across its centre
+ * (the mean sine of the directions' tilt towards L, phase.c cone_average),
+ * which the scattering pass adds to the light's direction sum. */
 #define CLS_PHASE_N 4096
 
 /* The table has CLS_PHASE_LEVELS copies, level l averaged over a cone of
@@ -34,6 +37,7 @@ typedef float cls_float;
  * (0.53 degrees across) and is used for the sun and the camera. */
 #define CLS_PHASE_LEVELS 8
 #define CLS_PHASE_CONE0 0.004651f
+#define CLS_CONE_MAX (CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1))) /* the widest */
 
 /* The light a point scatters in `orders` is not a beam: its directions
  * spread about L with mean resultant length R (the mean cosine of the

@@ -316,10 +316,10 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
     wz *= inv;
     const float lx = ts->lx[j], ly = ts->ly[j], lz = ts->lz[j];
     sv c = clamp(lx * wx + ly * wy + lz * wz, -1.0f, 1.0f);
-    sv ar, ag, ab;
+    sv ar, ag, ab, mq = (sv)(0.0f);
     if (hg) {
         /* cos of the cone clamp(a/d, CONE0, its widest level) */
-        const float cmax = CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1));
+        const float cmax = CLS_CONE_MAX;
         sv x2 = fmin(pp.a2 / d2, (sv)(cmax * cmax));
         sv cs = fma(x2, (sv)(-1.0f / 3628800.0f), (sv)(1.0f / 40320.0f));
         cs = fma(cs, x2, (sv)(-1.0f / 720.0f));
@@ -360,8 +360,10 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
         ar = SV_FROM_LANES(res, x);
         ag = SV_FROM_LANES(res, y);
         ab = SV_FROM_LANES(res, z);
+        mq = SV_FROM_LANES(res, w);
     }
     /* coincident: no direction, isotropic */
+    mq = select((sv)(0.0f), mq, far);
     ar = select((sv)(1.0f), ar, far);
     ag = select((sv)(1.0f), ag, far);
     ab = select((sv)(1.0f), ab, far);
@@ -375,14 +377,28 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
     a->cg += addg;
     a->cb += addb;
     sv wl = CLS_LUM_R * addr + CLS_LUM_G * addg + CLS_LUM_B * addb;
-    if (pp.lsum_form == CLS_LSUMF_PRINTED) {
-        wx = (sv)(lx);
-        wy = (sv)(ly);
-        wz = (sv)(lz);
+    if (pp.lsum_form == CLS_LSUMF_PRINTED || hg) {
+        /* the printed form: along L; the HG formula: the cap's centre w */
+        const int printed = pp.lsum_form == CLS_LSUMF_PRINTED;
+        a->lx += wl * (printed ? (sv)(lx) : wx);
+        a->ly += wl * (printed ? (sv)(ly) : wy);
+        a->lz += wl * (printed ? (sv)(lz) : wz);
+    } else {
+        /* The light arriving from the source's cell comes from the whole cap
+         * of half-angle x around w: its mean direction is mp w + mq e, e the
+         * unit vector across w towards L (the table's w: the cap's first
+         * moment, cone_average in phase.c) and mp the mean cosine over the
+         * cap, (1 + cos x) / 2. With w alone the cells' centres steer the
+         * light towards the lattice's axes and shorten R at every order. */
+        sv x2 = fmin(pp.a2 / fmax(d2, (sv)(1e-30f)), (sv)(CLS_CONE_MAX * CLS_CONE_MAX));
+        sv mp = fma(x2, fma(x2, fma(x2, (sv)(-1.0f / 1440.0f), (sv)(1.0f / 48.0f)), (sv)(-0.25f)),
+                    (sv)(1.0f));
+        sv is = rsqrt(fmax(1.0f - c * c, (sv)(1e-12f)));
+        sv kw = wl * (mp - mq * c * is), kl = wl * mq * is;
+        a->lx += kw * wx + kl * lx;
+        a->ly += kw * wy + kl * ly;
+        a->lz += kw * wz + kl * lz;
     }
-    a->lx += wl * wx;
-    a->ly += wl * wy;
-    a->lz += wl * wz;
     a->lw += wl;
     a->pairs += select((si)(0), (si)(1), use);
 }

@@ -246,12 +246,60 @@ static void test_field_survives_ply(void **state)
     cls_points_destroy(pts);
 }
 
+/* The field's finest octave follows the pixel footprint and the fill's
+ * quality (render.c view_octaves): a finer quality adds about one octave per
+ * doubling, within the four extra octaves, and the quality travels with the
+ * points through a PLY. */
+static int octaves_at(double quality, int width, int height, int through_ply)
+{
+    cls_points *pts = tu_tool_cloud_quality(1.0 / 16, quality);
+    cls_solve_options so = {0};
+    so.passes = CLS_PASSES_NONE;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    if (through_ply) {
+        const char *path = tu_tmp("quality.ply");
+        cls_points *back;
+        tu_assert_ok(cls_points_write_ply(pts, path));
+        tu_assert_ok(cls_points_read_ply(path, &back));
+        cls_points_destroy(pts);
+        pts = back;
+    }
+    cls_render_options ro = {0};
+    ro.width = width;
+    ro.height = height;
+    cls_image *img;
+    cls_render_stats rs;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &img, &rs));
+    assert_true(rs.field);
+    cls_image_destroy(img);
+    cls_points_destroy(pts);
+    return rs.field_octaves;
+}
+
+static void test_octaves_follow_quality(void **state)
+{
+    (void)state;
+    /* quality 4 and 1/4 move the finest wavelength by 1.97 octaves (the
+     * octaves step by 2.03), so the count moves by at least one; measured
+     * 5 and 6 at 64x48, 6 and 8 at 640x480 */
+    const int q1 = octaves_at(1.0, 64, 48, 0), q4 = octaves_at(4.0, 64, 48, 0),
+              ply = octaves_at(4.0, 64, 48, 1), quarter = octaves_at(0.25, 640, 480, 0),
+              full = octaves_at(1.0, 640, 480, 0);
+    print_message("field octaves at 64x48: quality 1 %d, 4 %d (through a PLY: %d); at 640x480: "
+                  "quality 1/4 %d, 1 %d\n",
+                  q1, q4, ply, quarter, full);
+    assert_true(q4 >= q1 + 1);
+    assert_int_equal(ply, q4);
+    assert_true(quarter <= full - 1);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_silhouette_sharpness),
         cmocka_unit_test(test_no_lattice_pattern),
         cmocka_unit_test(test_field_survives_ply),
+        cmocka_unit_test(test_octaves_follow_quality),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }

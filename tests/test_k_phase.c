@@ -263,6 +263,53 @@ static void test_phase_table_closure_blocks(void **state)
     free(t);
 }
 
+/* The table's w: the first moment across the cap's centre, towards the axis,
+ * of the phase over the cap (phase.c cone_average, and the series blocks),
+ * against a brute-force quadrature over the cap for HG 0.85 at the cone
+ * levels the scattering pass reads: block 0 (the cap average of HG(g)) and
+ * two series blocks (HG(g R)). */
+static double ref_cap_moment(double g, double theta, double alpha)
+{
+    enum { NT = 400, NP = 400 };
+    double num = 0, den = 0;
+    const double st = sin(theta), ct = cos(theta), ca = cos(alpha);
+    for (int a = 0; a < NT; ++a) { /* uniform in cos over the cap about w = z */
+        const double cu = 1.0 - (1.0 - ca) * (a + 0.5) / NT, su = sqrt(1.0 - cu * cu);
+        for (int b = 0; b < NP; ++b) {
+            const double ph = 2.0 * M_PI * (b + 0.5) / NP;
+            const double ox = su * cos(ph), oz = cu;
+            /* the axis L = (-sin theta, 0, cos theta); e = (-1, 0, 0) */
+            const double mu = -st * ox + ct * oz, d = 1.0 + g * g - 2.0 * g * mu;
+            const double f = (1.0 - g * g) / (d * sqrt(d));
+            num += f * -ox;
+            den += f;
+        }
+    }
+    return num / den;
+}
+
+static void test_phase_table_cap_moment(void **state)
+{
+    (void)state;
+    const float *t = tu_phase_table(TU_TAB_HG085);
+    tu_chk c;
+    tu_chk_init(&c, "cap first moment, HG 0.85");
+    const int blocks[] = {0, 5, 12}, levels[] = {5, 6, 7};
+    for (int bi = 0; bi < 3; ++bi)
+        for (int li = 0; li < 3; ++li) {
+            const int b = blocks[bi], l = levels[li];
+            const double gr = 0.85 * (1.0 - cls__phase_block_eps(b));
+            const double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l);
+            const float *row = t + (size_t)4 * CLS_PHASE_N * (b * CLS_PHASE_LEVELS + l);
+            for (int i = 37; i < CLS_PHASE_N; i += 311) {
+                const double want = ref_cap_moment(gr, ref_table_theta(i), alpha);
+                tu_chk_near(&c, "moment", (size_t)(b * 100000 + l * 10000 + i), row[4 * i + 3],
+                            want, 2e-4, 0.003);
+            }
+        }
+    tu_chk_finish(&c);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -272,6 +319,7 @@ int main(void)
         cmocka_unit_test(test_phase_table_builtin_mie_normalised_and_smoothed),
         cmocka_unit_test(test_phase_table_isotropic_is_one),
         cmocka_unit_test(test_phase_table_closure_blocks),
+        cmocka_unit_test(test_phase_table_cap_moment),
     };
     return cmocka_run_group_tests_name("kernels: phase tables", tests, tu_kernel_setup,
                                        tu_kernel_teardown);

@@ -173,6 +173,27 @@ static void test_orders_converges_to_path_tracer(void **state)
     assert_true(err[2] < 0.9 * err[1]);
 }
 
+/* The nodes of a lattice of spacing h, shifted by off (in spacings), inside
+ * the unit ball, density 1: pos4 (malloc'd) and their count. */
+static float *ball_points(double h, const double off[3], int *count)
+{
+    const int m = (int)ceil(1.0 / h) + 1;
+    float *pos = malloc((size_t)(2 * m + 1) * (2 * m + 1) * (2 * m + 1) * 16);
+    assert_non_null(pos);
+    int n = 0;
+    for (int i = -m; i <= m; ++i)
+        for (int j = -m; j <= m; ++j)
+            for (int k = -m; k <= m; ++k) {
+                double x = (i + off[0]) * h, y = (j + off[1]) * h, z = (k + off[2]) * h;
+                if (x * x + y * y + z * z >= 1.0)
+                    continue;
+                float *p = pos + 4 * (size_t)n++;
+                p[0] = (float)x, p[1] = (float)y, p[2] = (float)z, p[3] = 1.0f;
+            }
+    *count = n;
+    return pos;
+}
+
 /* ---- the transfer as a quadrature over the lattice's cells ----
  * A ball of optical radius 3 (sigma_e = 3, radius 1, density 1) on a lattice
  * of spacing h = 0.3 mean free paths, every point with light 1 and the
@@ -188,19 +209,9 @@ static void test_orders_converges_to_path_tracer(void **state)
 static void test_transfer_is_the_cell_integral(void **state)
 {
     (void)state;
-    const double sigma = 3.0, h = 0.1;
-    const int m = (int)ceil(1.0 / h) + 1;
-    float *pos = malloc((size_t)(2 * m + 1) * (2 * m + 1) * (2 * m + 1) * 16);
-    int n = 0;
-    for (int i = -m; i <= m; ++i)
-        for (int j = -m; j <= m; ++j)
-            for (int k = -m; k <= m; ++k) {
-                double x = (i + 0.01734) * h, y = (j + 0.02468) * h, z = (k + 0.03102) * h;
-                if (x * x + y * y + z * z >= 1.0)
-                    continue;
-                float *p = pos + 4 * (size_t)n++;
-                p[0] = (float)x, p[1] = (float)y, p[2] = (float)z, p[3] = 1.0f;
-            }
+    const double sigma = 3.0, h = 0.1, off[3] = {0.01734, 0.02468, 0.03102};
+    int n;
+    float *pos = ball_points(h, off, &n);
     float *lr = calloc((size_t)n, 16), *c4 = calloc((size_t)n, 16), *co = malloc((size_t)n * 16);
     for (int i = 0; i < n; ++i) {
         lr[4 * i + 2] = 1.0f;
@@ -247,6 +258,67 @@ static void test_transfer_is_the_cell_integral(void **state)
     free(co);
 }
 
+/* One pass over a ball of points that all hold the same light (direction L,
+ * mean resultant R, HG 0.85 through the table): at the ball's centre every
+ * direction reaches equally far, so the arriving light has the angular shape
+ * of the scattered light itself, mean cosine g R about L, whatever L is. The
+ * lattice must neither shorten R nor turn L towards its axes: each pair's
+ * direction is the mean over the source cell's cap, not the cap's centre
+ * (kernels/scatter.cl, the table's w). */
+static void test_lattice_keeps_the_light_direction(void **state)
+{
+    (void)state;
+    const double sigma = 3.0, h = 0.1, g = 0.85, off[3] = {0, 0, 0};
+    int n;
+    float *pos = ball_points(h, off, &n);
+    float *lr = malloc((size_t)n * 16), *c4 = malloc((size_t)n * 16), *co = malloc((size_t)n * 16),
+          *ls = malloc((size_t)n * 16);
+    const float *table = tu_phase_table(TU_TAB_HG085);
+    cls_pass_params pp;
+    tu_orders_params(&pp, h, sigma, 1e-6, 2.12, n);
+    pp.g1_r = pp.g1_g = pp.g1_b = (float)g;
+    const double dirs[2][3] = {{1.0, 0.0, 0.0}, {0.8, 0.5, 0.33}}, rin[2] = {1.0, 0.6};
+    for (int d = 0; d < 2; ++d)
+        for (int r = 0; r < 2; ++r) {
+            const double len = sqrt(dirs[d][0] * dirs[d][0] + dirs[d][1] * dirs[d][1] +
+                                    dirs[d][2] * dirs[d][2]);
+            for (int i = 0; i < n; ++i) {
+                for (int c = 0; c < 3; ++c) {
+                    lr[4 * i + c] = (float)(dirs[d][c] / len);
+                    c4[4 * i + c] = 1.0f;
+                }
+                lr[4 * i + 3] = (float)rin[r];
+                c4[4 * i + 3] = 0.0f;
+            }
+            tu_assert_ok(cls__scatter_pass_host(tu_context(), n, pos, lr, c4, &pp, 2.2, table, co,
+                                                ls, NULL, NULL));
+            double rsum = 0, worst = 0;
+            int count = 0;
+            for (int i = 0; i < n; ++i) {
+                const float *p = pos + 4 * (size_t)i, *s = ls + 4 * (size_t)i;
+                if (p[0] * p[0] + p[1] * p[1] + p[2] * p[2] > 0.011f)
+                    continue;
+                double sl = sqrt((double)s[0] * s[0] + (double)s[1] * s[1] + (double)s[2] * s[2]);
+                double cosl = (s[0] * dirs[d][0] + s[1] * dirs[d][1] + s[2] * dirs[d][2]) / (sl * len);
+                rsum += sl / s[3] / (g * rin[r]);
+                worst = fmax(worst, acos(fmin(cosl, 1.0)) * 180.0 / M_PI);
+                count++;
+            }
+            print_message("L (%.2f, %.2f, %.2f), R %.1f: %d central points, R out / (g R) %.4f, "
+                          "L turned by at most %.2f degrees\n",
+                          dirs[d][0] / len, dirs[d][1] / len, dirs[d][2] / len, rin[r], count,
+                          rsum / count, worst);
+            assert_true(count >= 7);
+            assert_true(fabs(rsum / count - 1.0) < 0.02);
+            assert_true(worst < 1.0);
+        }
+    free(pos);
+    free(lr);
+    free(c4);
+    free(co);
+    free(ls);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -254,6 +326,7 @@ int main(void)
         cmocka_unit_test(test_orders_never_create_light_thick),
         cmocka_unit_test(test_orders_converges_to_path_tracer),
         cmocka_unit_test(test_transfer_is_the_cell_integral),
+        cmocka_unit_test(test_lattice_keeps_the_light_direction),
     };
     return cmocka_run_group_tests(tests, NULL, tu_kernel_teardown);
 }

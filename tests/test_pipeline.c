@@ -616,13 +616,13 @@ static void test_two_far_apart_clouds_cost_twice_one(void **state)
     cls_points_destroy(two);
 }
 
-/* The analytic Henyey-Greenstein path (hg:G, the formula in the kernels)
- * against the same HG read from the cone-averaged table (hg-table:G): solve
- * and render the default cloud both ways. The two differ by the table's
- * interpolation (0.2 %) and by the analytic cone average, which keeps the
- * first moment exactly but not the peak (tests/test_k_phase.c measures it per
- * cone); the scattered light Co sums many neighbours, so the pass compares the
- * total and the points' mean relative difference, and the image its pixels. */
+/* Henyey-Greenstein as a formula (hg:G) and through the cone-averaged table
+ * (hg-table:G): solve and render the default cloud both ways. An `orders`
+ * solve reads the table for both (solve.c plan_medium: its exact cone
+ * averages and their first moments), so the points' light must come out bit
+ * for bit the same; the march reads the formula for hg:G, whose image differs
+ * by the table's interpolation and the formula's cone average at the sun's
+ * disc. */
 static void hg_paths(double g, int passes, double *co_tot_rel, double *co_mean_rel,
                      double *px_max_rel, double *px_sum_rel)
 {
@@ -682,27 +682,17 @@ static void hg_paths(double g, int passes, double *co_tot_rel, double *co_mean_r
 static void test_hg_formula_matches_hg_table(void **state)
 {
     (void)state;
-    /* g 0.5: the formula's cone average is within 2 % of the cap average up
-     * to 17 degrees (test_k_phase.c), and measured differences are Co 0.53 %
-     * in total and 0.61 % on average, the image 3.6 % of its peak at the worst
-     * pixel and 0.9 % in sum: bounds 1 %, 1 %, 5 %, 1.5 %. */
-    double tot, mean, pxmax, pxsum;
-    hg_paths(0.5, 3, &tot, &mean, &pxmax, &pxsum);
-    print_message("hg 0.50: Co total %.3e, Co mean %.3e; image max %.3e of peak, sum %.3e\n", tot,
-                  mean, pxmax, pxsum);
-    assert_true(tot < 0.01 && mean < 0.01 && pxmax < 0.05 && pxsum < 0.015);
-    /* g 0.85, a cloud's g: the single HG overstates the forward peak at wide
-     * cones (up to 3.9 times at 34 degrees), which the orders iteration uses
-     * where the light has spread (acos R). Measured: Co 14.1 % in total and
-     * 12.9 % on average, the image 67 % of its peak at the worst pixel (58 %
-     * when the march read the resampled density and direct light) and 7.9 %
-     * in sum. The bounds are those
-     * plus about 10 %, so this documents the limit of the analytic path and
-     * catches a change of it. */
-    hg_paths(0.85, 3, &tot, &mean, &pxmax, &pxsum);
-    print_message("hg 0.85: Co total %.3e, Co mean %.3e; image max %.3e of peak, sum %.3e\n", tot,
-                  mean, pxmax, pxsum);
-    assert_true(tot < 0.16 && mean < 0.15 && pxmax < 0.75 && pxsum < 0.09);
+    /* Measured: the image 0.84 % (g 0.5) and 0.43 % (g 0.85) of its peak at
+     * the worst pixel, 0.23 % and 0.38 % in sum: bounds 2 % and 1 %. */
+    const double gs[2] = {0.5, 0.85};
+    for (int k = 0; k < 2; ++k) {
+        double tot, mean, pxmax, pxsum;
+        hg_paths(gs[k], 3, &tot, &mean, &pxmax, &pxsum);
+        print_message("hg %.2f: Co total %.3e, Co mean %.3e; image max %.3e of peak, sum %.3e\n",
+                      gs[k], tot, mean, pxmax, pxsum);
+        assert_true(tot == 0.0 && mean == 0.0);
+        assert_true(pxmax < 0.02 && pxsum < 0.01);
+    }
     /* an HG g the formula cannot take is refused, through the API too */
     cls_points *pts = default_cloud(1.0 / 12);
     cls_solve_options so = {0};

@@ -322,6 +322,26 @@ static void test_ply_spacing(void **state)
                    "estimated spacing 1e-20");
 }
 
+/* The field's settings ('comment field': density, noise, noise scale, edge,
+ * seed and, since the render's octaves follow it, the fill's quality) are
+ * refused when malformed: a quality outside [2/32, 1000], or words after it. */
+static void test_ply_field_comment(void **state)
+{
+    (void)state;
+    const char *bad[] = {"1 0.35 0.5 0.03 1 0", "1 0.35 0.5 0.03 1 2000", "1 0.35 0.5 0.03 1 2 x",
+                         "1 0.35 0.5 0.03"};
+    for (int k = 0; k < 4; k++) {
+        char text[512], name[32];
+        snprintf(text, sizeof text,
+                 ASC "comment field %s\nelement vertex 2\n" XYZ "end_header\n0 0 0\n1 0 0\n",
+                 bad[k]);
+        snprintf(name, sizeof name, "field%d.ply", k);
+        const char *path = write_text(name, text);
+        expect_refused(path, CLS_ERROR_IO, "malformed 'comment field'", bad[k]);
+        expect_refused(path, CLS_ERROR_IO, name, bad[k]);
+    }
+}
+
 /* ---------------------------------------------------------------- grid limit */
 
 static void test_ply_grid_limit(void **state)
@@ -386,6 +406,7 @@ int main(void)
         cmocka_unit_test(test_ply_density_range),    cmocka_unit_test(test_ply_sigma_e),
         cmocka_unit_test(test_ply_nonfinite),        cmocka_unit_test(test_ply_origin),
         cmocka_unit_test(test_ply_spacing),          cmocka_unit_test(test_ply_grid_limit),
+        cmocka_unit_test(test_ply_field_comment),
         cmocka_unit_test(test_ply_unsolved_render),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

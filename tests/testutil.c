@@ -164,6 +164,11 @@ size_t tu_uv_sphere(double radius, int stacks, int slices, const double (*holes)
 
 cls_points *tu_tool_cloud(double spacing_rel)
 {
+    return tu_tool_cloud_quality(spacing_rel, 0.0);
+}
+
+cls_points *tu_tool_cloud_quality(double spacing_rel, double quality)
+{
     cls_scene *sc;
     tu_assert_ok(cls_scene_create(&sc));
     tu_assert_ok(cls_scene_add_default_cloud(sc));
@@ -172,6 +177,7 @@ cls_points *tu_tool_cloud(double spacing_rel)
     po.noise = CLS_TOOL_NOISE;
     po.edge_rel = CLS_TOOL_EDGE_REL;
     po.seed = CLS_TOOL_SEED;
+    po.quality = quality;
     cls_points *pts;
     tu_assert_ok(cls_points_create(sc, &po, &pts));
     cls_scene_destroy(sc);

@@ -62,6 +62,8 @@ size_t tu_uv_sphere(double radius, int stacks, int slices, const double (*holes)
 /* The built-in cloud as the clscatter tool fills it (its fBm noise, soft
  * edge and seed) at spacing_rel of its extent. */
 cls_points *tu_tool_cloud(double spacing_rel);
+/* The same with the fill's quality (0 = 1), which the render's octaves follow. */
+cls_points *tu_tool_cloud_quality(double spacing_rel, double quality);
 
 /* Writes a file; returns 0 on success. */
 int tu_write_file(const char *path, const void *data, size_t len);

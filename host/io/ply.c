@@ -106,8 +106,9 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
     if (pts->extent > 0)
         fprintf(f, "comment extent %.17g\n", pts->extent);
     if (pts->sdf)
-        fprintf(f, "comment field %.17g %.17g %.17g %.17g %u\n", pts->field.dens,
-                pts->field.noise, pts->field.nscale, pts->field.edge, pts->field.seed);
+        fprintf(f, "comment field %.17g %.17g %.17g %.17g %u %.17g\n", pts->field.dens,
+                pts->field.noise, pts->field.nscale, pts->field.edge, pts->field.seed,
+                pts->field.quality > 0 ? pts->field.quality : 1.0);
     fprintf(f, "element vertex %zu\n", pts->n);
     for (int k = 0; k < nf; k++)
         fprintf(f, "property float %s\n", k_field[k]);
@@ -256,17 +257,25 @@ static cls_status parse_comment(ply_header *h, const char *s, const char *path)
     const char *a;
     double v[3];
     if ((a = word(s, "field"))) {
-        double fv[4];
+        double fv[4], q = 1.0;
         unsigned seed;
-        int used = 0;
-        if (sscanf(a, "%lf %lf %lf %lf %u%n", &fv[0], &fv[1], &fv[2], &fv[3], &seed, &used) != 5 ||
-            !(fv[0] > 0 && fv[0] <= 1) || !(fv[1] >= 0 && fv[1] <= 1) || !(fv[2] > 0) ||
-            !isfinite(fv[2]) || !(fv[3] >= 0) || !isfinite(fv[3]))
+        int used = 0, qused = 0;
+        int ok = sscanf(a, "%lf %lf %lf %lf %u%n", &fv[0], &fv[1], &fv[2], &fv[3], &seed, &used) == 5;
+        /* the quality, optional (files before it have none: 1) */
+        if (ok && sscanf(a + used, " %lf%n", &q, &qused) == 1) {
+            ok = q >= CLS_QUALITY_MIN && q <= 1000.0;
+            used += qused;
+        }
+        while (ok && isspace((unsigned char)a[used]))
+            used++;
+        if (!ok || a[used] != '\0' || !(fv[0] > 0 && fv[0] <= 1) || !(fv[1] >= 0 && fv[1] <= 1) ||
+            !(fv[2] > 0) || !isfinite(fv[2]) || !(fv[3] >= 0) || !isfinite(fv[3]))
             return cls__fail(CLS_ERROR_IO,
                              "%s: malformed 'comment field' (need density in (0,1], noise in "
-                             "[0,1], a noise scale > 0, an edge >= 0 and a seed)",
-                             path);
-        h->spec = (cls__field_spec){fv[0], fv[1], fv[2], fv[3], seed};
+                             "[0,1], a noise scale > 0, an edge >= 0, a seed and optionally a "
+                             "quality in [%g, 1000])",
+                             path, CLS_QUALITY_MIN);
+        h->spec = (cls__field_spec){fv[0], fv[1], fv[2], fv[3], seed, q};
         h->have_spec = 1;
         return CLS_OK;
     }

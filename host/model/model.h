@@ -114,12 +114,20 @@ typedef struct cls__points_mesh {   /* what one named mesh got (cls_points_mesh_
 } cls__points_mesh;
 
 /* What the density field is made of besides the distance (cls_points.field). */
+/* An optically thin cloud still needs a shape: at least this many points
+ * across its largest extent (a blob of 4 points renders as a blurred box);
+ * the quality below which that leaves fewer than 2 (points.c, ply.c). */
+#define CLS_EXTENT_POINTS 32.0
+#define CLS_QUALITY_MIN (2.0 / CLS_EXTENT_POINTS)
+
 typedef struct cls__field_spec {
     double dens;              /* base density */
     double noise;             /* fBm amplitude in [0, 1]; 0 = none */
     double nscale;            /* fBm base wavelength, local units */
     double edge;              /* soft-edge width, local units; 0 = hard */
     uint32_t seed;
+    double quality;           /* the fill's quality: the render's finest octave follows
+                                 it (render.c view_octaves); 0 = 1 */
 } cls__field_spec;
 
 struct cls_points {

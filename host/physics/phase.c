@@ -173,8 +173,15 @@ typedef struct fine_grid {
  * integral of 1 (so that a constant is reproduced exactly). The trapezoid runs
  * over the fine samples, every one of them within 3 degrees of the two poles,
  * where the forward peak and the glory are narrower than any cone. The
- * weights depend on the angles only, so the three channels share them. */
-static void cone_average(const fine_grid *g, double theta, double alpha, double out[3])
+ * weights depend on the angles only, so the three channels share them.
+ * *perp gets the cap's first moment across its centre w: the mean over the
+ * cap, weighted by f's luminance, of omega . e, e the unit vector
+ * perpendicular to w towards the axis (0 on a pole). Over the arc at t, with
+ * psi its azimuth from the plane of the axis and w, omega . e = sin theta
+ * cos t - cos theta sin t cos psi, whose integral over the arc is
+ * 2 phi sin theta cos t - 2 sin phi cos theta sin t. */
+static void cone_average(const fine_grid *g, double theta, double alpha, double out[3],
+                         double *perp)
 {
     const double *th = g->th;
     const size_t m = g->m;
@@ -196,23 +203,32 @@ static void cone_average(const fine_grid *g, double theta, double alpha, double 
     const double pole = 3.0 * PI / 180.0;
     const size_t stride = (b - a) / 512 + 1;
     const double *f0 = g->val[0], *f1 = g->val[1], *f2 = g->val[2];
+    const double lum[3] = {CLS_LUM_R, CLS_LUM_G, CLS_LUM_B};
     double num[3] = {0, 0, 0}, den = 0, pw = 0, pf[3] = {0, 0, 0}, pt = 0;
+    double mnum = 0, mden = 0, pe = 0; /* the luminance's perpendicular moment */
     for (size_t j = a;;) {
-        double t = th[j], w;
+        double t = th[j], w, e = 0;
         if (st < 1e-12) { /* cap centred on a pole: whole rings */
             w = fabs(t - theta) <= alpha ? 2.0 * PI * g->sn[j] : 0.0;
         } else {
             double stt = g->sn[j], cphi = stt > 0 ? (ca - ct * g->cs[j]) / (st * stt) : 2.0;
             double phi = cphi >= 1 ? 0 : cphi <= -1 ? PI : acos(cphi);
+            double sphi = cphi >= 1 || cphi <= -1 ? 0 : sqrt(1.0 - cphi * cphi);
             w = 2.0 * phi * stt;
+            e = stt * (2.0 * phi * st * g->cs[j] - 2.0 * sphi * ct * stt);
         }
         const double fj[3] = {f0[j], f1[j], f2[j]};
+        const double fl = lum[0] * fj[0] + lum[1] * fj[1] + lum[2] * fj[2];
         if (j > a) {
             for (int c = 0; c < 3; ++c)
                 num[c] += 0.5 * (t - pt) * (pw * pf[c] + w * fj[c]);
             den += 0.5 * (t - pt) * (pw + w);
+            const double pfl = lum[0] * pf[0] + lum[1] * pf[1] + lum[2] * pf[2];
+            mnum += 0.5 * (t - pt) * (pe * pfl + e * fl);
+            mden += 0.5 * (t - pt) * (pw * pfl + w * fl);
         }
         pw = w;
+        pe = e;
         for (int c = 0; c < 3; ++c)
             pf[c] = fj[c];
         pt = t;
@@ -223,6 +239,7 @@ static void cone_average(const fine_grid *g, double theta, double alpha, double 
     }
     for (int c = 0; c < 3; ++c)
         out[c] = den > 0 ? num[c] / den : g->val[c][a];
+    *perp = mden > 0 ? fmax(-sin(alpha), fmin(mnum / mden, sin(alpha))) : 0.0;
 }
 
 /* How the kernels evaluate ph (CLS_PHASE_EVAL_*), and the HG g for the
@@ -282,12 +299,12 @@ static void cone_entry(void *arg, int e)
 {
     const cone_job *job = arg;
     const int l = e / CLS_PHASE_N, i = e % CLS_PHASE_N;
-    double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l), v[3];
-    cone_average(job->g, cls__phase_theta(i), alpha, v);
+    double alpha = CLS_PHASE_CONE0 * ldexp(1.0, l), v[3], perp;
+    cone_average(job->g, cls__phase_theta(i), alpha, v, &perp);
     float *out = job->table4 + (size_t)4 * e;
     for (int c = 0; c < 3; ++c)
         out[c] = (float)v[c];
-    out[3] = 0.0f;
+    out[3] = (float)perp;
 }
 
 /* 1 - R of block r (cls_shared.h). */
@@ -314,16 +331,18 @@ double cls__phase_block_eps(int r)
 typedef struct rl_job {
     int lmax[RL_BLOCKS + 1];
     double *coef; /* [l][block][level][channel], (RL_LMAX + 1) x RL_BLOCKS x LEVELS x 3 */
+    double *pcoef; /* [l][block][level]: the luminance's perpendicular moment */
     float *table4;
 } rl_job;
 
 #define RL_STRIDE (RL_BLOCKS * CLS_PHASE_LEVELS * 3)
+#define RL_PSTRIDE (RL_BLOCKS * CLS_PHASE_LEVELS)
 
 static void rl_entry(void *arg, int i)
 {
     const rl_job *job = arg;
-    const double mu = cos(cls__phase_theta(i));
-    double acc[RL_STRIDE] = {0};
+    const double th = cls__phase_theta(i), mu = cos(th), sn = sin(th);
+    double acc[RL_STRIDE] = {0}, accp[RL_PSTRIDE] = {0};
     double p0 = 1.0, p1 = mu;
     int nb = RL_BLOCKS; /* blocks whose series reach l: lmax falls with the block */
     for (int l = 0; l <= job->lmax[0]; ++l) {
@@ -333,6 +352,12 @@ static void rl_entry(void *arg, int i)
         const double *cf = job->coef + (size_t)l * RL_STRIDE;
         for (int k = 0; k < nb * CLS_PHASE_LEVELS * 3; ++k)
             acc[k] += cf[k] * pl;
+        if (l >= 1 && sn > 1e-9) { /* sin(theta) P_l'(mu) = l (P_{l-1} - mu P_l) / sin(theta) */
+            const double dp = l * (p0 - mu * p1) / sn;
+            const double *pc = job->pcoef + (size_t)l * RL_PSTRIDE;
+            for (int k = 0; k < nb * CLS_PHASE_LEVELS; ++k)
+                accp[k] += pc[k] * dp;
+        }
         if (l >= 1) { /* P_{l+1} from P_l, P_{l-1} */
             double pn = ((2.0 * l + 1.0) * mu * p1 - l * p0) / (l + 1.0);
             p0 = p1;
@@ -343,11 +368,13 @@ static void rl_entry(void *arg, int i)
         for (int lv = 0; lv < CLS_PHASE_LEVELS; ++lv) {
             float *out = job->table4 +
                          4 * ((size_t)((b + 1) * CLS_PHASE_LEVELS + lv) * CLS_PHASE_N + i);
-            for (int c = 0; c < 3; ++c) {
-                double v = acc[(b * CLS_PHASE_LEVELS + lv) * 3 + c];
-                out[c] = (float)(v > 0.0 ? v : 0.0); /* a convolution of positive functions */
-            }
-            out[3] = 0.0f;
+            const double *v = acc + (b * CLS_PHASE_LEVELS + lv) * 3;
+            for (int c = 0; c < 3; ++c)
+                out[c] = (float)(v[c] > 0.0 ? v[c] : 0.0); /* a convolution of positive functions */
+            const double fl = CLS_LUM_R * v[0] + CLS_LUM_G * v[1] + CLS_LUM_B * v[2];
+            const double cap = sin(CLS_PHASE_CONE0 * ldexp(1.0, lv));
+            const double m = fl > 0.0 ? accp[b * CLS_PHASE_LEVELS + lv] / fl : 0.0;
+            out[3] = (float)fmax(-cap, fmin(m, cap));
         }
 }
 
@@ -424,11 +451,16 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
     const int lmax = RL_LMAX;
     double *chi = malloc((size_t)(lmax + 1) * 3 * sizeof *chi);
     job.coef = calloc((size_t)(lmax + 1) * RL_STRIDE, sizeof *job.coef);
-    cls_status st = chi && job.coef ? moments(g, lmax, chi)
-                                    : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
+    job.pcoef = calloc((size_t)(lmax + 1) * RL_PSTRIDE, sizeof *job.pcoef);
+    double *caps = malloc((size_t)(lmax + 2) * sizeof *caps);
+    cls_status st = chi && job.coef && job.pcoef && caps
+                        ? moments(g, lmax, chi)
+                        : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
     if (st != CLS_OK) {
         free(chi);
         free(job.coef);
+        free(job.pcoef);
+        free(caps);
         return st;
     }
     /* The light's moments, [l][block][channel], once for every cone level. */
@@ -436,6 +468,8 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
     if (!lm) {
         free(chi);
         free(job.coef);
+        free(job.pcoef);
+        free(caps);
         return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
     }
     for (int l = 0; l <= lmax; ++l)
@@ -454,25 +488,38 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
         job.lmax[b] = b > 0 && last > job.lmax[b - 1] ? job.lmax[b - 1] : last;
     }
     job.lmax[RL_BLOCKS] = -1;
+    /* The cap's moments cap_l = (P_{l-1} - P_{l+1})(cos alpha) / ((2 l + 1)(1 - cos
+     * alpha)) give the cap average of P_l(omega . L) as cap_l P_l(cos theta) and
+     * the cap's first moment across its centre (cone_average) as
+     * (cap_{l-1} - cap_{l+1}) / (2 l + 1) sin(theta) P_l'(cos theta) (the
+     * Funk-Hecke theorem for the kernels 1 and mu on the cap, and the
+     * recurrences of mu P_l and (1 - mu^2) P_l'). */
     for (int lv = 0; lv < CLS_PHASE_LEVELS; ++lv) {
         const double x = cos(CLS_PHASE_CONE0 * ldexp(1.0, lv)), omx = 1.0 - x;
         double q0 = 1.0, q1 = x; /* P_{l-1}, P_l at cos alpha */
-        for (int l = 0; l <= lmax; ++l) {
-            double cap = 1.0;
-            if (l >= 1) {
-                double q2 = ((2.0 * l + 1.0) * x * q1 - l * q0) / (l + 1.0);
-                cap = (q0 - q2) / ((2.0 * l + 1.0) * omx);
-                q0 = q1;
-                q1 = q2;
-            }
+        caps[0] = 1.0;
+        for (int l = 1; l <= lmax + 1; ++l) {
+            double q2 = ((2.0 * l + 1.0) * x * q1 - l * q0) / (l + 1.0);
+            caps[l] = (q0 - q2) / ((2.0 * l + 1.0) * omx);
+            q0 = q1;
+            q1 = q2;
+        }
+        for (int l = 0; l <= lmax; ++l)
             for (int b = 0; b < RL_BLOCKS; ++b) {
                 if (l > job.lmax[b])
                     break;
-                for (int c = 0; c < 3; ++c)
-                    job.coef[(size_t)l * RL_STRIDE + (b * CLS_PHASE_LEVELS + lv) * 3 + c] =
-                        (2.0 * l + 1.0) * chi[3 * l + c] * cap * lm[((size_t)l * RL_BLOCKS + b) * 3 + c];
+                const int k = b * CLS_PHASE_LEVELS + lv;
+                double lum = 0;
+                for (int c = 0; c < 3; ++c) {
+                    const double a = (2.0 * l + 1.0) * chi[3 * l + c] *
+                                     lm[((size_t)l * RL_BLOCKS + b) * 3 + c];
+                    job.coef[(size_t)l * RL_STRIDE + k * 3 + c] = a * caps[l];
+                    lum += (c == 0 ? CLS_LUM_R : c == 1 ? CLS_LUM_G : CLS_LUM_B) * a;
+                }
+                if (l >= 1)
+                    job.pcoef[(size_t)l * RL_PSTRIDE + k] =
+                        lum * (caps[l - 1] - caps[l + 1]) / (2.0 * l + 1.0);
             }
-        }
     }
     job.table4 = table4;
     parallel_for(CLS_PHASE_N, rl_entry, &job);
@@ -484,6 +531,8 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
     free(lm);
     free(chi);
     free(job.coef);
+    free(job.pcoef);
+    free(caps);
     return CLS_OK;
 }
 
@@ -542,7 +591,7 @@ cls_status cls__phase_table(const cls_phase *ph, float *table4)
 
 /* Bump when the table's values would change for the same inputs: the fine
  * grid, the cone averaging, the evaluation of a kind, the table's layout. */
-#define PHASE_TABLE_ALGORITHM 6
+#define PHASE_TABLE_ALGORITHM 7
 
 /* The text every input of the table is in: the format and the library, the
  * kernels' table shape, the fine grid and this code's revision, the host's

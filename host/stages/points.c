@@ -335,10 +335,6 @@ static void chamfer(const lattice *L, const unsigned char *inside, float *dist)
 #define CLS_POINTS_ACROSS 3.5
 #define CLS_SPACING_PER_MFP 0.3
 #define CLS_THICKNESS_SAMPLES 256
-/* An optically thin cloud still needs a shape: at least this many points
- * across its largest extent (a blob of 4 points renders as a blurred box). */
-#define CLS_EXTENT_POINTS 32.0
-#define CLS_QUALITY_MIN (2.0 / CLS_EXTENT_POINTS)
 /* The pair budget: pairs a scattering pass may visit, about 5 s a pass on two
  * CPU cores (PoCL, ~2e7 pairs/s) and a fraction of a second on a GPU. It wins:
  * a thin part it leaves under CLS_POINTS_MIN_ACROSS points across is warned
@@ -825,7 +821,7 @@ static cls_status place_points(const fill_plan *f, const lattice *L, const unsig
         if (!pts->sdf || !pts->shell)
             return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "density field: out of host memory");
         pts->nshell = nshell;
-        pts->field = (cls__field_spec){f->dens, f->noise, f->nscale, f->edge, f->opt->seed};
+        pts->field = (cls__field_spec){f->dens, f->noise, f->nscale, f->edge, f->opt->seed, f->quality};
     }
     nshell = 0;
     for (int k = 0; k < L->n[2]; ++k)

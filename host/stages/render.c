@@ -102,8 +102,10 @@ static int view_octaves(const cls_points *pts, const render_plan *p, float *last
     double near = fmax(sqrt(d) - sqrt(r), pts->spacing);
     double foot = 2.0 * tan(0.5 * p->su.cam.yfov_deg * M_PI / 180.0) / p->su.height * near;
     double finest = pts->field.nscale / pow(2.03, CLS_FIELD_BASE_OCTAVES - 1);
-    /* octaves past the points' that stay above two footprints, continuously */
-    double e = fmin(log(finest / (2.0 * foot)) / log(2.03), CLS_FIELD_EXTRA_OCTAVES);
+    /* octaves past the points' that stay above 2 / quality footprints (the
+     * fill's --quality), continuously */
+    double q = pts->field.quality > 0 ? pts->field.quality : 1.0;
+    double e = fmin(log(q * finest / (2.0 * foot)) / log(2.03), CLS_FIELD_EXTRA_OCTAVES);
     if (!(e > 0))
         return CLS_FIELD_BASE_OCTAVES;
     int extra = (int)ceil(e);

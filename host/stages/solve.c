@@ -113,8 +113,15 @@ static cls_status plan_medium(solve_run *r)
         s = cls__solve_sun(r->o, r->sun);
     int eval;
     float hg_g;
+    /* `orders` reads HG through the table too: its entries are the exact
+     * averages over each cone, with the cone's first moment that the light's
+     * direction sums need (kernels/scatter.cl); the formula's HG of the cone
+     * has neither. The march and the path tracer keep the formula. */
+    cls_phase ph = r->o->phase;
+    if (r->pp.mode == CLS_MODE_ORDERS && ph.kind == CLS_PHASE_HG)
+        ph.tabulate = 1;
     if (s == CLS_OK)
-        s = cls__context_phase_setup(r->ctx, &r->o->phase, &r->table, &eval, &hg_g);
+        s = cls__context_phase_setup(r->ctx, &ph, &r->table, &eval, &hg_g);
     if (s == CLS_OK) {
         r->pp.phase_eval = eval;
         r->pp.hg_g = hg_g;

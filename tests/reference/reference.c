@@ -42,7 +42,9 @@ double ref_table_theta(int i)
     return acos(i < H ? 1.0 - x * x : -1.0 + x * x);
 }
 
-void ref_phase_level(const float *table, int level, double c, double out[3])
+/* Channels ch0 .. ch0 + nch - 1 of a level (3 is the table's cap moment). */
+static void level_channels(const float *table, int level, double c, double *out, int ch0,
+                           int nch)
 {
     const int H = CLS_PHASE_N / 2;
     c = c > 1.0 ? 1.0 : c < -1.0 ? -1.0 : c;
@@ -53,26 +55,37 @@ void ref_phase_level(const float *table, int level, double c, double out[3])
         i = H - 2;
     double t = u - i;
     const float *row = table + (size_t)4 * (CLS_PHASE_N * (size_t)level + (size_t)(back * H));
-    for (int ch = 0; ch < 3; ++ch) {
-        double a = row[4 * i + ch], b = row[4 * (i + 1) + ch];
-        out[ch] = a + (b - a) * t;
+    for (int k = 0; k < nch; ++k) {
+        double a = row[4 * i + ch0 + k], b = row[4 * (i + 1) + ch0 + k];
+        out[k] = a + (b - a) * t;
     }
 }
 
-void ref_phase_cone(const float *table, double c, double cone, double out[3])
+void ref_phase_level(const float *table, int level, double c, double out[3])
+{
+    level_channels(table, level, c, out, 0, 3);
+}
+
+static void cone_channels(const float *table, double c, double cone, double *out, int ch0,
+                          int nch)
 {
     double lf = log2(cone / (double)CLS_PHASE_CONE0);
     double top = (double)(CLS_PHASE_LEVELS - 1) - 1e-4;
     lf = lf < 0.0 ? 0.0 : lf > top ? top : lf;
     int l = (int)lf;
     double t = lf - l;
-    ref_phase_level(table, l, c, out);
+    level_channels(table, l, c, out, ch0, nch);
     if (l + 1 >= CLS_PHASE_LEVELS || t == 0.0)
         return;
     double b[3];
-    ref_phase_level(table, l + 1, c, b);
-    for (int ch = 0; ch < 3; ++ch)
-        out[ch] += (b[ch] - out[ch]) * t;
+    level_channels(table, l + 1, c, b, ch0, nch);
+    for (int k = 0; k < nch; ++k)
+        out[k] += (b[k] - out[k]) * t;
+}
+
+void ref_phase_cone(const float *table, double c, double cone, double out[3])
+{
+    cone_channels(table, c, cone, out, 0, 3);
 }
 
 void ref_phase_cone_hg(double g, double c, double cone, double out[3])
@@ -121,6 +134,20 @@ void ref_phase_closure(const float *table, int eval, double g, double c, double 
     ref_phase_cone(table + (b + 1) * blk, c, cone, o2);
     for (int ch = 0; ch < 3; ++ch)
         out[ch] += (o2[ch] - out[ch]) * t;
+}
+
+double ref_phase_cap_moment(const float *table, double c, double cone, double r)
+{
+    const double rl = ref_phase_rlevel(r);
+    const int b = (int)rl;
+    const double t = rl - b;
+    const size_t blk = (size_t)4 * CLS_PHASE_LEVELS * CLS_PHASE_N;
+    double m, m2;
+    cone_channels(table + b * blk, c, cone, &m, 3, 1);
+    if (t == 0.0)
+        return m;
+    cone_channels(table + (b + 1) * blk, c, cone, &m2, 3, 1);
+    return m + (m2 - m) * t;
 }
 
 /* Each half has c = +-(1 - x^2) with the value linear in x = u / (H - 1) on
@@ -209,6 +236,21 @@ int ref_bin_cell(const cls_grid *g, const float *p, double face_tol, int want[3]
 /* A few ulps of 1: the error of the kernel's float dot(L, w) near |c| = 1. */
 #define COS_ULPS (4.0 * FLT_EPSILON)
 
+/* `orders`: the mean direction of the light a source cell sends through the
+ * cap of half-angle cone around wd (kernels/scatter.cl): (1 + cos x) / 2
+ * along wd plus the table's cap moment towards L. */
+static void cap_direction(const float *table, const double L[3], const double wd[3], double cth,
+                          double cone, double R, double out[3])
+{
+    cth = cth > 1.0 ? 1.0 : cth < -1.0 ? -1.0 : cth;
+    const double x = fmin(cone, (double)CLS_CONE_MAX);
+    const double mq = ref_phase_cap_moment(table, cth, cone, R);
+    const double is = 1.0 / sqrt(fmax(1.0 - cth * cth, 1e-12));
+    const double kw = 0.5 * (1.0 + cos(x)) - mq * cth * is, kl = mq * is;
+    for (int c = 0; c < 3; ++c)
+        out[c] = kw * wd[c] + kl * L[c];
+}
+
 uint32_t ref_scatter_point(const ref_pass *p, int i, double co_out[3], double ls_out[4],
                            ref_scatter_bounds *b)
 {
@@ -269,6 +311,17 @@ uint32_t ref_scatter_point(const ref_pass *p, int i, double co_out[3], double ls
             blend[c] = orders ? am[c] : am[c] * R + (1.0 - R);
             dir[c] = printed ? L[c] : wd[c];
         }
+        double dtilt[3] = {0, 0, 0}; /* the change of dir that the float cos allows */
+        if (orders && !printed && pp->phase_eval != CLS_PHASE_EVAL_HG && d > 0.0) {
+            const double cth = ref_dot3(L, wd);
+            cap_direction(p->table, L, wd, cth, a / d, R, dir);
+            for (int k = -1; b && k <= 1; k += 2) {
+                double o[3];
+                cap_direction(p->table, L, wd, cth + k * COS_ULPS, a / d, R, o);
+                for (int c = 0; c < 3; ++c)
+                    dtilt[c] = fmax(dtilt[c], fabs(o[c] - dir[c]));
+            }
+        }
         double dco[3], ddir; /* the change that dam allows */
         if (orders) {
             /* the kernel averaged over the source's cell (cls_shared.h) */
@@ -307,7 +360,7 @@ uint32_t ref_scatter_point(const ref_pass *p, int i, double co_out[3], double ls
         if (b) {
             for (int c = 0; c < 3; ++c) {
                 b->cond_co[c] += dco[c];
-                b->cond_ls[c] += ddir * fabs(dir[c]);
+                b->cond_ls[c] += ddir * fabs(dir[c]) + fabs(tdir) * dtilt[c];
                 b->co_mag[c] += fabs(tco[c]);
             }
             b->cond_ls[3] += orders ? ddir : 0.0;

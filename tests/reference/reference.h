@@ -34,6 +34,9 @@ double ref_lum(const double v[3]);
  * the backward half at -1 + (k/(H-1))^2. The host's cls__phase_theta() must
  * agree (tests/testutil_kernels.c checks it). */
 double ref_table_theta(int i);
+/* The table's cap moment (channel w) as `orders` reads it for light of mean
+ * resultant r: two blocks, two cone levels. */
+double ref_phase_cap_moment(const float *table, double c, double cone, double r);
 /* phase_level: level `level` of the table at cos(theta) = c (clamped to
  * [-1, 1]), linear in u = sqrt(1 -+ c) (H - 1) within the forward (c >= 0) or
  * backward half; rgb into out. */
