@@ -24,7 +24,22 @@ export CLS_ASSETS_TIMEOUT=${CLS_ASSETS_TIMEOUT:-300}
 export POCL_CACHE_DIR=$(mktemp -d)
 trap 'rm -rf "$POCL_CACHE_DIR"' EXIT
 
-ctest --test-dir "$dir" --output-on-failure -j "$(nproc)"
+# LeakSanitizer's tracer thread sometimes dies at a test's exit, on a signal,
+# with no report (google/sanitizers#1353: "Tracer caught signal 11",
+# "LeakSanitizer has encountered a fatal error"); the test's own checks have
+# passed by then. Only then are the failed tests run once more; any sanitizer
+# report or failing check fails the run.
+log_ctest=$dir/ctest.log
+if ! ctest --test-dir "$dir" --output-on-failure -j "$(nproc)" 2>&1 | tee "$log_ctest"; then
+  if grep -q "LeakSanitizer has encountered a fatal error" "$log_ctest" &&
+     ! grep -qE "ERROR: (AddressSanitizer|LeakSanitizer: detected)|runtime error:|FAILED  \]" \
+       "$log_ctest"; then
+    echo "sanitize: LeakSanitizer's tracer crashed without a report; the failed tests once more:"
+    ctest --test-dir "$dir" --output-on-failure --rerun-failed
+  else
+    exit 1
+  fi
+fi
 
 assets=../shared/assets
 files=()
