@@ -433,7 +433,6 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                     const float8 ct = gx * wx + gy * wy + gz * wz;
                     float8 ar, ag, ab;
                     if (pp.phase_eval == CLS_PHASE_EVAL_HG) {
-                        /* phase_cone_hg (phase.cl) */
                         /* phase_closure_hg (phase.cl) */
                         const float8 cn = clamp(cone, CLS_PHASE_CONE0,
                                                 CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1)));

@@ -166,6 +166,13 @@ typedef struct fine_grid {
     double *th, *sn, *cs, *val[3];
 } fine_grid;
 
+/* Rec. 709 luminance of three channels (the table's moment channel is the
+ * luminance's, cls_shared.h). */
+static double lum_of(const double v[3])
+{
+    return CLS_LUM_R * v[0] + CLS_LUM_G * v[1] + CLS_LUM_B * v[2];
+}
+
 /* Average of f over the spherical cap of half-angle alpha around a direction
  * at angle theta from the axis, as a 1-D integral over the angle t from the
  * axis: the directions at angle t inside the cap form an arc of azimuthal
@@ -203,7 +210,6 @@ static void cone_average(const fine_grid *g, double theta, double alpha, double 
     const double pole = 3.0 * PI / 180.0;
     const size_t stride = (b - a) / 512 + 1;
     const double *f0 = g->val[0], *f1 = g->val[1], *f2 = g->val[2];
-    const double lum[3] = {CLS_LUM_R, CLS_LUM_G, CLS_LUM_B};
     double num[3] = {0, 0, 0}, den = 0, pw = 0, pf[3] = {0, 0, 0}, pt = 0;
     double mnum = 0, mden = 0, pe = 0; /* the luminance's perpendicular moment */
     for (size_t j = a;;) {
@@ -218,12 +224,12 @@ static void cone_average(const fine_grid *g, double theta, double alpha, double 
             e = stt * (2.0 * phi * st * g->cs[j] - 2.0 * sphi * ct * stt);
         }
         const double fj[3] = {f0[j], f1[j], f2[j]};
-        const double fl = lum[0] * fj[0] + lum[1] * fj[1] + lum[2] * fj[2];
+        const double fl = lum_of(fj);
         if (j > a) {
             for (int c = 0; c < 3; ++c)
                 num[c] += 0.5 * (t - pt) * (pw * pf[c] + w * fj[c]);
             den += 0.5 * (t - pt) * (pw + w);
-            const double pfl = lum[0] * pf[0] + lum[1] * pf[1] + lum[2] * pf[2];
+            const double pfl = lum_of(pf);
             mnum += 0.5 * (t - pt) * (pe * pfl + e * fl);
             mden += 0.5 * (t - pt) * (pw * pfl + w * fl);
         }
@@ -371,7 +377,7 @@ static void rl_entry(void *arg, int i)
             const double *v = acc + (b * CLS_PHASE_LEVELS + lv) * 3;
             for (int c = 0; c < 3; ++c)
                 out[c] = (float)(v[c] > 0.0 ? v[c] : 0.0); /* a convolution of positive functions */
-            const double fl = CLS_LUM_R * v[0] + CLS_LUM_G * v[1] + CLS_LUM_B * v[2];
+            const double fl = lum_of(v);
             const double cap = sin(CLS_PHASE_CONE0 * ldexp(1.0, lv));
             const double m = fl > 0.0 ? accp[b * CLS_PHASE_LEVELS + lv] / fl : 0.0;
             out[3] = (float)fmax(-cap, fmin(m, cap));
@@ -453,25 +459,13 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
     job.coef = calloc((size_t)(lmax + 1) * RL_STRIDE, sizeof *job.coef);
     job.pcoef = calloc((size_t)(lmax + 1) * RL_PSTRIDE, sizeof *job.pcoef);
     double *caps = malloc((size_t)(lmax + 2) * sizeof *caps);
-    cls_status st = chi && job.coef && job.pcoef && caps
+    /* the light's moments, [l][block][channel], once for every cone level */
+    double *lm = malloc((size_t)(lmax + 1) * RL_BLOCKS * 3 * sizeof *lm);
+    cls_status st = chi && job.coef && job.pcoef && caps && lm
                         ? moments(g, lmax, chi)
                         : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
-    if (st != CLS_OK) {
-        free(chi);
-        free(job.coef);
-        free(job.pcoef);
-        free(caps);
-        return st;
-    }
-    /* The light's moments, [l][block][channel], once for every cone level. */
-    double *lm = malloc((size_t)(lmax + 1) * RL_BLOCKS * 3 * sizeof *lm);
-    if (!lm) {
-        free(chi);
-        free(job.coef);
-        free(job.pcoef);
-        free(caps);
-        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "phase table: out of host memory");
-    }
+    if (st != CLS_OK)
+        goto done;
     for (int l = 0; l <= lmax; ++l)
         for (int b = 0; b < RL_BLOCKS; ++b)
             for (int c = 0; c < 3; ++c)
@@ -509,16 +503,14 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
                 if (l > job.lmax[b])
                     break;
                 const int k = b * CLS_PHASE_LEVELS + lv;
-                double lum = 0;
+                double a[3];
                 for (int c = 0; c < 3; ++c) {
-                    const double a = (2.0 * l + 1.0) * chi[3 * l + c] *
-                                     lm[((size_t)l * RL_BLOCKS + b) * 3 + c];
-                    job.coef[(size_t)l * RL_STRIDE + k * 3 + c] = a * caps[l];
-                    lum += (c == 0 ? CLS_LUM_R : c == 1 ? CLS_LUM_G : CLS_LUM_B) * a;
+                    a[c] = (2.0 * l + 1.0) * chi[3 * l + c] * lm[((size_t)l * RL_BLOCKS + b) * 3 + c];
+                    job.coef[(size_t)l * RL_STRIDE + k * 3 + c] = a[c] * caps[l];
                 }
                 if (l >= 1)
                     job.pcoef[(size_t)l * RL_PSTRIDE + k] =
-                        lum * (caps[l - 1] - caps[l + 1]) / (2.0 * l + 1.0);
+                        lum_of(a) * (caps[l - 1] - caps[l + 1]) / (2.0 * l + 1.0);
             }
     }
     job.table4 = table4;
@@ -528,12 +520,13 @@ static cls_status r_blocks(const fine_grid *g, float *table4)
     for (size_t e = 0; e < (size_t)CLS_PHASE_LEVELS * CLS_PHASE_N; ++e)
         for (int c = 0; c < 4; ++c)
             last[4 * e + c] = c < 3 ? (float)chi[c] : 0.0f;
+done:
     free(lm);
     free(chi);
     free(job.coef);
     free(job.pcoef);
     free(caps);
-    return CLS_OK;
+    return st;
 }
 
 /* The table of ph into table4, from its source t (the table kinds; unread
