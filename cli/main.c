@@ -516,7 +516,7 @@ static void solve_estimate(void *user, const cls_solve_stats *st)
     else if (st->estimated_passes > 1)
         say("solve: about %s for about %d passes at the rate of pass 1 (%.3g pairs/s)",
             duration(st->estimated_seconds, t, sizeof t), st->estimated_passes,
-            st->estimated_pairs_per_pass / st->seconds_first_pass);
+            st->estimated_pairs_first_passes / st->seconds_first_pass);
 }
 
 /* Stage 2: the scattering passes. */

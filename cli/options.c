@@ -276,7 +276,8 @@ static const option k_options[] = {
      .off = AT(sopt.far_theta), .zero = Z_ZERO, .fields = "far_theta",
      .needs = N_SOLVE,
      .help = "largest opening angle of a far group, 0.25..1; the near block\n"
-             "is ceil(1/T) cells each way (default 0.5)"},
+             "is ceil(1/T) cells each way (default 0.5 for the first 2\n"
+             "passes, 1 after them; a T given holds for every pass)"},
     {.flag = "--phase", .metavar = "SPEC", .type = V_PHASE, .cmds = RS, .group = G_SCATTER,
      .set = set_phase, .fields = "phase",
      .help = "mie | hg:G | hg-table:G | draine:D_UM | table:FILE | isotropic\n"

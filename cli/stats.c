@@ -109,9 +109,10 @@ static void write_solve_stats(FILE *f, const cls_solve_stats *ss)
             ss->tail_used ? "true" : "false", ss->tail_ratio, ss->tail_fraction,
             ss->tail_used ? ss->tail_error : 0.0, ss->tail_used ? ss->tail_error_max : 0.0);
     fprintf(f,
-            "  \"estimate\": {\"pairs_per_pass\": %.0f, \"passes\": %d, "
-            "\"seconds_first_pass\": %.6f, \"seconds\": %.6f},\n",
-            ss->estimated_pairs_per_pass, ss->estimated_passes, ss->seconds_first_pass,
+            "  \"estimate\": {\"pairs_per_pass\": %.0f, \"pairs_first_passes\": %.0f, "
+            "\"passes\": %d, \"seconds_first_pass\": %.6f, \"seconds\": %.6f},\n",
+            ss->estimated_pairs_per_pass, ss->estimated_pairs_first_passes, ss->estimated_passes,
+            ss->seconds_first_pass,
             ss->estimated_seconds);
     fprintf(f,
             "  \"solve\": {\"points\": %zu, \"cells\": %zu, \"cells_occupied\": %zu, "

@@ -485,7 +485,14 @@ typedef struct cls_solve_options {
 enum { CLS_TAIL_GLOBAL = 0, CLS_TAIL_OFF = 1, CLS_TAIL_PER_POINT = 2 };
 
 #define CLS_FAR_FIELD_OFF 1
-#define CLS_DEFAULT_FAR_THETA 0.5
+#define CLS_DEFAULT_FAR_THETA 1.0
+/* With far_theta = 0, the first CLS_FAR_EARLY_PASSES orders group at
+ * CLS_DEFAULT_FAR_THETA_EARLY: they carry the phase's sharp forward lobe
+ * from the sun, which a wide group smears per point (tests/test_farfield.c);
+ * the later orders are smooth, and cost a third as much at theta 1. A
+ * far_theta given holds for every pass. */
+#define CLS_DEFAULT_FAR_THETA_EARLY 0.5
+#define CLS_FAR_EARLY_PASSES 2
 
 /* Measured on the default cloud (200x150, PoCL): the pass that stops at 2e-3
  * (pass 15, added 1.5e-3) leaves the image 0.29 % (mean relative RGB) from 40
@@ -527,9 +534,11 @@ typedef struct cls_solve_stats {
     double tail_ratio, tail_fraction, tail_error, tail_error_max;
     /* The cost, estimated before the passes: the candidate pairs a pass tests
      * (each occupied cell's points times those of the neighbour cells the
-     * pass visits), the passes expected (0 = unknown), and once pass 1 ran
-     * its seconds and the estimated seconds of all passes. */
-    double estimated_pairs_per_pass;
+     * pass visits; the passes after the first CLS_FAR_EARLY_PASSES, and
+     * those first ones, whose near block is wider), the passes expected
+     * (0 = unknown), and once pass 1 ran its seconds and the estimated
+     * seconds of all passes. */
+    double estimated_pairs_per_pass, estimated_pairs_first_passes;
     int estimated_passes;
     double seconds_first_pass, estimated_seconds;
 } cls_solve_stats;

@@ -30,16 +30,33 @@
  * A group sends (Eq 3 at its centroid)
  *     E exp(-sigma_e d (D_g + D_dst) / 2) / d^2 x K x T(Lg . w, cone, R_g)
  * with D_g its light-weighted density, R_g its mean resultant length, Lg its
- * mean direction, K the cell average of the transfer (CLS_CELL_K), T the
+ * mean direction, K the transfer f = exp(-k d) / d^2 (k = sigma_e (D_g +
+ * D_dst) / 2) averaged over the group: f's average over its sources is, to
+ * second order, f + (1/2) tr(H C), H f's Hessian and C the covariance of the
+ * sources' positions, each its own cell (CLS_CELL_K's h^2 / 12 an axis) and
+ * its offset from the centroid (s_g^2 / 3 an axis). Along w, H is f'' =
+ * f ((k + 2/d)^2 + 2/d^2); across it f' / d = -f (k + 2/d) / d, twice. The
+ * part of a group inside the cutoff (below) is a slab: its variance along w
+ * is `inside`^2 of the whole group's. So
+ *     K = CLS_CELL_K(h^2 / 12, 1/d, k) + (s_g^2 / 6) (inside^2 ((k + 2/d)^2
+ *         + 2/d^2) - 2 (k + 2/d) / d),
+ * which for a whole group is the trace's (s_g^2 / 6) (k^2 + 2k/d + 2/d^2).
+ * Without the spread's term the grouping loses light (f is convex): 0.7 %
+ * of the first order (isotropic) on the default cloud at theta = 1, with
+ * 0.8 % RMS a point; with it 0.1 % and 0.25 % RMS. T the
  * light's closure (cls_shared.h, phase.cl: the phase convolved with the light
  * of mean resultant R_g) and cone = max(a / d, sqrt(2) s_g / d): the
  * phase lobe widened as in scatter.cl, and by the group's own angular spread
  * (s_g the RMS radius of its light about the centroid; a uniform disc of
  * angular radius c has RMS radius c / sqrt 2), which the sum over its sources
- * would smear the lobe by. Monopole about the light-weighted centroid: the
- * first-order error of the 1/d^2 and the attenuation cancels, what is left is
- * second order in the group's extent over distance (theta^2), and in its
- * extent over the mean free path. The exact gather drops a pair beyond
+ * would smear the lobe by. Its light arrives over that cone: the direction
+ * sums get mp w + mq e, as scatter.cl's pairs (the table's cap moment at the
+ * group's cone; with w alone the groups' light shortens R and L leans
+ * towards the lattice). Monopole about the light-weighted centroid: the
+ * first-order error of the 1/d^2 and the attenuation cancels, and the
+ * second order is the spread's term above, up to the spread's shape (taken
+ * as isotropic) and the terms of higher order in the group's extent over its
+ * distance (theta) and over the mean free path. The exact gather drops a pair beyond
  * r_pair = min(r_c, -ln(eps) / (sigma_e (D_src + D_dst) / 2)); a group
  * straddling r_pair counts the fraction of its light inside, taken as linear
  * over a radial width 2 s_g (a uniform slab of RMS half-width s_g / sqrt 3),
@@ -69,6 +86,7 @@
 #define FAR_FAULT_CENTRE 1
 #define FAR_FAULT_DROP_LEVEL 2
 #define FAR_FAULT_NO_SPREAD 3
+#define FAR_FAULT_NO_SPREAD_K 4
 
 static float3 far_centre(const cls_grid g, int3 c, float s)
 {
@@ -230,12 +248,13 @@ static float far_sum8(float8 v)
         ar.S = x.x;                                                                            \
         ag.S = x.y;                                                                            \
         ab.S = x.z;                                                                            \
+        aw.S = x.w;                                                                            \
     }
 
 /* phase_closure (phase.cl) in 8 lanes: the table at cos c, cone `cone`, block
  * coordinate rl (phase_rlevel). */
 static void far_phase_table(__global const float4 *table, float8 c, float8 cone, float8 rl,
-                            float8 *pr, float8 *pg, float8 *pb)
+                            float8 *pr, float8 *pg, float8 *pb, float8 *pw)
 {
     const int H = CLS_PHASE_N / 2;
     const float8 lf = clamp(far_log2(cone * (1.0f / CLS_PHASE_CONE0)), 0.0f,
@@ -250,12 +269,13 @@ static void far_phase_table(__global const float4 *table, float8 c, float8 cone,
     const int8 i = min(convert_int8(u), H - 2);
     const float8 tu = u - convert_float8(i);
     const int8 ix = b * FAR_BLOCK + l * CLS_PHASE_N + (back & H) + i;
-    float8 ar, ag, ab;
+    float8 ar, ag, ab, aw;
     FAR_ROWS(s0) FAR_ROWS(s1) FAR_ROWS(s2) FAR_ROWS(s3)
     FAR_ROWS(s4) FAR_ROWS(s5) FAR_ROWS(s6) FAR_ROWS(s7)
     *pr = ar;
     *pg = ag;
     *pb = ab;
+    *pw = aw;
 }
 
 /* The far contributions to every destination, added into co and lsum (which
@@ -294,6 +314,8 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
     const float rc = sqrt(pp.cutoff2);
     const float lneps = -log(pp.eps);
     const int printed = pp.lsum_form == CLS_LSUMF_PRINTED;
+    /* the spread's term of the transfer's average over the group (above) */
+    const float spread_k = fault == FAR_FAULT_NO_SPREAD_K ? 0.0f : 1.0f / 6.0f;
     __global const float4 *prep = agg + pofs;
     uint groups = 0;
     if (lid == 0)
@@ -422,7 +444,10 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                     const float8 de = fmax(d - sg * (1.0f - inside), pp.a);
                     /* the transfer averaged over a source's cell, at the
                      * group's distance (cls_shared.h) */
-                    const float8 kc = CLS_CELL_K(pp.cell_k, 1.0f / de, 2.0f * kx);
+                    const float8 ie = 1.0f / de, u = kx + 2.0f * ie;
+                    const float8 kc = CLS_CELL_K(pp.cell_k, ie, kx) +
+                                      (sg * sg * spread_k) *
+                                          (inside * inside * (u * u + 2.0f * ie * ie) - 2.0f * u * ie);
                     const float8 ad = inside * kc * far_exp(-kx * de) / (de * de);
                     wx *= id;
                     wy *= id;
@@ -431,7 +456,7 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                                  gz = vload8(0, slz + j), rg = vload8(0, srg + j);
                     const float8 cone = vload8(0, scs + j) * id;
                     const float8 ct = gx * wx + gy * wy + gz * wz;
-                    float8 ar, ag, ab;
+                    float8 ar, ag, ab, mq = 0.0f;
                     if (pp.phase_eval == CLS_PHASE_EVAL_HG) {
                         /* phase_closure_hg (phase.cl) */
                         const float8 cn = clamp(cone, CLS_PHASE_CONE0,
@@ -440,7 +465,7 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                         const float8 dd = fmax(1.0f + gg * gg - 2.0f * gg * clamp(ct, -1.0f, 1.0f), 1e-12f);
                         ar = ag = ab = (1.0f - gg * gg) / (dd * sqrt(dd));
                     } else {
-                        far_phase_table(table, ct, cone, vload8(0, sac + j), &ar, &ag, &ab);
+                        far_phase_table(table, ct, cone, vload8(0, sac + j), &ar, &ag, &ab, &mq);
                     }
                     const float8 ar1 = ad * vload8(0, ser + j) * ar;
                     const float8 ag1 = ad * vload8(0, seg + j) * ag;
@@ -449,9 +474,26 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                     cg += ag1;
                     cb += ab1;
                     const float8 wl = CLS_LUM_R * ar1 + CLS_LUM_G * ag1 + CLS_LUM_B * ab1;
-                    lx += wl * (printed ? gx : wx);
-                    ly += wl * (printed ? gy : wy);
-                    lz += wl * (printed ? gz : wz);
+                    if (printed) {
+                        lx += wl * gx;
+                        ly += wl * gy;
+                        lz += wl * gz;
+                    } else {
+                        /* the group's light arrives over its cap of half-angle
+                         * `cone` about w: mean direction mp w + mq e, e across
+                         * w towards Lg (as scatter.cl's pairs; mq = 0 on the
+                         * HG formula's path) */
+                        const float8 x2 = fmin(cone * cone, CLS_CONE_MAX * CLS_CONE_MAX);
+                        const float8 mp =
+                            fma(x2, fma(x2, fma(x2, (float8)(-1.0f / 1440.0f), (float8)(1.0f / 48.0f)),
+                                        (float8)(-0.25f)),
+                                (float8)(1.0f));
+                        const float8 is = rsqrt(fmax(1.0f - ct * ct, 1e-12f));
+                        const float8 kw = wl * (mp - mq * ct * is), kl = wl * mq * is;
+                        lx += kw * wx + kl * gx;
+                        ly += kw * wy + kl * gy;
+                        lz += kw * wz + kl * gz;
+                    }
                     lw += wl;
                 }
                 co_out[di] += (float4)(far_sum8(cr), far_sum8(cg), far_sum8(cb), 0.0f);

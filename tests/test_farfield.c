@@ -14,15 +14,19 @@
  *    over the groups (most are further than one cell in R). The far groups
  *    carry what the near block leaves, 0.7 % of Co at spacing 1/32 (measured
  *    by dropping them), so the expected error is a few % of 0.7 %, and the
- *    bound allows 14 %. Measured 0.045 %; the cell centre for the centroid
- *    (first order in the offset) 0.17 %, one level dropped 0.73 %: both fail.
+ *    bound allows 14 %. Measured 0.08 % (0.045 % before the transfer was
+ *    averaged over the group's spread, which at theta = 1, the default,
+ *    takes 0.56 % to 0.25 % against a bound of 0.4 %); the cell centre for
+ *    the centroid (first order in the offset) 0.19 %, one level dropped
+ *    0.88 %: all three fail.
  *  - the default (Mie) phase: FAR_BOUND = 1.5 %. The forward lobe is narrower
  *    than a group seen from its destination (a / d against s / d): the exact
  *    sum samples the peak at each source, the group averages it over its
  *    angular spread (the cone widened by sqrt 2 s_g / d), which is right on
- *    average and not per point. Measured 0.36 % (eight passes, 1/32) to
- *    0.48 % (first order, 1/32) and 0.60 % (four passes, 1/48); without the
- *    widening 1.3 %.
+ *    average and not per point. Measured 0.61-0.67 % (first order and eight
+ *    passes, 1/32) and 0.83 % (four passes, 1/48); at theta = 1 3.2 % and
+ *    1.7 % (bound 6 %), and the light-weighted mean R within 0.0005 of the
+ *    exact gather's.
  */
 #include "testutil.h"
 
@@ -39,7 +43,7 @@
 typedef struct solved {
     size_t n;
     float *co, *cd;
-    float *d;
+    float *d, *r;
     cls_solve_stats st;
 } solved;
 
@@ -77,6 +81,9 @@ static void solve(cls_points *pts, int passes, int far, double theta, int fault,
     out->co = malloc(v.n * 12);
     out->cd = malloc(v.n * 12);
     out->d = malloc(v.n * 4);
+    out->r = malloc(v.n * 4);
+    assert_non_null(out->r);
+    memcpy(out->r, v.r, v.n * 4);
     assert_non_null(out->co);
     assert_non_null(out->cd);
     assert_non_null(out->d);
@@ -90,6 +97,7 @@ static void solved_free(solved *s)
     free(s->co);
     free(s->cd);
     free(s->d);
+    free(s->r);
 }
 
 static int cmp_f(const void *a, const void *b)
@@ -142,16 +150,31 @@ static void compare(double spacing_rel, int passes, double theta, int isotropic,
         fail_msg("1/%g: the far field was not used (%d levels)", 1 / spacing_rel,
                  fa.st.far_levels);
     double bright, r = rel_rms(&fa, &ex, &bright);
+    /* the light's mean resultant length, light-weighted over the points */
+    double dr = 0, rex = 0, wsum = 0;
+    for (size_t i = 0; i < ex.n; ++i) {
+        double w = ex.co[3 * i] + ex.co[3 * i + 1] + ex.co[3 * i + 2];
+        dr += w * ((double)fa.r[i] - ex.r[i]);
+        rex += w * ex.r[i];
+        wsum += w;
+    }
+    dr /= wsum;
+    rex /= wsum;
     print_message("1/%g, %zu points, %d passes, theta %.3g%s: rel RMS of Co %.4f (bright half "
-                  "%.4f); pairs/point exact %.0f, near %.0f + far %.0f groups, %d levels, "
-                  "pyramid %.1f B/point; s/pass exact %.3f, far %.3f\n",
+                  "%.4f), R %.4f (exact %.4f); pairs/point exact %.0f, near %.0f + far %.0f "
+                  "groups, %d levels, pyramid %.1f B/point; s/pass exact %.3f, far %.3f\n",
                   1 / spacing_rel, ex.n, passes, fa.st.far_theta, isotropic ? " (isotropic)" : "",
-                  r, bright, ex.st.interactions_per_pass / ex.n,
+                  r, bright, rex + dr, rex, ex.st.interactions_per_pass / ex.n,
                   fa.st.interactions_per_pass / ex.n, fa.st.far_interactions_per_pass / ex.n,
                   fa.st.far_levels, (double)fa.st.far_device_bytes / ex.n,
                   ex.st.seconds_per_pass, fa.st.seconds_per_pass);
     if (!(r <= bound))
         fail_msg("relative RMS of Co %.4f exceeds the bound %.4f", r, bound);
+    /* the groups' light arrives over their cones (farfield.cl): R within the
+     * Co bound of the exact gather's */
+    if (!isotropic && !(fabs(dr) <= bound * rex))
+        fail_msg("mean R %.4f against the exact %.4f: off by more than %.3g of it", rex + dr,
+                 rex, bound);
     solved_free(&ex);
     solved_free(&fa);
     cls_points_destroy(pts);
@@ -174,6 +197,16 @@ static void test_far_matches_exact_theta_third(void **state)
     compare(1.0 / 48, 1, 1.0 / 3, 1, FAR_BOUND_ISO * 4.0 / 9.0);
 }
 
+/* theta = 1, the default: the near block is the 27 cells around the
+ * destination's, the bounds those of theta = 1/2 scaled as theta^2. */
+static void test_far_matches_exact_theta_one(void **state)
+{
+    (void)state;
+    compare(1.0 / 32, 1, 1.0, 1, FAR_BOUND_ISO * 4);
+    compare(1.0 / 32, 1, 1.0, 0, FAR_BOUND * 4);
+    compare(1.0 / 32, 8, 1.0, 0, FAR_BOUND * 4);
+}
+
 /* A denser cloud: more levels of groups. */
 static void test_far_matches_exact_dense(void **state)
 {
@@ -183,19 +216,19 @@ static void test_far_matches_exact_dense(void **state)
 
 /* A wrong grouping must exceed the bound (isotropic, first order: the
  * grouping's own error, no phase lobe). */
-static void check_fault(int fault, const char *what)
+static void check_fault(int fault, const char *what, double theta, double bound)
 {
     cls_points *pts = cloud_points(1.0 / 32);
     solved ex, fa, bad;
     solve(pts, 1, 0, 0, 0, 1, &ex);
-    solve(pts, 1, 1, 0.5, 0, 1, &fa);
-    solve(pts, 1, 1, 0.5, fault, 1, &bad);
+    solve(pts, 1, 1, theta, 0, 1, &fa);
+    solve(pts, 1, 1, theta, fault, 1, &bad);
     double r = rel_rms(&fa, &ex, NULL), rb = rel_rms(&bad, &ex, NULL);
-    print_message("%s: rel RMS of Co %.5f (right grouping %.5f, bound %.5f)\n", what, rb, r,
-                  FAR_BOUND_ISO);
-    if (!(r <= FAR_BOUND_ISO) || !(rb > FAR_BOUND_ISO))
+    print_message("%s (theta %g): rel RMS of Co %.5f (right grouping %.5f, bound %.5f)\n", what,
+                  theta, rb, r, bound);
+    if (!(r <= bound) || !(rb > bound))
         fail_msg("%s: rel RMS %.5f (right %.5f) does not exceed the bound %.5f", what, rb, r,
-                 FAR_BOUND_ISO);
+                 bound);
     solved_free(&ex);
     solved_free(&fa);
     solved_free(&bad);
@@ -205,13 +238,22 @@ static void check_fault(int fault, const char *what)
 static void test_far_fault_centre_detected(void **state)
 {
     (void)state;
-    check_fault(CLS__FAR_FAULT_CENTRE, "cell centre for the centroid");
+    check_fault(CLS__FAR_FAULT_CENTRE, "cell centre for the centroid", 0.5, FAR_BOUND_ISO);
 }
 
 static void test_far_fault_level_detected(void **state)
 {
     (void)state;
-    check_fault(CLS__FAR_FAULT_DROP_LEVEL, "finest far level dropped");
+    check_fault(CLS__FAR_FAULT_DROP_LEVEL, "finest far level dropped", 0.5, FAR_BOUND_ISO);
+}
+
+/* The transfer averaged over the group's spread (farfield.cl): without it a
+ * group at theta = 1 sends too little. */
+static void test_far_fault_no_spread_term_detected(void **state)
+{
+    (void)state;
+    check_fault(CLS__FAR_FAULT_NO_SPREAD_K, "no spread term in the transfer", 1.0,
+                FAR_BOUND_ISO * 4);
 }
 
 /* Energy with the far field: no order intercepts more than the order before
@@ -277,9 +319,11 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_far_matches_exact_cloud),
         cmocka_unit_test(test_far_matches_exact_theta_third),
+        cmocka_unit_test(test_far_matches_exact_theta_one),
         cmocka_unit_test(test_far_matches_exact_dense),
         cmocka_unit_test(test_far_fault_centre_detected),
         cmocka_unit_test(test_far_fault_level_detected),
+        cmocka_unit_test(test_far_fault_no_spread_term_detected),
         cmocka_unit_test(test_far_orders_never_create_light),
         cmocka_unit_test(test_far_deterministic_and_checked),
     };

@@ -2,6 +2,8 @@
  * test, the effects the method must show (§7 of ALGORITHM.md), determinism. */
 #include "testutil.h"
 
+#include "model/model.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -87,6 +89,72 @@ static void test_inside_mesh_with_holes_fills(void **state)
     tu_assert_near((double)cls_points_count(closed), expect, 0, 0.03, "closed sphere points", 0);
     cls_points_destroy(closed);
     cls_points_destroy(holed);
+}
+
+/* The winding number's tree (model/winding.c) against the sum over every
+ * triangle, on spheres with the five holes above (2,000 and 32,328
+ * triangles): through the tree with no dipoles it is the same sum, and with
+ * dipoles beyond CLS_WINDING_BETA radii its largest error must stay below a
+ * quarter of CLS_WINDING_MARGIN, the band about 1/2 the inside test recomputes
+ * exactly. Points: uniform in the box around the sphere, and on shells of
+ * radius 0.9 to 1.1 through the holes' rims, where the number crosses 1/2. */
+static void test_winding_tree_matches_exact(void **state)
+{
+    (void)state;
+    static const double holes[5][3] = {{0, -1, 0}, {1, 0, 0}, {0, 0.3, 0.95}, {-0.7, 0.7, 0}, {0, 0, -1}};
+    static const int res[2][2] = {{24, 48}, {96, 192}};
+    for (int m = 0; m < 2; ++m) {
+        float *v;
+        uint32_t *ix;
+        size_t nidx;
+        tu_uv_sphere(1.0, res[m][0], res[m][1], holes, 5, 0.25, &v, &ix, &nidx);
+        size_t ntri = nidx / 3;
+        double *tri = malloc(ntri * 9 * sizeof *tri);
+        assert_non_null(tri);
+        for (size_t t = 0; t < ntri; ++t)
+            for (int c = 0; c < 3; ++c)
+                for (int k = 0; k < 3; ++k)
+                    tri[9 * t + 3 * c + k] = v[3 * ix[3 * t + c] + k];
+        cls__winding *w;
+        tu_assert_ok(cls__winding_build(tri, ntri, &w));
+        uint32_t seed = 12345;
+        double worst = 0, worst_tree = 0, near_half = 0;
+        for (int q = 0; q < 1500; ++q) {
+            double u[3];
+            for (int c = 0; c < 3; ++c) {
+                seed = seed * 1664525u + 1013904223u;
+                u[c] = (double)seed / 4294967296.0;
+            }
+            double p[3];
+            if (q % 2 == 0) {
+                for (int c = 0; c < 3; ++c)
+                    p[c] = 2.6 * u[c] - 1.3;
+            } else { /* around hole q / 2 % 5, off its axis by up to its radius */
+                const double *a = holes[(q / 2) % 5];
+                double len = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]), r = 0.9 + 0.2 * u[0];
+                for (int c = 0; c < 3; ++c)
+                    p[c] = r * (a[c] / len + 0.3 * (u[(c + 1) % 3] - 0.5));
+            }
+            double e = cls__winding_exact(tri, ntri, p);
+            double t0 = cls__winding_at(w, p, 0.0), tb = cls__winding_at(w, p, CLS_WINDING_BETA);
+            worst_tree = fmax(worst_tree, fabs(t0 - e));
+            worst = fmax(worst, fabs(tb - e));
+            near_half += fabs(fabs(e) - 0.5) < 0.25;
+        }
+        print_message("%zu triangles: largest error through the tree %.2g, with dipoles beyond "
+                      "%.1f radii %.2g (%.0f points with 1/4 < |w| < 3/4)\n", ntri, worst_tree,
+                      CLS_WINDING_BETA, worst, near_half);
+        if (!(worst_tree < 1e-9))
+            fail_msg("%zu triangles: the tree's exact sum differs by %.3g", ntri, worst_tree);
+        if (!(worst < 0.25 * CLS_WINDING_MARGIN))
+            fail_msg("%zu triangles: the dipoles err by %.3g, more than a quarter of the margin %g",
+                     ntri, worst, CLS_WINDING_MARGIN);
+        assert_true(near_half > 20);
+        cls__winding_free(w);
+        free(tri);
+        free(v);
+        free(ix);
+    }
 }
 
 static void test_empty_or_degenerate_mesh_is_a_clear_error(void **state)
@@ -496,9 +564,33 @@ static void test_two_far_apart_clouds_cost_twice_one(void **state)
     cls_points_view v;
     cls_points_get_view(base, &v);
     const size_t n = v.n;
-    /* a whole number of spacings, so that the render grid's nodes sit on both
-     * copies' lattices alike (resampling an offset lattice changes the edge) */
-    const double gap = round(1000.0 / v.spacing) * v.spacing;
+    /* Absolute settings: relative ones would follow the pair's bounding box. */
+    cls_solve_options so = {0};
+    so.sigma_e = 5.0;
+    so.passes = 3;
+    cls_solve_stats s1, s2;
+    /* The gap: a whole number of spacings, so that the render grid's nodes sit
+     * on both copies' lattices alike (resampling an offset lattice changes the
+     * edge), and of the far field's coarsest cells (the binning cell times
+     * 2^levels, from the lone cloud's solve), so that both copies' sources
+     * group alike: its groups follow the pyramid's cells, and another
+     * alignment moves a point's light by up to 8 % at theta = 1. */
+    double unit = v.spacing;
+    {
+        cls_points *probe;
+        double *xyz1 = malloc(n * 3 * sizeof *xyz1);
+        assert_non_null(xyz1);
+        for (size_t i = 0; i < 3 * n; ++i)
+            xyz1[i] = v.p[i] + v.origin[i % 3];
+        tu_assert_ok(cls_points_from_arrays(n, xyz1, v.d, v.spacing, &probe));
+        tu_assert_ok(cls_solve(tu_context(), probe, &so, &s1));
+        if (s1.far_field_used)
+            unit = s1.cell_size * ldexp(1.0, s1.far_levels);
+        assert_true(fabs(unit / v.spacing - round(unit / v.spacing)) < 1e-6);
+        cls_points_destroy(probe);
+        free(xyz1);
+    }
+    const double gap = round(1000.0 / unit) * unit;
     double *xyz = malloc(2 * n * 3 * sizeof *xyz);
     float *d = malloc(2 * n * sizeof *d);
     for (size_t i = 0; i < n; ++i) {
@@ -512,11 +604,6 @@ static void test_two_far_apart_clouds_cost_twice_one(void **state)
     tu_assert_ok(cls_points_from_arrays(2 * n, xyz, d, v.spacing, &two));
     cls_points_destroy(base);
     free(d);
-    /* Absolute settings: relative ones would follow the pair's bounding box. */
-    cls_solve_options so = {0};
-    so.sigma_e = 5.0;
-    so.passes = 3;
-    cls_solve_stats s1, s2;
     tu_assert_ok(cls_solve(tu_context(), one, &so, &s1));
     tu_assert_ok(cls_solve(tu_context(), two, &so, &s2));
     print_message("  one cloud: %zu points, %zu of %zu cells, %zu device bytes; "
@@ -707,6 +794,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_inside_mesh_with_holes_fills),
+        cmocka_unit_test(test_winding_tree_matches_exact),
         cmocka_unit_test(test_empty_or_degenerate_mesh_is_a_clear_error),
         cmocka_unit_test(test_lit_side_much_brighter_than_unlit),
         cmocka_unit_test(test_silver_lining_thin_backlit_part_brighter),

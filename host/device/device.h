@@ -43,7 +43,7 @@ void cls__bins_release(cls_context *ctx, cls__bins *b);
  * the cell centre instead of the light's centroid, the finest level
  * dropped, no widening of the lobe by the group's spread. */
 enum { CLS__FAR_FAULT_NONE = 0, CLS__FAR_FAULT_CENTRE = 1, CLS__FAR_FAULT_DROP_LEVEL = 2,
-       CLS__FAR_FAULT_NO_SPREAD = 3 };
+       CLS__FAR_FAULT_NO_SPREAD = 3, CLS__FAR_FAULT_NO_SPREAD_K = 4 };
 /* The pyramid: `levels` levels over the binning grid (level 0 its cells),
  * each level's occupied cells in one concatenated coordinate and sum array
  * (3 float4 a cell), the hashes of levels >= 1 concatenated, and a table of

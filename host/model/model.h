@@ -11,6 +11,24 @@
 extern "C" {
 #endif
 
+/* ---- the generalised winding number of a triangle soup (model/winding.c):
+ * cls__winding_exact sums every triangle's solid angle; a tree built once
+ * answers cls__winding_at with clusters beyond beta radii as dipoles
+ * (beta <= 0: exact, through the tree). tri: 9 doubles a triangle, kept by
+ * the caller while the tree lives. */
+typedef struct cls__winding cls__winding;
+double cls__winding_exact(const double *tri, size_t ntri, const double p[3]);
+cls_status cls__winding_build(const double *tri, size_t ntri, cls__winding **out);
+double cls__winding_at(const cls__winding *w, const double p[3], double beta);
+void cls__winding_free(cls__winding *w);
+/* The tree's opening distance for inside tests (radii of a cluster), and
+ * the margin about 1/2 within which a node's answer is recomputed exactly:
+ * the dipoles' error at beta 3 stays below a quarter of it (0.0098 measured
+ * on a sphere with holes; 0.031 at beta 2, 0.0042 at 4; tests/test_pipeline.c,
+ * test_winding_tree_matches_exact), so the tree decides as the exact sum does. */
+#define CLS_WINDING_BETA 3.0
+#define CLS_WINDING_MARGIN 0.1
+
 /* ---- scene: triangle soup in double precision, world space (model/scene.c) */
 typedef struct cls__mesh_info {
     char *name;               /* mesh name (or node name when the mesh has none) */

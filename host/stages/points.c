@@ -159,7 +159,7 @@ static cls_status vote_axis(const tri_set *sc, const double *ctr, const lattice 
 
 /* ---- generalised winding number for the nodes whose rays disagree */
 typedef struct gwn_job {
-    const tri_set *sc;
+    const cls__winding *tree;
     const double *ctr;
     const lattice *L;
     const size_t *nodes;
@@ -168,30 +168,6 @@ typedef struct gwn_job {
     int stride, offset;
 } gwn_job;
 
-static double winding(const tri_set *sc, const double *ctr, const double p[3])
-{
-    double sum = 0;
-    for (size_t t = 0; t < sc->ntri; ++t) {
-        const double *v = sc->tri + 9 * t;
-        double a[3], b[3], c[3];
-        for (int k = 0; k < 3; ++k) {
-            a[k] = v[k] - ctr[k] - p[k];
-            b[k] = v[3 + k] - ctr[k] - p[k];
-            c[k] = v[6 + k] - ctr[k] - p[k];
-        }
-        double la = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
-        double lb = sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2]);
-        double lc = sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
-        double det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) +
-                     a[2] * (b[0] * c[1] - b[1] * c[0]);
-        double den = la * lb * lc + (a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) * lc +
-                     (a[0] * c[0] + a[1] * c[1] + a[2] * c[2]) * lb +
-                     (b[0] * c[0] + b[1] * c[1] + b[2] * c[2]) * la;
-        sum += 2.0 * atan2(det, den); /* Van Oosterom and Strackee */
-    }
-    return sum / (4.0 * M_PI);
-}
-
 static void *gwn_worker(void *arg)
 {
     gwn_job *j = arg;
@@ -199,20 +175,27 @@ static void *gwn_worker(void *arg)
     for (size_t q = (size_t)j->offset; q < j->count; q += (size_t)j->stride) {
         size_t id = j->nodes[q];
         size_t i = id % L->n[0], jj = (id / L->n[0]) % L->n[1], k = id / ((size_t)L->n[0] * L->n[1]);
-        double p[3] = {L->x0[0] + i * L->h, L->x0[1] + jj * L->h, L->x0[2] + k * L->h};
+        double p[3] = {j->ctr[0] + L->x0[0] + i * L->h, j->ctr[1] + L->x0[1] + jj * L->h,
+                       j->ctr[2] + L->x0[2] + k * L->h};
         /* |w|: an inverted mesh winds -1 inside; overlaps wind 2. */
-        j->inside[id] = fabs(winding(j->sc, j->ctr, p)) >= 0.5;
+        double w = fabs(cls__winding_at(j->tree, p, CLS_WINDING_BETA));
+        if (fabs(w - 0.5) < CLS_WINDING_MARGIN) /* too near to call: every triangle */
+            w = fabs(cls__winding_at(j->tree, p, 0.0));
+        j->inside[id] = w >= 0.5;
     }
     return NULL;
 }
 
 /* Settles nodes with 1..5 inside votes (by the majority of the votes where
  * `majority`, for a fill that only plans); the rest keep the unanimous answer.
- * Beyond 3e8 solid angles (about a second on two cores; a badly broken mesh,
- * where most nodes are disputed) the majority of the votes decides: a fuzzed
- * teapot with 6,320 triangles took 7 s and more before this limit. */
-static void settle_disputed(const tri_set *sc, const double *ctr, const lattice *L,
-                            unsigned char *votes, const int box[6], int majority)
+ * The winding number comes from a tree of the mesh's triangles
+ * (model/winding.c), a few hundred solid angles a node instead of one a
+ * triangle: the bunny's 4,000-odd disputed nodes against its 69,451
+ * triangles took 6-8 s one by one. Beyond DISPUTED_MAX nodes (a badly broken
+ * mesh, where most nodes are disputed) the majority of the votes decides. */
+#define DISPUTED_MAX 2000000
+static cls_status settle_disputed(const tri_set *sc, const double *ctr, const lattice *L,
+                                  unsigned char *votes, const int box[6], int majority)
 {
 #define BOX_LOOP(body)                                                                        \
     for (int bk = box[4]; bk <= box[5]; ++bk)                                                 \
@@ -223,12 +206,24 @@ static void settle_disputed(const tri_set *sc, const double *ctr, const lattice 
             }
     size_t count = 0;
     BOX_LOOP(count += votes[i] > 0 && votes[i] < 6;)
-    size_t *nodes = count && !majority && (double)count * sc->ntri <= 3e8
-                        ? malloc(count * sizeof *nodes)
-                        : NULL;
+    if (count == 0)
+        return CLS_OK;
+    cls__winding *tree = NULL;
+    size_t *nodes = NULL;
+    if (!majority && count <= DISPUTED_MAX) {
+        cls_status s = cls__winding_build(sc->tri, sc->ntri, &tree);
+        if (s != CLS_OK)
+            return s;
+        nodes = malloc(count * sizeof *nodes);
+        if (!nodes) {
+            cls__winding_free(tree);
+            return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "inside test: out of host memory for %zu "
+                             "disputed nodes", count);
+        }
+    }
     if (!nodes) {
         BOX_LOOP(votes[i] = votes[i] >= 4;)
-        return;
+        return CLS_OK;
     }
     count = 0;
     BOX_LOOP(if (votes[i] > 0 && votes[i] < 6) nodes[count++] = i; votes[i] = votes[i] == 6;)
@@ -238,7 +233,7 @@ static void settle_disputed(const tri_set *sc, const double *ctr, const lattice 
     gwn_job jobs[THREADS];
     int started = 0;
     for (int t = 0; t < THREADS; ++t) {
-        jobs[t] = (gwn_job){sc, ctr, L, nodes, count, votes, THREADS, t};
+        jobs[t] = (gwn_job){tree, ctr, L, nodes, count, votes, THREADS, t};
         if (pthread_create(&th[t], NULL, gwn_worker, &jobs[t]) == 0)
             started |= 1 << t;
         else
@@ -248,6 +243,8 @@ static void settle_disputed(const tri_set *sc, const double *ctr, const lattice 
         if (started & (1 << t))
             pthread_join(th[t], NULL);
     free(nodes);
+    cls__winding_free(tree);
+    return CLS_OK;
 }
 
 /* ---- fBm value noise, deterministic for a seed */
@@ -753,7 +750,9 @@ static cls_status fill_lattice(const fill_plan *f, fill_meshes *fm, const lattic
             s = vote_axis(ts, f->ctr, L, a, votes);
         if (s != CLS_OK)
             break;
-        settle_disputed(ts, f->ctr, L, votes, box, !final);
+        s = settle_disputed(ts, f->ctr, L, votes, box, !final);
+        if (s != CLS_OK)
+            break;
         for (int k = box[4]; k <= box[5]; ++k)
             for (int j = box[2]; j <= box[3]; ++j)
                 for (int i = box[0]; i <= box[1]; ++i) {

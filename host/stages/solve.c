@@ -26,7 +26,13 @@ typedef struct solve_run {
     const cls_solve_options *o;
     int n, passes, automatic, k_cells;
     int far_on;               /* the far field is used (orders, not switched off) */
-    double far_theta;
+    double far_theta;         /* the opening angle of the passes after the first ones */
+    double far_theta_early;   /* and of the first CLS_FAR_EARLY_PASSES (the default: wider) */
+    int reach_late, reach_early; /* the near block of each (cells each way) */
+    int far_early;            /* levels of groups the first passes gather (0: their block
+                               * covers r_c), fewer than the later passes' */
+    int far_levels;           /* the pyramid's levels, those of the later passes */
+    double t_passes;          /* when the passes began */
     double tol, rc, dmin, cell, sun[3];
     char cutoff_why[200];
     cls_pass_params pp;
@@ -96,6 +102,7 @@ static cls_status plan_passes(solve_run *r)
                          "far_field: %d must be 0 (on) or CLS_FAR_FIELD_OFF (%d)", o->far_field,
                          CLS_FAR_FIELD_OFF);
     r->far_theta = o->far_theta == 0.0 ? CLS_DEFAULT_FAR_THETA : o->far_theta;
+    r->far_theta_early = o->far_theta == 0.0 ? CLS_DEFAULT_FAR_THETA_EARLY : o->far_theta;
     if (!(r->far_theta >= 0.25 && r->far_theta <= 1.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "far_theta: %g must lie in [0.25, 1]",
                          o->far_theta);
@@ -220,10 +227,19 @@ static cls_status bin_points(solve_run *r)
     r->pp.reach = (cls_int)ceil(r->rc / r->cell - 1e-6);
     if (r->pp.reach < 1)
         r->pp.reach = 1;
+    r->reach_late = r->reach_early = r->pp.reach;
     if (r->far_on) {
+        /* the pyramid has the levels the later passes' smaller block needs,
+         * which the first passes' lists (farfield.cl) cover too */
         far_levels = cls__far_levels(r->rc, r->cell, far_reach);
-        if (far_levels > 0)
-            r->pp.reach = far_reach;
+        if (far_levels > 0) {
+            int early = cls__far_reach(r->far_theta_early);
+            r->reach_late = r->pp.reach = far_reach;
+            r->far_early = cls__far_levels(r->rc, r->cell, early);
+            if (r->far_early)
+                r->reach_early = early;
+            r->far_levels = far_levels;
+        }
     }
     if (s == CLS_OK)
         s = cls__bin(ctx, &b->pos, n, &r->g, &b->bins);
@@ -305,10 +321,10 @@ static int expected_passes(const solve_run *r, int done, double before, double a
  * points of the neighbour cells scatter_pass visits (within `reach` cells
  * along each axis, the nearest corner within the cutoff), less each point
  * with itself. Cells are in ascending key order: neighbours by bisection. */
-static cls_status count_pairs(solve_run *r, double *pairs)
+static cls_status count_pairs(solve_run *r, int reach, double *pairs)
 {
     const cls__bins *bn = &r->b.bins;
-    const int nc = bn->grid.ncells, reach = r->pp.reach;
+    const int nc = bn->grid.ncells;
     uint32_t *count = malloc((size_t)(nc ? nc : 1) * 4);
     uint64_t *key = malloc((size_t)(nc ? nc : 1) * 8);
     cls_status s = count && key ? CLS_OK
@@ -373,7 +389,11 @@ static cls_status estimate_cost(solve_run *r)
     cls_solve_stats *st = &r->st;
     if (r->passes == 0)
         return CLS_OK;
-    cls_status s = count_pairs(r, &st->estimated_pairs_per_pass);
+    cls_status s = count_pairs(r, r->reach_late, &st->estimated_pairs_per_pass);
+    if (s == CLS_OK && r->reach_early != r->reach_late)
+        s = count_pairs(r, r->reach_early, &st->estimated_pairs_first_passes);
+    else
+        st->estimated_pairs_first_passes = st->estimated_pairs_per_pass;
     st->estimated_passes = !r->automatic ? r->passes
                            : (int)fmin(passes_at_ratio(TYPICAL_RATIO, r->tol), r->passes);
     if (s == CLS_OK && r->o->estimate)
@@ -440,7 +460,15 @@ static cls_status series_after_pass(solve_run *r, int k, double a_k, double tota
         st->estimated_passes = *stopped ? k : r->passes;
     }
     r->err_before = err;
-    st->estimated_seconds = st->seconds_first_pass * st->estimated_passes;
+    /* what has run, and the rest at this pass's rate of pairs (the first
+     * passes, with the wider near block, test more) */
+    double here = k <= CLS_FAR_EARLY_PASSES ? st->estimated_pairs_first_passes
+                                            : st->estimated_pairs_per_pass;
+    double rest = 0;
+    for (int j = k + 1; j <= st->estimated_passes; ++j)
+        rest += (j <= CLS_FAR_EARLY_PASSES ? st->estimated_pairs_first_passes
+                                           : st->estimated_pairs_per_pass) / here;
+    st->estimated_seconds = (cls__now() - r->t_passes) + seconds * (here > 0 ? rest : 0);
     if (s == CLS_OK && r->o->estimate)
         r->o->estimate(r->o->progress_user, st);
     return s;
@@ -459,6 +487,7 @@ static cls_status run_passes(solve_run *r)
     double t0 = cls__now();
     double added = 0;
     int stopped = 0;
+    r->t_passes = t0;
     cls_status s = CLS_OK;
     if (o->progress && r->passes > 0)
         o->progress(o->progress_user, "scattering pass", 0, r->passes);
@@ -467,9 +496,15 @@ static cls_status run_passes(solve_run *r)
         int orders = r->pp.mode == CLS_MODE_ORDERS;
         cls__buf *src = orders ? &b->c[k & 1] : &b->ciq;
         cls__buf *dst = orders ? &b->c[(k + 1) & 1] : &b->c[1];
+        /* the first orders with the wider near block (CLS_FAR_EARLY_PASSES) */
+        int early = k < CLS_FAR_EARLY_PASSES;
+        r->pp.reach = early ? r->reach_early : r->reach_late;
+        b->far.reach = r->pp.reach;
+        if (r->far_levels > 0) /* the first passes sum and gather their own levels only */
+            b->far.levels = early ? r->far_early : r->far_levels;
         s = cls__enqueue_scatter(ctx, &b->posq, &b->lrq, src, &b->auxq, &b->bins, &r->pp, &b->table, dst,
                                  &b->lsum, &b->pairs);
-        if (s == CLS_OK) /* the grouped sources beyond the near block */
+        if (s == CLS_OK && (!early || r->far_early)) /* the groups beyond the near block */
             s = cls__enqueue_far(ctx, &b->posq, &b->lrq, src, &b->bins, &r->pp, &b->table,
                                  &b->far, dst, &b->lsum);
         if (s == CLS_OK)
@@ -618,13 +653,15 @@ static void finish_stats(const solve_run *r, cls_solve_stats *out)
     st.device_bytes = r->ctx->bytes_peak;
     st.far_field_used = r->b.far.levels > 0;
     st.far_levels = r->b.far.levels;
-    st.far_theta = r->far_on ? 1.0 / cls__far_reach(r->far_theta) : 0;
+    st.far_theta = r->far_on ? 1.0 / r->reach_late : 0;
     st.far_device_bytes = r->b.far.bytes;
     if (st.far_field_used)
         snprintf(st.cutoff_rule + strlen(st.cutoff_rule),
                  sizeof st.cutoff_rule - strlen(st.cutoff_rule),
-                 "; far field: cell %s, exact within %d cells, %d levels of groups beyond",
-                 r->o->cells_per_cutoff ? "as above" : "2.5 h", r->b.far.reach, r->b.far.levels);
+                 "; far field: cell %s, exact within %d cells (%d in the first %d passes), %d "
+                 "levels of groups beyond",
+                 r->o->cells_per_cutoff ? "as above" : "2.5 h", r->reach_late, r->reach_early,
+                 CLS_FAR_EARLY_PASSES, r->b.far.levels);
     *out = st;
 }
 
