@@ -207,6 +207,17 @@ static void test_far_matches_exact_theta_one(void **state)
     compare(1.0 / 32, 8, 1.0, 0, FAR_BOUND * 4);
 }
 
+/* The default (far_theta = 0): theta 1/2 for the first CLS_FAR_EARLY_PASSES
+ * orders, 1 after them, within theta 1/2's bound: the per-point error of
+ * theta 1 comes from the sharp lobe of the first orders (3.2 % at first
+ * order against 0.61 %), and the later orders' light is smooth. Measured
+ * 0.63 % (1/2 throughout 0.67 %, 1 throughout 1.7 %). */
+static void test_far_matches_exact_default(void **state)
+{
+    (void)state;
+    compare(1.0 / 32, 8, 0.0, 0, FAR_BOUND);
+}
+
 /* A denser cloud: more levels of groups. */
 static void test_far_matches_exact_dense(void **state)
 {
@@ -320,6 +331,7 @@ int main(void)
         cmocka_unit_test(test_far_matches_exact_cloud),
         cmocka_unit_test(test_far_matches_exact_theta_third),
         cmocka_unit_test(test_far_matches_exact_theta_one),
+        cmocka_unit_test(test_far_matches_exact_default),
         cmocka_unit_test(test_far_matches_exact_dense),
         cmocka_unit_test(test_far_fault_centre_detected),
         cmocka_unit_test(test_far_fault_level_detected),
