@@ -35,7 +35,7 @@ struct cls__winding {
     size_t *order;            /* triangle indices, each node's range contiguous */
     double *cen;              /* centroid of each triangle */
     wnode *node;
-    size_t nnodes;
+    size_t nnodes, cap;
 };
 
 /* The solid angle of triangle t seen from p. */
@@ -109,7 +109,9 @@ static void select_kth(size_t *o, size_t n, size_t k, const double *cen, int axi
 
 /* Fills node i over order[first .. first + count) and splits it at the
  * median; `next` is the first free node, and what follows the subtree is
- * returned. Leaves hold at least one triangle, so 2 ntri - 1 nodes suffice. */
+ * returned. Only a node of more than WINDING_LEAF triangles splits, into
+ * halves of at least 4, so every leaf but a lone root holds 4 or more: at
+ * most ntri / 4 leaves and ntri / 2 nodes (the cap is checked all the same). */
 static size_t build(cls__winding *w, size_t i, size_t first, size_t count, size_t next)
 {
     wnode *nd = &w->node[i];
@@ -151,7 +153,7 @@ static size_t build(cls__winding *w, size_t i, size_t first, size_t count, size_
         }
     }
     nd->r = sqrt(r2);
-    if (count <= WINDING_LEAF)
+    if (count <= WINDING_LEAF || next + 2 > w->cap)
         return next;
     int axis = 0;
     for (int k = 1; k < 3; ++k)
@@ -172,7 +174,7 @@ cls_status cls__winding_build(const double *tri, size_t ntri, cls__winding **out
 {
     *out = NULL;
     cls__winding *w = calloc(1, sizeof *w);
-    size_t cap = 2 * (ntri ? ntri : 1) + 1;
+    size_t cap = ntri / 2 + 2;
     if (w) {
         w->order = malloc((ntri ? ntri : 1) * sizeof *w->order);
         w->cen = malloc((ntri ? ntri : 1) * 3 * sizeof *w->cen);
@@ -185,6 +187,7 @@ cls_status cls__winding_build(const double *tri, size_t ntri, cls__winding **out
     }
     w->tri = tri;
     w->ntri = ntri;
+    w->cap = cap;
     for (size_t t = 0; t < ntri; ++t) {
         w->order[t] = t;
         for (int k = 0; k < 3; ++k)
