@@ -38,6 +38,12 @@ typedef float cls_float;
 #define CLS_PHASE_LEVELS 8
 #define CLS_PHASE_CONE0 0.004651f
 #define CLS_CONE_MAX (CLS_PHASE_CONE0 * (float)(1 << (CLS_PHASE_LEVELS - 1))) /* the widest */
+/* The mean cosine over a cap of half-angle x, (1 + cos x) / 2, by its series
+ * in x2 = x^2 to x^6 (error below 2e-7 up to CLS_CONE_MAX), in the type T of
+ * x2: a pair's (scatter.cl) and a far group's (farfield.cl) cap. */
+#define CLS_CAP_MEAN_COS(T, x2)                                                               \
+    fma((x2), fma((x2), fma((x2), (T)(-1.0f / 1440.0f), (T)(1.0f / 48.0f)), (T)(-0.25f)),     \
+        (T)(1.0f))
 
 /* The light a point scatters in `orders` is not a beam: its directions
  * spread about L with mean resultant length R (the mean cosine of the

@@ -484,10 +484,7 @@ void far_gather(__global const float4 *pos, __global const uint *cell_start,
                          * w towards Lg (as scatter.cl's pairs; mq = 0 on the
                          * HG formula's path) */
                         const float8 x2 = fmin(cone * cone, CLS_CONE_MAX * CLS_CONE_MAX);
-                        const float8 mp =
-                            fma(x2, fma(x2, fma(x2, (float8)(-1.0f / 1440.0f), (float8)(1.0f / 48.0f)),
-                                        (float8)(-0.25f)),
-                                (float8)(1.0f));
+                        const float8 mp = CLS_CAP_MEAN_COS(float8, x2);
                         const float8 is = rsqrt(fmax(1.0f - ct * ct, 1e-12f));
                         const float8 kw = wl * (mp - mq * ct * is), kl = wl * mq * is;
                         lx += kw * wx + kl * gx;

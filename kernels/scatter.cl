@@ -391,8 +391,7 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
          * cap, (1 + cos x) / 2. With w alone the cells' centres steer the
          * light towards the lattice's axes and shorten R at every order. */
         sv x2 = fmin(pp.a2 / fmax(d2, (sv)(1e-30f)), (sv)(CLS_CONE_MAX * CLS_CONE_MAX));
-        sv mp = fma(x2, fma(x2, fma(x2, (sv)(-1.0f / 1440.0f), (sv)(1.0f / 48.0f)), (sv)(-0.25f)),
-                    (sv)(1.0f));
+        sv mp = CLS_CAP_MEAN_COS(sv, x2);
         sv is = rsqrt(fmax(1.0f - c * c, (sv)(1e-12f)));
         sv kw = wl * (mp - mq * c * is), kl = wl * mq * is;
         a->lx += kw * wx + kl * lx;

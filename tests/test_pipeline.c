@@ -572,39 +572,34 @@ static void test_two_far_apart_clouds_cost_twice_one(void **state)
     /* The gap: a whole number of spacings, so that the render grid's nodes sit
      * on both copies' lattices alike (resampling an offset lattice changes the
      * edge), and of the far field's coarsest cells (the binning cell times
-     * 2^levels, from the lone cloud's solve), so that both copies' sources
+     * 2^levels, from the lone cloud's solve below), so that both copies' sources
      * group alike: its groups follow the pyramid's cells, and another
-     * alignment moves a point's light by up to 8 % at theta = 1. */
-    double unit = v.spacing;
-    {
-        cls_points *probe;
-        double *xyz1 = malloc(n * 3 * sizeof *xyz1);
-        assert_non_null(xyz1);
-        for (size_t i = 0; i < 3 * n; ++i)
-            xyz1[i] = v.p[i] + v.origin[i % 3];
-        tu_assert_ok(cls_points_from_arrays(n, xyz1, v.d, v.spacing, &probe));
-        tu_assert_ok(cls_solve(tu_context(), probe, &so, &s1));
-        if (s1.far_field_used)
-            unit = s1.cell_size * ldexp(1.0, s1.far_levels);
-        assert_true(fabs(unit / v.spacing - round(unit / v.spacing)) < 1e-6);
-        cls_points_destroy(probe);
-        free(xyz1);
-    }
-    const double gap = round(1000.0 / unit) * unit;
+     * alignment moves a point's light by up to 8 % (the default thetas). */
     double *xyz = malloc(2 * n * 3 * sizeof *xyz);
     float *d = malloc(2 * n * sizeof *d);
+    assert_non_null(xyz);
+    assert_non_null(d);
     for (size_t i = 0; i < n; ++i) {
         for (int c = 0; c < 3; ++c)
-            xyz[3 * (n + i) + c] = xyz[3 * i + c] = v.p[3 * i + c] + v.origin[c];
-        xyz[3 * (n + i)] += gap;
+            xyz[3 * i + c] = v.p[3 * i + c] + v.origin[c];
         d[i] = d[n + i] = v.d[i];
     }
     cls_points *one, *two;
     tu_assert_ok(cls_points_from_arrays(n, xyz, d, v.spacing, &one));
+    tu_assert_ok(cls_solve(tu_context(), one, &so, &s1));
+    double unit = v.spacing;
+    if (s1.far_field_used)
+        unit = s1.cell_size * ldexp(1.0, s1.far_levels);
+    assert_true(fabs(unit / v.spacing - round(unit / v.spacing)) < 1e-6);
+    const double gap = round(1000.0 / unit) * unit;
+    for (size_t i = 0; i < n; ++i) {
+        for (int c = 0; c < 3; ++c)
+            xyz[3 * (n + i) + c] = xyz[3 * i + c];
+        xyz[3 * (n + i)] += gap;
+    }
     tu_assert_ok(cls_points_from_arrays(2 * n, xyz, d, v.spacing, &two));
     cls_points_destroy(base);
     free(d);
-    tu_assert_ok(cls_solve(tu_context(), one, &so, &s1));
     tu_assert_ok(cls_solve(tu_context(), two, &so, &s2));
     print_message("  one cloud: %zu points, %zu of %zu cells, %zu device bytes; "
                   "two: %zu points, %zu of %zu cells, %zu device bytes\n",

@@ -29,9 +29,9 @@ typedef struct solve_run {
     double far_theta;         /* the opening angle of the passes after the first ones */
     double far_theta_early;   /* and of the first CLS_FAR_EARLY_PASSES (the default: wider) */
     int reach_late, reach_early; /* the near block of each (cells each way) */
-    int far_early;            /* levels of groups the first passes gather (0: their block
+    int levels_early;         /* levels of groups the first passes gather (0: their block
                                * covers r_c), fewer than the later passes' */
-    int far_levels;           /* the pyramid's levels, those of the later passes */
+    int levels_late;          /* the pyramid's levels, those of the later passes */
     double t_passes;          /* when the passes began */
     double tol, rc, dmin, cell, sun[3];
     char cutoff_why[200];
@@ -235,10 +235,10 @@ static cls_status bin_points(solve_run *r)
         if (far_levels > 0) {
             int early = cls__far_reach(r->far_theta_early);
             r->reach_late = r->pp.reach = far_reach;
-            r->far_early = cls__far_levels(r->rc, r->cell, early);
-            if (r->far_early)
+            r->levels_early = cls__far_levels(r->rc, r->cell, early);
+            if (r->levels_early)
                 r->reach_early = early;
-            r->far_levels = far_levels;
+            r->levels_late = far_levels;
         }
     }
     if (s == CLS_OK)
@@ -500,11 +500,12 @@ static cls_status run_passes(solve_run *r)
         int early = k < CLS_FAR_EARLY_PASSES;
         r->pp.reach = early ? r->reach_early : r->reach_late;
         b->far.reach = r->pp.reach;
-        if (r->far_levels > 0) /* the first passes sum and gather their own levels only */
-            b->far.levels = early ? r->far_early : r->far_levels;
+        if (r->levels_late > 0) /* the first passes sum and gather their own levels only
+                                 * (none: cls__enqueue_far does nothing) */
+            b->far.levels = early ? r->levels_early : r->levels_late;
         s = cls__enqueue_scatter(ctx, &b->posq, &b->lrq, src, &b->auxq, &b->bins, &r->pp, &b->table, dst,
                                  &b->lsum, &b->pairs);
-        if (s == CLS_OK && (!early || r->far_early)) /* the groups beyond the near block */
+        if (s == CLS_OK) /* the groups beyond the near block */
             s = cls__enqueue_far(ctx, &b->posq, &b->lrq, src, &b->bins, &r->pp, &b->table,
                                  &b->far, dst, &b->lsum);
         if (s == CLS_OK)
