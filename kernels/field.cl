@@ -18,29 +18,43 @@
 #include "ray.cl"
 #endif
 
-static float field_hash3(int x, int y, int z, uint seed)
+/* The hash of host/stages/points.c (hash3), for the 8 corners of a noise
+ * cell at once: lane k is corner (k & 1, (k >> 1) & 1, k >> 2), so that the
+ * integer work runs in 8 lanes (AVX2 on PoCL) instead of 8 scalar calls; the
+ * same bits a corner as the scalar form. */
+static float8 field_hash3_corners(int3 i, uint seed)
 {
-    uint h = seed ^ 0x9e3779b9u;
-    h ^= (uint)x * 0x85ebca6bu; h = (h << 13) | (h >> 19);
-    h ^= (uint)y * 0xc2b2ae35u; h = (h << 13) | (h >> 19);
-    h ^= (uint)z * 0x27d4eb2fu;
-    h ^= h >> 16; h *= 0x7feb352du; h ^= h >> 15; h *= 0x846ca68bu; h ^= h >> 16;
-    return (float)h * (1.0f / 4294967295.0f);
+    const int8 dx = (int8)(0, 1, 0, 1, 0, 1, 0, 1), dy = (int8)(0, 0, 1, 1, 0, 0, 1, 1),
+               dz = (int8)(0, 0, 0, 0, 1, 1, 1, 1);
+    uint8 h = (uint8)(seed ^ 0x9e3779b9u);
+    h ^= as_uint8((int8)(i.x) + dx) * 0x85ebca6bu;
+    h = rotate(h, (uint8)(13u));
+    h ^= as_uint8((int8)(i.y) + dy) * 0xc2b2ae35u;
+    h = rotate(h, (uint8)(13u));
+    h ^= as_uint8((int8)(i.z) + dz) * 0x27d4eb2fu;
+    h ^= h >> 16;
+    h *= 0x7feb352du;
+    h ^= h >> 15;
+    h *= 0x846ca68bu;
+    h ^= h >> 16;
+    return convert_float8(h) * (1.0f / 4294967295.0f);
 }
 
+/* Trilinear value noise with the smoothstep fade: the corners' weights in the
+ * hash's lane order, summed as a tree. */
 static float field_value_noise(float3 p, uint seed)
 {
     float3 f = floor(p);
     int3 i = convert_int3(f);
     float3 t = p - f;
     t = t * t * (3.0f - 2.0f * t);
-    float acc = 0.0f;
-    for (int k = 0; k < 8; ++k) {
-        int dx = k & 1, dy = (k >> 1) & 1, dz = (k >> 2) & 1;
-        float w = (dx ? t.x : 1.0f - t.x) * (dy ? t.y : 1.0f - t.y) * (dz ? t.z : 1.0f - t.z);
-        acc += w * field_hash3(i.x + dx, i.y + dy, i.z + dz, seed);
-    }
-    return acc;
+    float4 wxy = (float4)(1.0f - t.x, t.x, 1.0f - t.x, t.x) *
+                 (float4)(1.0f - t.y, 1.0f - t.y, t.y, t.y);
+    float8 w = (float8)(wxy * (1.0f - t.z), wxy * t.z);
+    float8 v = w * field_hash3_corners(i, seed);
+    float4 q = v.lo + v.hi;
+    float2 r = q.lo + q.hi;
+    return r.x + r.y;
 }
 
 /* fBm with gain 1/2 and lacunarity 2.03: the points' CLS_FIELD_BASE_OCTAVES

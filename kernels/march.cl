@@ -132,7 +132,7 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
         int full = (int)((tmax - tmin) / mp.step);
         float rest = (tmax - tmin) - mp.step * (float)full;
         int steps = full + (rest > 0.0f);
-        float tau = 0.0f;
+        float tau = 0.0f, T0 = 1.0f; /* T0 = exp(-tau), carried from step to step */
         sample_t zero;
         zero.sigma = 0.0f;
         zero.direct = zero.mie = zero.iso = (float3)(0.0f);
@@ -174,11 +174,12 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
                 }
             }
             float tau1 = tau + 0.5f * (s0.sigma + s1.sigma) * dt;
-            float T0 = exp(-tau), T1 = exp(-tau1);
+            float T1 = exp(-tau1);
             direct += 0.5f * dt * (s0.direct * T0 + s1.direct * T1);
             mie += 0.5f * dt * (s0.mie * T0 + s1.mie * T1);
             iso += 0.5f * dt * (s0.iso * T0 + s1.iso * T1);
             tau = tau1;
+            T0 = T1;
             prev = cur;
             prev_zero = sample_zero(cur);
             met |= cur.sigma > 0.0f;
@@ -187,7 +188,7 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
             if (tau > 12.0f)
                 break;
         }
-        trans = exp(-tau);
+        trans = T0;
     }
     steps_out[py * mp.width + px] = samples | (met ? 0x80000000u : 0u);
     float alpha = 1.0f - trans;

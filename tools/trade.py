@@ -52,7 +52,7 @@ plot) and summary.json. It calibrates `thesis` mode's two free scales (--mie-sca
 that calibration on a second view and on the second scene.
 
 Usage: tools/trade.sh [--bunny FILE.glb] [--out DIR] [--res WxH[,WxH...]] [--phase SPEC]
-                      [--ref-spp N] [--alpha-min A] [--quick]
+                      [--ref-spp N] [--alpha-min A] [--no-thesis] [--quick]
        tools/trade.py --self-test   (the scoring functions on synthetic images)
 """
 import argparse
@@ -397,6 +397,8 @@ def run_res(o, res, scenes, tmp, ref_spp):
         # so each pass count gets its own scales: fitted once by least squares
         # on the first view of the first scene, then checked unchanged on the
         # second view and on the second scene.
+        if o.no_thesis:
+            continue
         views = [("view1", [])] + ([("view2", view2)] if sname == "cloud" else [])
         vrefs = {"view1": ref}
         for vname, vargs in views[1:]:
@@ -494,6 +496,9 @@ def main():
     ap.add_argument("--phase", help="the phase function of every run and of the reference "
                                     "(e.g. hg:0.85, isotropic; default: the CLI's, the Mie "
                                     "table, with the phase models swept against it)")
+    ap.add_argument("--no-thesis", action="store_true",
+                    help="leave out the calibrated `thesis` runs and the second view's "
+                         "reference they need (the points against the path tracer only)")
     ap.add_argument("--quick", action="store_true", help="a few runs only (smoke test)")
     ap.add_argument("--self-test", action="store_true",
                     help="check the scoring functions on synthetic images, then exit")

@@ -3,7 +3,7 @@
 # flip-evaluator (PyPI) over Debian's numpy, matplotlib and OpenImageIO bindings,
 # and runs tools/trade.py, which writes OUT/trade.csv, OUT/trade.png and
 # OUT/summary.json (and OUT/trade-WxH.png per image size).
-# Usage: tools/trade.sh [--bunny FILE.glb] [--out DIR] [--res WxH[,WxH...]] [--ref-spp N]
+# Usage: tools/trade.sh [--bunny FILE.glb] [--out DIR] [--res WxH[,WxH...]] [--ref-spp N] [--no-thesis]
 #                       [--phase SPEC] [--alpha-min A] [--quick] [--self-test]
 # e.g. --res 160x120,640x480 redoes the trade where the path tracer pays for every
 # pixel and the solve does not. The full sweep takes about half an hour on two CPU
