@@ -153,6 +153,7 @@ static const choice k_far_field[] = {
     {"on", 0}, {"off", CLS_FAR_FIELD_OFF}, {NULL, 0}};
 static const choice k_density_field[] = {{"on", 0}, {"off", 1}, {NULL, 0}};
 static const choice k_tail[] = {{"on", CLS_TAIL_GLOBAL}, {"off", CLS_TAIL_OFF}, {NULL, 0}};
+static const choice k_lobes[] = {{"1", 1}, {"2", 2}, {NULL, 0}};
 static const choice k_method[] = {
     {"points", CLS_METHOD_POINTS}, {"pathtrace", CLS_METHOD_PATHTRACE}, {NULL, 0}};
 
@@ -278,6 +279,12 @@ static const option k_options[] = {
      .help = "largest opening angle of a far group, 0.25..1; the near block\n"
              "is ceil(1/T) cells each way (default 0.5 for the first 2\n"
              "passes, 1 after them; a T given holds for every pass)"},
+    {.flag = "--lobes", .metavar = "1|2", .type = V_ENUM, .cmds = RS, .group = G_SCATTER,
+     .off = AT(sopt.lobes), .choices = k_lobes, .fields = "lobes",
+     .needs = N_SOLVE,
+     .help = "orders: 1 (default) shades all orders with one direction and R;\n"
+             "2 keeps the light of the first 3 orders and of the later ones\n"
+             "apart, each with its own (README, \"Two lobes at the eye\")"},
     {.flag = "--phase", .metavar = "SPEC", .type = V_PHASE, .cmds = RS, .group = G_SCATTER,
      .set = set_phase, .fields = "phase",
      .help = "mie | hg:G | hg-table:G | draine:D_UM | table:FILE | isotropic\n"

@@ -129,6 +129,7 @@ static void write_solve_stats(FILE *f, const cls_solve_stats *ss)
             "\"interactions_per_pass\": %.0f, \"device_bytes\": %zu},\n",
             ss->far_field_used ? "true" : "false", ss->far_levels, ss->far_theta,
             ss->far_interactions_per_pass, ss->far_device_bytes);
+    fprintf(f, "  \"lobes\": %d,\n", ss->lobes);
 }
 
 /* The render's counts and times. */

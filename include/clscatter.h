@@ -355,6 +355,11 @@ typedef struct cls_points_view {
     const float *l;           /* 3n: prominent light direction (travel direction)    */
     const float *r;           /* n : Mie/isotropic ratio                             */
     int solved;
+    /* The scattered light in two lobes (cls_solve_options.lobes): co1, l1, r1
+     * the first CLS_LOBE_ORDERS orders' light, direction and mean resultant
+     * length, co2, l2, r2 the later orders'; co1 + co2 = co. NULL when the
+     * points keep one lobe (co, l, r). */
+    const float *co1, *l1, *r1, *co2, *l2, *r2;
 } cls_points_view;
 void cls_points_get_view(const cls_points *pts, cls_points_view *out);
 
@@ -481,7 +486,18 @@ typedef struct cls_solve_options {
      * passes expected), and after each pass (the rate it measured, the passes
      * now expected). Reads the estimate fields of the stats. */
     void (*estimate)(void *user, const struct cls_solve_stats *so_far);
+    /* `orders`: the lobes the scattered light is kept in for the render. 0 or
+     * 1: one L and R for the sum of all orders; 2: the first CLS_LOBE_ORDERS
+     * orders (the forward lobe from the sun) and the later ones, each with its
+     * own direction L and mean resultant length R (cls_points_view co1..r2),
+     * which the render shades apart (README, "Two lobes at the eye": it
+     * lowers the per-pixel error at the default spacing, but the later
+     * orders' lobe sends too much light to the eye where their direction
+     * turns outwards). A solve of at most CLS_LOBE_ORDERS orders keeps one. */
+    int lobes;
 } cls_solve_options;
+/* The orders in the first lobe of lobes = 2. */
+#define CLS_LOBE_ORDERS 3
 enum { CLS_TAIL_GLOBAL = 0, CLS_TAIL_OFF = 1, CLS_TAIL_PER_POINT = 2 };
 
 #define CLS_FAR_FIELD_OFF 1
@@ -526,6 +542,7 @@ typedef struct cls_solve_stats {
     double far_theta;              /* the opening angle used (1 / near block)      */
     double far_interactions_per_pass; /* point-group interactions, last pass      */
     size_t far_device_bytes;       /* device bytes of the pyramid and its lookups  */
+    int lobes;                     /* lobes the light was kept in (1 or 2)         */
     /* The tail (cls_solve_options.tail): summed or not, the ratio q it used
      * (the global one, also with CLS_TAIL_PER_POINT), its share of the summed
      * luminance of Ci, and the estimated relative error of a point's light

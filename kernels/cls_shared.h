@@ -69,6 +69,12 @@ typedef float cls_float;
 #define CLS_PHASE_RLEVELS 17
 #define CLS_PHASE_EPS1 0.005f
 #define CLS_PHASE_EPSX 1.40204f
+/* eps of the last series block, CLS_PHASE_EPS1 CLS_PHASE_EPSX^(RLEVELS - 3),
+ * and 1 / ln CLS_PHASE_EPSX, as literals (tests/test_k_phase.c checks them
+ * against the formulas): PoCL evaluates pown and log of constants at run
+ * time, on every call of phase_rlevel, which was a fifth of a pass. */
+#define CLS_PHASE_EPS_LAST 0.56704259f
+#define CLS_PHASE_INV_LN_EPSX 2.9592075f
 #ifndef __OPENCL_C_VERSION__
 #define CLS_PHASE_TABLE_BYTES ((size_t)CLS_PHASE_RLEVELS * CLS_PHASE_LEVELS * CLS_PHASE_N * 16)
 #endif
@@ -199,6 +205,8 @@ typedef struct cls_march_params {
     cls_int width, height;
     cls_float hg_g;           /* HG anisotropy when phase_eval is CLS_PHASE_EVAL_HG  */
     cls_int phase_eval;       /* CLS_PHASE_EVAL_*                                    */
+    cls_int lobes;            /* 2: the grid's D and E hold the later orders' lobe   */
+    cls_float g1_r, g1_g, g1_b; /* the phase's first moment (the later orders' closure) */
 } cls_march_params;
 
 typedef struct cls_direct_params {
@@ -307,6 +315,10 @@ typedef struct cls_pt_params {
     X(cls_march_params, height) \
     X(cls_march_params, hg_g) \
     X(cls_march_params, phase_eval) \
+    X(cls_march_params, lobes) \
+    X(cls_march_params, g1_r) \
+    X(cls_march_params, g1_g) \
+    X(cls_march_params, g1_b) \
     X(cls_direct_params, sx) \
     X(cls_direct_params, sy) \
     X(cls_direct_params, sz) \
@@ -337,7 +349,7 @@ typedef struct cls_pt_params {
 _Static_assert(sizeof(cls_pt_params) == 40, "cls_pt_params layout");
 _Static_assert(sizeof(cls_grid) == 40, "cls_grid layout");
 _Static_assert(sizeof(cls_pass_params) == 68, "cls_pass_params layout");
-_Static_assert(sizeof(cls_march_params) == 124, "cls_march_params layout");
+_Static_assert(sizeof(cls_march_params) == 140, "cls_march_params layout");
 _Static_assert(sizeof(cls_direct_params) == 24, "cls_direct_params layout");
 _Static_assert(sizeof(cls_field_params) == 36, "cls_field_params layout");
 #endif

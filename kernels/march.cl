@@ -4,7 +4,9 @@
  * with Am relative to isotropic (so Am / 4 pi is the normalised phase
  * function), T the transmittance accumulated by the march (Eq 7), and both
  * the radiance and the optical depth integrated with the trapezoidal rule.
- * The sky adds sky * (1 - T): a white cloud in a uniform sky radiates the sky. */
+ * The sky adds sky * (1 - T): a white cloud in a uniform sky radiates the sky.
+ * With two lobes (mp.lobes 2, resample.cl) the scattered light is the sum of
+ * two such terms, the first orders' Co, R, L and the later orders'. */
 #ifndef CLS_EMBEDDED
 #include "cls_shared.h"
 #include "grid.cl"
@@ -27,15 +29,56 @@ typedef struct sample_t {
  * silhouette and the single scattering are as sharp as the field, the
  * multiple scattering as smooth as the points, and thin edges keep their
  * light. Without it, the resampled products as they are. */
+/* The scattered light of one lobe: light b (density-weighted, times
+ * co_scale) of ratio r about the direction c (unnormalised), seen from
+ * to_eye, added to s's layers. later: the later orders' lobe, whose closure
+ * is Henyey-Greenstein of the phase's first moment times R (phase_closure_hg
+ * per channel): the table's family models light of mean resultant R as
+ * sunlight scattered ln R / ln g1 times, which at the R that the later
+ * orders reach by their geometry near a surface (0.6-0.9) keeps half of
+ * Mie's diffraction spike, where light scattered four times or more keeps a
+ * few percent of it; with that family their lobe drew pinpoint glints
+ * wherever its direction met the eye (the built-in cloud and the bunny, Mie,
+ * 640x480). The first moment, g1 R, is the same either way. */
+static void march_lobe(sample_t *s, __global const float4 *table, const cls_march_params mp,
+                       float3 b, float co_scale, float3 c, float r, float3 to_eye, float k,
+                       int later)
+{
+    float ll = length(c);
+    if (!(ll > 0.0f))
+        r = 0.0f; /* no direction resampled: treat the scattered light as isotropic */
+    /* `orders`: the scattered light is light of mean resultant R about L
+     * (cls_shared.h), seen from a point (the sun's level), and the layers part
+     * it by R, the share that arrived coherent (mie) and the rest (iso).
+     * `thesis` (Eq 8): the gathered light arrives from neighbours spread over
+     * a cone, so its Mie lobe is the phase function averaged over that cone,
+     * and the rest is isotropic. */
+    float3 am = (float3)(1.0f);
+    const float cs = ll > 0.0f ? dot(c / ll, to_eye) : 0.0f;
+    if (ll > 0.0f)
+        am = !mp.resultant_cone ? phase_eval_cone(table, mp.phase_eval, mp.hg_g, cs, mp.scatter_cone)
+             : later ? (float3)(phase_closure_hg(mp.g1_r, cs, CLS_PHASE_CONE0, r).x,
+                                phase_closure_hg(mp.g1_g, cs, CLS_PHASE_CONE0, r).x,
+                                phase_closure_hg(mp.g1_b, cs, CLS_PHASE_CONE0, r).x)
+                     : phase_eval_closure(table, mp.phase_eval, mp.hg_g, cs, CLS_PHASE_CONE0, r);
+    const float3 ai = mp.resultant_cone ? am : (float3)(1.0f);
+    const float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
+    s->mie += k * mp.mie_scale * am * r * co_scale * b * sun;
+    s->iso += k * mp.iso_scale * ai * (1.0f - r) * co_scale * b * sun;
+}
+
 static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
                              __global const float4 *ga, __global const float4 *gb,
-                             __global const float4 *gc, __global const float4 *table,
+                             __global const float4 *gc, __global const float4 *gd,
+                             __global const float4 *ge, __global const float4 *table,
                              const cls_march_params mp, const cls_field_params fp,
                              __global const float *sun_tau, float3 p, float3 to_eye, float3 am_sun)
 {
     trilinear_t t = trilinear(g, bricks, p);
-    float4 a = (float4)(0.0f), b = (float4)(0.0f), c = (float4)(0.0f);
+    float4 a = (float4)(0.0f), b = (float4)(0.0f), c = (float4)(0.0f), d = (float4)(0.0f),
+           e = (float4)(0.0f);
     float absent = 0.0f, ta = 0.0f;
+    const int two = mp.lobes == 2;
     for (int k = 0; k < 8; ++k) {
         if (t.id[k] < 0) {
             absent += t.w[k];
@@ -44,6 +87,10 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
         a += t.w[k] * ga[t.id[k]];
         b += t.w[k] * gb[t.id[k]];
         c += t.w[k] * gc[t.id[k]];
+        if (two) {
+            d += t.w[k] * gd[t.id[k]];
+            e += t.w[k] * ge[t.id[k]];
+        }
         if (fp.on)
             ta += t.w[k] * sun_tau[t.id[k]];
     }
@@ -66,30 +113,17 @@ static sample_t march_sample(const cls_grid g, __global const uint4 *bricks,
     }
     s.sigma = mp.sigma_e * dens;
     float k = mp.sigma_e * CLS_INV_4PI;
-    float ll = length(c.xyz);
     /* R: through the wide tents (A.y) with the field (resample.cl) */
     float rden = fp.on ? a.y : a.x;
-    float r = rden > 0.0f ? clamp(a.z / rden, 0.0f, 1.0f) : 0.0f;
-    if (!(ll > 0.0f))
-        r = 0.0f; /* no direction resampled: treat the scattered light as isotropic */
     float3 sun = (float3)(mp.sun_r, mp.sun_g, mp.sun_b);
     /* D Cd: equal channels */
     s.direct = k * mp.mie_scale * am_sun * (fp.on ? dens * cd : a.y) * sun;
-    /* `orders`: the scattered light is light of mean resultant R about L
-     * (cls_shared.h), seen from a point (the sun's level), and the layers part
-     * it by R, the share that arrived coherent (mie) and the rest (iso).
-     * `thesis` (Eq 8): the gathered light arrives from neighbours spread over
-     * a cone, so its Mie lobe is the phase function averaged over that cone,
-     * and the rest is isotropic. */
-    float3 am = (float3)(1.0f);
-    const float cs = ll > 0.0f ? dot(c.xyz / ll, to_eye) : 0.0f;
-    if (ll > 0.0f)
-        am = mp.resultant_cone
-                 ? phase_eval_closure(table, mp.phase_eval, mp.hg_g, cs, CLS_PHASE_CONE0, r)
-                 : phase_eval_cone(table, mp.phase_eval, mp.hg_g, cs, mp.scatter_cone);
-    const float3 ai = mp.resultant_cone ? am : (float3)(1.0f);
-    s.mie = k * mp.mie_scale * am * r * co_scale * b.xyz * sun;
-    s.iso = k * mp.iso_scale * ai * (1.0f - r) * co_scale * b.xyz * sun;
+    s.mie = s.iso = (float3)(0.0f);
+    march_lobe(&s, table, mp, b.xyz, co_scale, c.xyz,
+               rden > 0.0f ? clamp(a.z / rden, 0.0f, 1.0f) : 0.0f, to_eye, k, 0);
+    if (two) /* the later orders' lobe (resample.cl) */
+        march_lobe(&s, table, mp, d.xyz, co_scale, e.xyz,
+                   rden > 0.0f ? clamp(d.w / rden, 0.0f, 1.0f) : 0.0f, to_eye, k, 1);
     return s;
 }
 
@@ -103,6 +137,7 @@ static int sample_zero(const sample_t s)
  * met the cloud (a sample with density). */
 __kernel void march(const cls_grid g, __global const uint4 *bricks, __global const float4 *ga,
                     __global const float4 *gb, __global const float4 *gc,
+                    __global const float4 *gd, __global const float4 *ge,
                     __global const float4 *table, const cls_march_params mp,
                     const cls_field_params fp, __global const float *sun_tau,
                     __global float *out, __global uint *steps_out)
@@ -140,7 +175,7 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
         sample_t prev = zero;
         int prev_zero = 1, k0 = march_skip(g, bricks, eye, rd, inv, tmin, mp.step, 0, full);
         if (k0 == 0) {
-            prev = march_sample(g, bricks, ga, gb, gc, table, mp, fp, sun_tau, eye + rd * tmin, to_eye, am_sun);
+            prev = march_sample(g, bricks, ga, gb, gc, gd, ge, table, mp, fp, sun_tau, eye + rd * tmin, to_eye, am_sun);
             prev_zero = sample_zero(prev);
             met = prev.sigma > 0.0f;
             samples++;
@@ -155,7 +190,7 @@ __kernel void march(const cls_grid g, __global const uint4 *bricks, __global con
             }
             float dt = k <= full ? mp.step : rest;
             float t = k <= full ? tmin + mp.step * (float)k : tmax;
-            sample_t cur = march_sample(g, bricks, ga, gb, gc, table, mp, fp, sun_tau, eye + rd * t, to_eye,
+            sample_t cur = march_sample(g, bricks, ga, gb, gc, gd, ge, table, mp, fp, sun_tau, eye + rd * t, to_eye,
                                         am_sun);
             samples++;
             /* A hard surface between the two samples (the field's distance

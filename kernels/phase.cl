@@ -70,9 +70,9 @@ static float phase_rlevel(float r)
 {
     const float e = 1.0f - clamp(r, 0.0f, 1.0f);
     const float top = (float)(CLS_PHASE_RLEVELS - 2);
-    const float emax = CLS_PHASE_EPS1 * pown(CLS_PHASE_EPSX, CLS_PHASE_RLEVELS - 3);
+    const float emax = CLS_PHASE_EPS_LAST;
     float lv = e <= CLS_PHASE_EPS1 ? e * (1.0f / CLS_PHASE_EPS1)
-               : e <= emax        ? 1.0f + log(e * (1.0f / CLS_PHASE_EPS1)) / log(CLS_PHASE_EPSX)
+               : e <= emax        ? 1.0f + log(e * (1.0f / CLS_PHASE_EPS1)) * CLS_PHASE_INV_LN_EPSX
                                   : top + (e - emax) / (1.0f - emax);
     return clamp(lv, 0.0f, (float)(CLS_PHASE_RLEVELS - 1) - 1e-4f);
 }

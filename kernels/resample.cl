@@ -22,6 +22,10 @@
  * noise in R and L into a pattern (tests/test_field.c); the scattered light
  * itself keeps its spacing's accuracy. A node visits 125 cells.
  *
+ * Two lobes (lobes 2, cls_solve_options.lobes): co_b and lr_b are the later
+ * orders' light and (L, R), the first lobe's light the rest of Ci - Cd, and
+ * D = (D Co_b, D2 R_b), E = (D2 L_b, 0) beside A, B, C for the first lobe's.
+ *
  * Only occupied bricks of CLS_BRICK^3 nodes are stored (cls_shared.h): the
  * bricks that hold a node within one spacing of a point. Work-item id is node
  * id % CLS_BRICK_NODES of brick id / CLS_BRICK_NODES; brick_coord lists the
@@ -33,11 +37,14 @@
 
 __kernel void resample_grid(__global const float4 *pos, __global const float4 *ci,
                             __global const float *cd, __global const float4 *lr,
-                            __global const uint *order, __global const uint *cell_start,
-                            __global const uint *cell_count, __global const uint4 *cell_hash,
-                            const cls_grid bins, const cls_grid nodes, const int reach,
+                            __global const float4 *co_b, __global const float4 *lr_b,
+                            const int lobes, __global const uint *order,
+                            __global const uint *cell_start, __global const uint *cell_count,
+                            __global const uint4 *cell_hash, const cls_grid bins,
+                            const cls_grid nodes, const int reach,
                             __global const int4 *brick_coord, __global float4 *ga,
-                            __global float4 *gb, __global float4 *gc)
+                            __global float4 *gb, __global float4 *gc, __global float4 *gd,
+                            __global float4 *ge)
 {
     int id = get_global_id(0);
     if (id >= nodes.ncells * CLS_BRICK_NODES)
@@ -48,8 +55,10 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
         iz = bc.z * CLS_BRICK + l / (CLS_BRICK * CLS_BRICK);
     float3 x = (float3)(nodes.ox, nodes.oy, nodes.oz) + (float3)(ix, iy, iz) * nodes.cell;
     int3 c0 = convert_int3_rtn((x - (float3)(bins.ox, bins.oy, bins.oz)) * bins.inv_cell);
-    float dsum = 0.0f, cdsum = 0.0f, rsum = 0.0f, dsum2 = 0.0f;
-    float3 cosum = (float3)(0.0f), lsum = (float3)(0.0f);
+    float dsum = 0.0f, cdsum = 0.0f, rsum = 0.0f, dsum2 = 0.0f, rsum_b = 0.0f;
+    float3 cosum = (float3)(0.0f), lsum = (float3)(0.0f), cosum_b = (float3)(0.0f),
+           lsum_b = (float3)(0.0f);
+    const int two = lobes == 2;
     const int wide = reach > 1;
     for (int dz = -reach; dz <= reach; ++dz)
     for (int dy = -reach; dy <= reach; ++dy)
@@ -64,15 +73,24 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
             float3 u = fabs(pp.xyz - x) * nodes.inv_cell;
             float3 t = 1.0f - u, t2 = 1.0f - 0.5f * u;
             float4 l = lr[p];
+            float4 lb = two ? lr_b[p] : (float4)(0.0f);
             float dcd = cd[p];
             if (all(t > (float3)(0.0f))) {
                 float wd = t.x * t.y * t.z * pp.w; /* tent weight times density */
+                float3 co = fmax(ci[p].xyz - dcd, (float3)(0.0f));
                 dsum += wd;
                 cdsum += wd * dcd;
-                cosum += wd * fmax(ci[p].xyz - dcd, (float3)(0.0f));
+                if (two) {
+                    float3 cb = co_b[p].xyz;
+                    cosum_b += wd * cb;
+                    co = fmax(co - cb, (float3)(0.0f));
+                }
+                cosum += wd * co;
                 if (!wide) {
                     lsum += wd * l.xyz;
                     rsum += wd * l.w;
+                    lsum_b += wd * lb.xyz;
+                    rsum_b += wd * lb.w;
                 }
             }
             if (wide && all(t2 > (float3)(0.0f))) {
@@ -80,6 +98,8 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
                 dsum2 += wd2;
                 lsum += wd2 * l.xyz;
                 rsum += wd2 * l.w;
+                lsum_b += wd2 * lb.xyz;
+                rsum_b += wd2 * lb.w;
             }
         }
     }
@@ -92,4 +112,8 @@ __kernel void resample_grid(__global const float4 *pos, __global const float4 *c
                       nodes.cell);
     gb[id] = (float4)(cosum * scale, 0.0f);
     gc[id] = (float4)(lsum * scale2, 0.0f);
+    if (two) {
+        gd[id] = (float4)(cosum_b * scale, rsum_b * scale2);
+        ge[id] = (float4)(lsum_b * scale2, 0.0f);
+    }
 }

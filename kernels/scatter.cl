@@ -226,6 +226,15 @@ typedef int si;
 #error "SCATTER_LANES must be 1, 4 or 8"
 #endif
 #define SCATTER_WI (CLS_WG_SCATTER / SCATTER_LANES) /* work-items that compute */
+/* scatter_orders_direct reads the sources straight from global memory (a
+ * CPU caches them), with no tile and no barrier: PoCL keeps every
+ * work-item's live values in memory across a barrier, and where a cell holds
+ * about 15 points (the far field's cells of 2.5 h) only 2 of a group's 64
+ * work-items compute, so the tiles' two barriers a neighbour cell cost more
+ * than the pairs. Where cells hold many points (the exact gather's cells of
+ * r_c / 2), the tiles share each source's load and its table block among
+ * the group and win. The host picks by the points a cell
+ * (cls__enqueue_scatter). */
 
 /* Lane k of a vector (a constant k after unrolling), and a vector from
  * component c of SCATTER_LANES float4s. */
@@ -299,22 +308,40 @@ typedef struct scatter_acc {
     si pairs;
 } scatter_acc;
 
-/* One source (tile slot j, point index sj) into a work-item's lanes. */
-static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
-                                const cls_pass_params pp, __global const float *tf,
-                                const int hg, float lvl_a, scatter_acc *a)
+/* One source's values, as a tile slot holds them. */
+typedef struct scatter_src {
+    float x, y, z, k, lx, ly, lz, b, cr, cg, cb;
+} scatter_src;
+
+/* The values of point sj (cell order) as a source: scatter_tile's. */
+static inline scatter_src scatter_source(__global const float4 *pos, __global const float4 *lr,
+                                         __global const float4 *csrc, const uint sj,
+                                         const cls_pass_params pp, const float gsrc, const int hg)
 {
-    sv wx = a->px - ts->x[j], wy = a->py - ts->y[j], wz = a->pz - ts->z[j];
+    const float4 ps = pos[sj], ls = lr[sj], cs = csrc[sj];
+    const float gs = gsrc * ps.w;
+    scatter_src r = {ps.x, ps.y, ps.z, 0.5f * pp.sigma_e * ps.w, ls.x, ls.y, ls.z,
+                     hg ? clamp(ls.w, 0.0f, 1.0f) : phase_rlevel(ls.w), gs * cs.x, gs * cs.y,
+                     gs * cs.z};
+    return r;
+}
+
+/* One source (point index sj) into a work-item's lanes. */
+static inline void scatter_pair(const scatter_src *sr, int sj, const cls_pass_params pp,
+                                __global const float *tf, const int hg, float lvl_a,
+                                scatter_acc *a)
+{
+    sv wx = a->px - sr->x, wy = a->py - sr->y, wz = a->pz - sr->z;
     sv d2 = wx * wx + wy * wy + wz * wz;
     sv d = sqrt(d2);
-    sv ad = scatter_exp2(-d * (ts->k[j] + a->hd) * 1.44269504089f); /* Eq 3 */
+    sv ad = scatter_exp2(-d * (sr->k + a->hd) * 1.44269504089f); /* Eq 3 */
     si use = (d2 <= pp.cutoff2) & (ad >= pp.eps) & (a->di != sj);
     si far = d2 > 0.0f;
     sv inv = select((sv)(0.0f), 1.0f / d, far);
     wx *= inv;
     wy *= inv;
     wz *= inv;
-    const float lx = ts->lx[j], ly = ts->ly[j], lz = ts->lz[j];
+    const float lx = sr->lx, ly = sr->ly, lz = sr->lz;
     sv c = clamp(lx * wx + ly * wy + lz * wz, -1.0f, 1.0f);
     sv ar, ag, ab, mq = (sv)(0.0f);
     if (hg) {
@@ -327,14 +354,14 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
         cs = fma(cs, x2, (sv)(-0.5f));
         cs = fma(cs, x2, (sv)(1.0f));
         cs = clamp(cs, (sv)(cos(cmax)), (sv)(cos(CLS_PHASE_CONE0)));
-        sv gg = pp.hg_g * 0.5f * (1.0f + cs) * ts->b[j]; /* phase_closure_hg */
+        sv gg = pp.hg_g * 0.5f * (1.0f + cs) * sr->b; /* phase_closure_hg */
         sv dd = fmax(1.0f + gg * gg - 2.0f * gg * c, (sv)(1e-12f)); /* hg_rel */
         ar = ag = ab = (1.0f - gg * gg) / (dd * sqrt(dd));
     } else {
         /* phase_cone and phase_level (phase.cl): both cone levels at one angle */
         sv lf = clamp(lvl_a - 0.5f * scatter_log2(d2), 0.0f, (float)(CLS_PHASE_LEVELS - 1) - 1e-4f);
         /* the source's block (phase_closure), the same in every lane */
-        const float rl = ts->b[j];
+        const float rl = sr->b;
         const int blk = (int)rl;
         const float tb = rl - (float)blk;
         const int H = CLS_PHASE_N / 2;
@@ -368,11 +395,11 @@ static inline void scatter_pair(__local const scatter_tile *ts, int j, int sj,
     ag = select((sv)(1.0f), ag, far);
     ab = select((sv)(1.0f), ab, far);
     /* the kernel averaged over the source's cell (cls_shared.h) */
-    const sv kc = CLS_CELL_K(pp.cell_k, fmin(inv, (sv)(1.0f / pp.a)), ts->k[j] + a->hd);
+    const sv kc = CLS_CELL_K(pp.cell_k, fmin(inv, (sv)(1.0f / pp.a)), sr->k + a->hd);
     sv g = select((sv)(0.0f), ad * kc / fmax(d2, (sv)(pp.a2)), use);
-    sv addr = g * ar * ts->cr[j];
-    sv addg = g * ag * ts->cg[j];
-    sv addb = g * ab * ts->cb[j];
+    sv addr = g * ar * sr->cr;
+    sv addg = g * ag * sr->cg;
+    sv addb = g * ab * sr->cb;
     a->cr += addr;
     a->cg += addg;
     a->cb += addb;
@@ -411,7 +438,8 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
                                 __global const uint4 *cell_hash, const cls_grid g,
                                 const cls_pass_params pp, __global const float4 *table,
                                 __global float4 *co_out, __global float4 *lsum_out,
-                                __global uint *pairs_out, __local scatter_tile *ts, const int hg)
+                                __global uint *pairs_out, __local scatter_tile *ts, const int hg,
+                                const int direct)
 {
     const int c = get_group_id(0);
     const int lid = get_local_id(0);
@@ -431,6 +459,8 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
     for (uint base = 0; base < dcount; base += CLS_WG_SCATTER) {
         /* the work-items with a destination in some lane (the rest only load) */
         const int computes = lid < SCATTER_WI && base + (uint)(lid * SCATTER_LANES) < dcount;
+        if (direct && !computes)
+            continue; /* nothing to load for the others */
         scatter_acc acc;
         {
             float px[SCATTER_LANES], py[SCATTER_LANES], pz[SCATTER_LANES], hd[SCATTER_LANES];
@@ -473,23 +503,36 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
             if (nc < 0)
                 continue; /* uniform over the group, like the tests above */
             const uint sstart = cell_start[nc], scount = cell_count[nc];
-            for (uint sb = 0; sb < scount; sb += CLS_WG_SCATTER) {
+            /* direct: the sources straight from global memory, no tile, no
+             * barrier (a kernel of its own, so that the branch is uniform) */
+            for (uint j = 0; direct && j < scount; ++j) {
+                const float4 ps = pos[sstart + j];
+                /* A source beyond the cutoff from the whole destination cell
+                 * meets none of its points: skip it (uniform). */
+                float bx = fmax(fmax(box_lo.x - ps.x, ps.x - box_hi.x), 0.0f);
+                float by = fmax(fmax(box_lo.y - ps.y, ps.y - box_hi.y), 0.0f);
+                float bz = fmax(fmax(box_lo.z - ps.z, ps.z - box_hi.z), 0.0f);
+                if (bx * bx + by * by + bz * bz > pp.cutoff2)
+                    continue;
+                const scatter_src sr = scatter_source(pos, lr, csrc, sstart + j, pp, gsrc, hg);
+                scatter_pair(&sr, (int)(sstart + j), pp, tf, hg, lvl_a, &acc);
+            }
+            for (uint sb = 0; !direct && sb < scount; sb += CLS_WG_SCATTER) {
                 barrier(CLK_LOCAL_MEM_FENCE);
                 if (sb + (uint)lid < scount) {
-                    const uint si_ = sstart + sb + (uint)lid;
-                    const float4 ps = pos[si_], ls = lr[si_], cs = csrc[si_];
-                    ts->x[lid] = ps.x;
-                    ts->y[lid] = ps.y;
-                    ts->z[lid] = ps.z;
-                    ts->k[lid] = 0.5f * pp.sigma_e * ps.w;
-                    ts->lx[lid] = ls.x;
-                    ts->ly[lid] = ls.y;
-                    ts->lz[lid] = ls.z;
-                    ts->b[lid] = hg ? clamp(ls.w, 0.0f, 1.0f) : phase_rlevel(ls.w);
-                    const float gs = gsrc * ps.w;
-                    ts->cr[lid] = gs * cs.x;
-                    ts->cg[lid] = gs * cs.y;
-                    ts->cb[lid] = gs * cs.z;
+                    const scatter_src sr = scatter_source(pos, lr, csrc, sstart + sb + (uint)lid,
+                                                          pp, gsrc, hg);
+                    ts->x[lid] = sr.x;
+                    ts->y[lid] = sr.y;
+                    ts->z[lid] = sr.z;
+                    ts->k[lid] = sr.k;
+                    ts->lx[lid] = sr.lx;
+                    ts->ly[lid] = sr.ly;
+                    ts->lz[lid] = sr.lz;
+                    ts->b[lid] = sr.b;
+                    ts->cr[lid] = sr.cr;
+                    ts->cg[lid] = sr.cg;
+                    ts->cb[lid] = sr.cb;
                 }
                 barrier(CLK_LOCAL_MEM_FENCE);
                 if (computes) {
@@ -502,8 +545,10 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
                         float bz = fmax(fmax(box_lo.z - ts->z[j], ts->z[j] - box_hi.z), 0.0f);
                         if (bx * bx + by * by + bz * bz > pp.cutoff2)
                             continue;
-                        scatter_pair(ts, (int)j, (int)(sstart + sb + j), pp, tf, hg, lvl_a,
-                                     &acc);
+                        const scatter_src sr = {ts->x[j],  ts->y[j],  ts->z[j],  ts->k[j],
+                                                ts->lx[j], ts->ly[j], ts->lz[j], ts->b[j],
+                                                ts->cr[j], ts->cg[j], ts->cb[j]};
+                        scatter_pair(&sr, (int)(sstart + sb + j), pp, tf, hg, lvl_a, &acc);
                     }
                 }
             }
@@ -537,7 +582,21 @@ void scatter_orders(__global const float4 *pos, __global const float4 *lr,
 {
     __local scatter_tile ts;
     scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
-                        table, co_out, lsum_out, pairs_out, &ts, 0);
+                        table, co_out, lsum_out, pairs_out, &ts, 0, 0);
+}
+
+/* The same without tiles, for cells of few points (see scatter_orders_body). */
+__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
+void scatter_orders_direct(__global const float4 *pos, __global const float4 *lr,
+                           __global const float4 *csrc, __global const float4 *aux,
+                           __global const uint *cell_start, __global const uint *cell_count,
+                           __global const int4 *cell_coord, __global const uint4 *cell_hash,
+                           const cls_grid g, const cls_pass_params pp,
+                           __global const float4 *table, __global float4 *co_out,
+                           __global float4 *lsum_out, __global uint *pairs_out)
+{
+    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
+                        table, co_out, lsum_out, pairs_out, NULL, 0, 1);
 }
 
 /* `orders` with the HG formula (CLS_PHASE_EVAL_HG). */
@@ -552,5 +611,18 @@ void scatter_orders_hg(__global const float4 *pos, __global const float4 *lr,
 {
     __local scatter_tile ts;
     scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
-                        table, co_out, lsum_out, pairs_out, &ts, 1);
+                        table, co_out, lsum_out, pairs_out, &ts, 1, 0);
+}
+
+__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
+void scatter_orders_hg_direct(__global const float4 *pos, __global const float4 *lr,
+                              __global const float4 *csrc, __global const float4 *aux,
+                              __global const uint *cell_start, __global const uint *cell_count,
+                              __global const int4 *cell_coord, __global const uint4 *cell_hash,
+                              const cls_grid g, const cls_pass_params pp,
+                              __global const float4 *table, __global float4 *co_out,
+                              __global float4 *lsum_out, __global uint *pairs_out)
+{
+    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
+                        table, co_out, lsum_out, pairs_out, NULL, 1, 1);
 }

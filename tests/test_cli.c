@@ -243,7 +243,7 @@ static void test_cli_help_lists_every_option(void **state)
         "--select", "--grid", "--max-memory", "--spacing", "--quality", "--pair-budget", "--keep-thin", "--density", "--noise",
         "--noise-scale", "--edge", "--seed",
         /* scattering */
-        "--sigma-e", "--eps", "--passes", "--tolerance", "--tail", "--far-field", "--far-theta", "--iteration", "--lsum",
+        "--sigma-e", "--eps", "--passes", "--tolerance", "--tail", "--far-field", "--far-theta", "--lobes", "--iteration", "--lsum",
         "--cells-per-cutoff", "--phase", "--sun-dir",
         /* render */
         "--res", "--camera", "--sun-color", "--sun-intensity", "--sky", "--no-sky", "--density-field", "--step",

@@ -408,6 +408,69 @@ static void expect_read_error(const char *path, const char *what)
         fail_msg("%s: message does not name the file: %s", what, cls_last_error());
 }
 
+/* The light's two lobes (cls_points.co1 .. r2) travel with the points: back
+ * bit for bit, 14 floats a vertex more; a file with only some of their
+ * properties, or a lobe with a ratio out of [0, 1] or a direction not a unit
+ * vector, is refused naming the property. */
+static void test_ply_lobes_roundtrip(void **state)
+{
+    (void)state;
+    cls_points *a = make_points(4099);
+    tu_assert_ok(cls__points_set_lobes(a, 1));
+    for (size_t i = 0; i < a->n; i++) {
+        for (int c = 0; c < 3; c++) {
+            a->co1[3 * i + c] = 0.25f * a->co[3 * i + c];
+            a->co2[3 * i + c] = a->co[3 * i + c] - a->co1[3 * i + c];
+            a->l1[3 * i + c] = a->l[3 * i + c];
+            a->l2[3 * i + c] = -a->l[3 * i + (c + 1) % 3];
+        }
+        a->r1[i] = 0.5f + 0.5f * fminf(a->r[i], 1.0f);
+        a->r2[i] = 0.5f * a->r[i];
+    }
+    const char *path = tu_tmp("lobes.ply");
+    tu_assert_ok(cls_points_write_ply(a, path));
+    cls_points *b = NULL;
+    tu_assert_ok(cls_points_read_ply(path, &b));
+    assert_points_equal(a, b);
+    cls_points_view v;
+    cls_points_get_view(b, &v);
+    assert_non_null(v.co1);
+    assert_memory_equal(v.co1, a->co1, 3 * a->n * sizeof(float));
+    assert_memory_equal(v.l1, a->l1, 3 * a->n * sizeof(float));
+    assert_memory_equal(v.r1, a->r1, a->n * sizeof(float));
+    assert_memory_equal(v.co2, a->co2, 3 * a->n * sizeof(float));
+    assert_memory_equal(v.l2, a->l2, 3 * a->n * sizeof(float));
+    assert_memory_equal(v.r2, a->r2, a->n * sizeof(float));
+    size_t len;
+    char *f = tu_slurp(path, &len);
+    assert_non_null(f);
+    assert_int_equal(len, strstr(f, "end_header\n") - f + 11 + 4099 * (17 + 14) * 4);
+    /* one lobe property renamed: the rest must not be read as a lobe */
+    char *r2 = strstr(f, "property float r2\n");
+    assert_non_null(r2);
+    r2[15] = 'q';
+    const char *cut = tu_tmp("lobes-cut.ply");
+    assert_int_equal(tu_write_file(cut, f, len), 0);
+    expect_read_error(cut, "a lobe property missing");
+    if (!strstr(cls_last_error(), "'r2' missing"))
+        fail_msg("the message does not name r2: %s", cls_last_error());
+    free(f);
+    /* a lobe's ratio and direction are checked like the total's */
+    b->r2[7] = 1.5f;
+    tu_assert_ok(cls_points_write_ply(b, path));
+    expect_read_error(path, "r2 = 1.5");
+    if (!strstr(cls_last_error(), "vertex 7: r2 = 1.5 must lie in [0, 1]"))
+        fail_msg("unexpected message: %s", cls_last_error());
+    b->r2[7] = 0.5f;
+    b->l1[3 * 9] = 3.0f;
+    tu_assert_ok(cls_points_write_ply(b, path));
+    expect_read_error(path, "l1 not a unit vector");
+    if (!strstr(cls_last_error(), "vertex 9: l1 = (3,"))
+        fail_msg("unexpected message: %s", cls_last_error());
+    cls_points_destroy(a);
+    cls_points_destroy(b);
+}
+
 static void expect_bytes_error(const void *data, size_t len, const char *what)
 {
     const char *path = tu_tmp("bad.ply");
@@ -613,7 +676,8 @@ int main(void)
         cmocka_unit_test(test_exr_float),          cmocka_unit_test(test_exr_half),
         cmocka_unit_test(test_png_composited),     cmocka_unit_test(test_png_transparent),
         cmocka_unit_test(test_image_unwritable),   cmocka_unit_test(test_image_nonfinite),
-        cmocka_unit_test(test_ply_roundtrip),      cmocka_unit_test(test_ply_truncated),
+        cmocka_unit_test(test_ply_roundtrip),      cmocka_unit_test(test_ply_lobes_roundtrip),
+        cmocka_unit_test(test_ply_truncated),
         cmocka_unit_test(test_ply_garbage),        cmocka_unit_test(test_ply_foreign_ascii),
         cmocka_unit_test(test_ply_foreign_binary), cmocka_unit_test(test_ply_unwritable),
     };

@@ -310,6 +310,16 @@ static void test_phase_table_cap_moment(void **state)
     tu_chk_finish(&c);
 }
 
+/* The block coordinate's literals (cls_shared.h) are their formulas. */
+static void test_phase_rlevel_constants(void **state)
+{
+    (void)state;
+    const double last = (double)CLS_PHASE_EPS1 * pow((double)CLS_PHASE_EPSX, CLS_PHASE_RLEVELS - 3);
+    tu_assert_near(CLS_PHASE_EPS_LAST, last, 0, 2e-7, "eps of the last series block", 0);
+    tu_assert_near(CLS_PHASE_INV_LN_EPSX, 1.0 / log((double)CLS_PHASE_EPSX), 0, 2e-7,
+                   "1 / ln eps_x", 0);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -320,6 +330,7 @@ int main(void)
         cmocka_unit_test(test_phase_table_isotropic_is_one),
         cmocka_unit_test(test_phase_table_closure_blocks),
         cmocka_unit_test(test_phase_table_cap_moment),
+        cmocka_unit_test(test_phase_rlevel_constants),
     };
     return cmocka_run_group_tests_name("kernels: phase tables", tests, tu_kernel_setup,
                                        tu_kernel_teardown);

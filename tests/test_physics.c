@@ -173,6 +173,92 @@ static void test_orders_converges_to_path_tracer(void **state)
     assert_true(err[2] < 0.9 * err[1]);
 }
 
+/* The render's two lobes (cls_solve_options.lobes): the first orders' light,
+ * still close to the sun's beam, and the later, nearly diffuse orders each
+ * shaded with their own direction and R, against one closure for their sum.
+ * The built-in cloud (coarse: spacing 1/20 of its size) with HG 0.85, whose
+ * closure is exact for light of the HG family, so what differs is only how
+ * the orders are grouped: the multiply-scattered light per pixel over the
+ * cloud's pixels, against the path tracer's with its noise removed (two
+ * seeds). At 160x120 on the default spacing: 0.126 relative RMS with one
+ * lobe, 0.093 with two (of the whole image, mie + iso + direct + sky); the far side's light from 0.81 to 0.85 of the truth,
+ * the lit side's from 1.15 to 1.11. */
+#define LOBE_W 40
+#define LOBE_H 30
+
+static double lobe_error(cls_points *pts, int lobes, const float *pa, const float *pb,
+                         double *noise_out, double *mean_out)
+{
+    cls_solve_options so = {0};
+    so.phase.kind = CLS_PHASE_HG;
+    so.phase.g = 0.85;
+    so.lobes = lobes;
+    cls_solve_stats st;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
+    assert_int_equal(st.lobes, lobes);
+    cls_render_options ro = {0};
+    ro.width = LOBE_W;
+    ro.height = LOBE_H;
+    ro.phase = so.phase;
+    cls_image *im;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &im, NULL));
+    const float *m = cls_image_pixels_const(im);
+    double num = 0, den = 0, noise = 0, sm = 0;
+    for (int i = 0; i < LOBE_W * LOBE_H; ++i) {
+        const float *x = m + i * CLS_CHANNELS, *a = pa + i * CLS_CHANNELS, *b = pb + i * CLS_CHANNELS;
+        if (!(0.5 * (a[CLS_CH_A] + b[CLS_CH_A]) > 0.05))
+            continue;
+        for (int c = 0; c < 3; ++c) {
+            /* the points' mie + iso layers, the path tracer's mie (every
+             * scattering after the first) */
+            double v = (double)x[CLS_CH_MIE_R + c] + x[CLS_CH_ISO_R + c];
+            double ref = 0.5 * ((double)a[CLS_CH_MIE_R + c] + b[CLS_CH_MIE_R + c]);
+            double e = (double)a[CLS_CH_MIE_R + c] - b[CLS_CH_MIE_R + c];
+            num += (v - ref) * (v - ref);
+            den += ref * ref;
+            noise += 0.25 * e * e;
+            sm += v - ref;
+        }
+    }
+    cls_image_destroy(im);
+    *noise_out = sqrt(noise / den);
+    *mean_out = sm;
+    return sqrt(fmax(num - noise, 0.0) / den);
+}
+
+static void test_two_lobes_closer_to_path_tracer(void **state)
+{
+    (void)state;
+    cls_points *pts = tu_tool_cloud(1.0 / 20.0);
+    cls_render_options ro = {0};
+    ro.width = LOBE_W;
+    ro.height = LOBE_H;
+    ro.phase.kind = CLS_PHASE_HG;
+    ro.phase.g = 0.85;
+    ro.method = CLS_METHOD_PATHTRACE;
+    ro.spp = 2048;
+    cls_image *pa, *pb;
+    ro.seed = 21;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &pa, NULL));
+    ro.seed = 22;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &pb, NULL));
+    const float *a = cls_image_pixels_const(pa), *b = cls_image_pixels_const(pb);
+    double n1, n2, m1, m2;
+    double e1 = lobe_error(pts, 1, a, b, &n1, &m1), e2 = lobe_error(pts, 2, a, b, &n2, &m2);
+    print_message("multiply-scattered light per cloud pixel against the path tracer: relative "
+                  "RMS %.4f with one lobe, %.4f with two (path tracer noise %.4f)\n",
+                  e1, e2, n1);
+    /* The noise's own estimate (some 1,800 pixel-channel differences) is good
+     * to ~3 % of noise^2, which must stay under a tenth of e2^2 (as in
+     * test_orders_converges_to_path_tracer); measured 0.220 and 0.160 with
+     * noise 0.104. */
+    assert_true(0.03 * n1 * n1 < 0.1 * e2 * e2);
+    assert_true(e2 < 0.85 * e1);
+    cls_image_destroy(pa);
+    cls_image_destroy(pb);
+    cls_points_destroy(pts);
+}
+
 /* The nodes of a lattice of spacing h, shifted by off (in spacings), inside
  * the unit ball, density 1: pos4 (malloc'd) and their count. */
 static float *ball_points(double h, const double off[3], int *count)
@@ -325,6 +411,7 @@ int main(void)
         cmocka_unit_test(test_orders_never_create_light_default),
         cmocka_unit_test(test_orders_never_create_light_thick),
         cmocka_unit_test(test_orders_converges_to_path_tracer),
+        cmocka_unit_test(test_two_lobes_closer_to_path_tracer),
         cmocka_unit_test(test_transfer_is_the_cell_integral),
         cmocka_unit_test(test_lattice_keeps_the_light_direction),
     };

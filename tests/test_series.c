@@ -189,6 +189,96 @@ static void test_tail_off_is_the_plain_series(void **state)
     cls_points_destroy(pts);
 }
 
+/* ---- the two lobes of the light (cls_solve_options.lobes) */
+
+/* The first lobe is what a solve of CLS_LOBE_ORDERS passes leaves, bit for
+ * bit (light, direction, ratio); the later orders' light is the rest, so the
+ * two add up to the light of the whole series, which keeping one lobe does
+ * not change. A snapshot a pass early or late, or direction sums not
+ * restarted for the later orders, fails here. */
+static void test_two_lobes_are_the_first_orders_and_the_rest(void **state)
+{
+    (void)state;
+    cls_points *pts = cloud();
+    const size_t n = cls_points_count(pts);
+    cls_solve_options so = {0};
+    cls_solve_stats st;
+    so.passes = CLS_LOBE_ORDERS; /* the first orders alone: one lobe */
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
+    assert_int_equal(st.lobes, 1);
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    assert_null(v.co1);
+    float *first = malloc(n * 7 * sizeof(float));
+    assert_non_null(first);
+    memcpy(first, v.co, 3 * n * sizeof(float));
+    memcpy(first + 3 * n, v.l, 3 * n * sizeof(float));
+    memcpy(first + 6 * n, v.r, n * sizeof(float));
+
+    so.passes = 0; /* the automatic series, with its tail; one lobe (the default) */
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
+    assert_int_equal(st.lobes, 1);
+    assert_true(st.passes_run > CLS_LOBE_ORDERS);
+    cls_points_get_view(pts, &v);
+    assert_null(v.co1);
+    float *one = malloc(n * 7 * sizeof(float));
+    assert_non_null(one);
+    memcpy(one, v.co, 3 * n * sizeof(float));
+    memcpy(one + 3 * n, v.l, 3 * n * sizeof(float));
+    memcpy(one + 6 * n, v.r, n * sizeof(float));
+
+    so.lobes = 2;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
+    assert_int_equal(st.lobes, 2);
+    cls_points_get_view(pts, &v);
+    assert_non_null(v.co1);
+    assert_non_null(v.r2);
+    double later = 0, all = 0, worst_sum = 0, worst_dir = 0;
+    for (size_t i = 0; i < n; ++i) {
+        for (int c = 0; c < 3; ++c) {
+            if (v.co1[3 * i + c] != first[3 * i + c] || v.l1[3 * i + c] != first[3 * n + 3 * i + c])
+                fail_msg("point %zu channel %d: first lobe (%.9g, l %.9g) is not the %d-pass "
+                         "solve's (%.9g, l %.9g)",
+                         i, c, v.co1[3 * i + c], v.l1[3 * i + c], CLS_LOBE_ORDERS, first[3 * i + c],
+                         first[3 * n + 3 * i + c]);
+            if (v.co[3 * i + c] != one[3 * i + c])
+                fail_msg("point %zu: the light with two lobes %.9g, with one %.9g", i,
+                         v.co[3 * i + c], one[3 * i + c]);
+            double sum = (double)v.co1[3 * i + c] + v.co2[3 * i + c];
+            worst_sum = fmax(worst_sum, fabs(sum - v.co[3 * i + c]) / fmax(v.co[3 * i + c], 1e-30));
+            worst_dir = fmax(worst_dir, fabs((double)v.l[3 * i + c] - one[3 * n + 3 * i + c]));
+        }
+        if (v.r1[i] != first[6 * n + i])
+            fail_msg("point %zu: first lobe R %.9g, the %d-pass solve's %.9g", i, v.r1[i],
+                     CLS_LOBE_ORDERS, first[6 * n + i]);
+        worst_dir = fmax(worst_dir, fabs((double)v.r[i] - one[6 * n + i]));
+        assert_true(v.r2[i] >= 0 && v.r2[i] <= 1);
+        double l2 = sqrt((double)v.l2[3 * i] * v.l2[3 * i] + (double)v.l2[3 * i + 1] * v.l2[3 * i + 1] +
+                         (double)v.l2[3 * i + 2] * v.l2[3 * i + 2]);
+        if (v.r2[i] > 0 && fabs(l2 - 1) > 1e-5)
+            fail_msg("point %zu: later orders' direction of length %.9g", i, l2);
+        later += v.co2[3 * i + 1];
+        all += v.co[3 * i + 1];
+    }
+    print_message("%zu points, %d passes: the later orders carry %.3f of the scattered light; "
+                  "lobes against their sum: largest relative difference %.2e; the total's "
+                  "direction and R against one lobe's: %.2e\n",
+                  n, st.passes_run, later / all, worst_sum, worst_dir);
+    /* the sum in float: a few units in the last place */
+    assert_true(worst_sum < 1e-5);
+    /* the total's direction from the two lobes' sums (double) against the
+     * device's running sum (float) */
+    assert_true(worst_dir < 1e-4);
+    /* the later orders are a real share of this cloud's light, not a rounding */
+    assert_true(later > 0.2 * all && later < 0.8 * all);
+    so.lobes = 3;
+    tu_expect_status(cls_solve(tu_context(), pts, &so, NULL), CLS_ERROR_INVALID_ARGUMENT,
+                     "lobes: 3");
+    free(first);
+    free(one);
+    cls_points_destroy(pts);
+}
+
 /* ---- the cost before the passes */
 
 typedef struct told {
@@ -287,6 +377,7 @@ int main(int argc, char **argv)
         cmocka_unit_test(test_tail_isotropic),
         cmocka_unit_test(test_tail_per_point_mie),
         cmocka_unit_test(test_tail_off_is_the_plain_series),
+        cmocka_unit_test(test_two_lobes_are_the_first_orders_and_the_rest),
         cmocka_unit_test(test_estimate_counts_the_pairs_a_pass_visits),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);

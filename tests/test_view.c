@@ -3,6 +3,7 @@
  * camera), through the library and the command line. */
 #include "testutil.h"
 #include "io/io.h"
+#include "model/model.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -211,6 +212,69 @@ static void test_cli_camera_up(void **state)
     assert_true(tu_file_exists(out));
 }
 
+/* The render's second lobe (cls_points co1 .. r2; the resample's D and E,
+ * the march's later-orders closure): points given two lobes with the same
+ * direction and R render as one lobe, bit for bit when the second holds no
+ * light, and within float rounding when the light is split between them (HG
+ * 0.85 through its formula, where both lobes' closures are HG(g R)); a
+ * second lobe with its own direction changes the image. */
+static void test_second_lobe_adds_linearly(void **state)
+{
+    (void)state;
+    cls_points *pts = tu_tool_cloud(1.0 / 20.0);
+    cls_solve_options so = {0};
+    so.phase.kind = CLS_PHASE_HG;
+    so.phase.g = 0.85;
+    so.lobes = 1;
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, NULL));
+    cls_render_options ro = {0};
+    ro.width = 48;
+    ro.height = 36;
+    ro.phase = so.phase;
+    cls_image *one, *split, *empty, *turned;
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &one, NULL));
+    const size_t n = pts->n;
+    tu_assert_ok(cls__points_set_lobes(pts, 1));
+    for (size_t i = 0; i < n; ++i) {
+        for (int c = 0; c < 3; ++c) {
+            pts->co1[3 * i + c] = pts->co[3 * i + c];
+            pts->co2[3 * i + c] = 0.0f;
+            pts->l1[3 * i + c] = pts->l2[3 * i + c] = pts->l[3 * i + c];
+        }
+        pts->r1[i] = pts->r2[i] = pts->r[i];
+    }
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &empty, NULL));
+    for (size_t i = 0; i < 3 * n; ++i) {
+        pts->co2[i] = 0.375f * pts->co[i];
+        pts->co1[i] = pts->co[i] - pts->co2[i];
+    }
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &split, NULL));
+    for (size_t i = 0; i < n; ++i) /* the later orders' light sent the other way */
+        for (int c = 0; c < 3; ++c)
+            pts->l2[3 * i + c] = -pts->l[3 * i + c];
+    tu_assert_ok(cls_render(tu_context(), pts, &ro, &turned, NULL));
+    const float *a = cls_image_pixels_const(one), *e = cls_image_pixels_const(empty),
+                *b = cls_image_pixels_const(split), *t = cls_image_pixels_const(turned);
+    const size_t nv = (size_t)ro.width * ro.height * CLS_CHANNELS;
+    assert_memory_equal(a, e, nv * sizeof(float));
+    double worst = 0, moved = 0, sum = 0;
+    for (size_t i = 0; i < nv; ++i) {
+        worst = fmax(worst, fabs((double)b[i] - a[i]) / fmax(fabs((double)a[i]), 1e-3));
+        moved += fabs((double)t[i] - a[i]);
+        sum += fabs((double)a[i]);
+    }
+    print_message("split between two lobes: largest relative difference %.2e; the second lobe "
+                  "turned round: the image moves by %.3f of its sum\n",
+                  worst, moved / sum);
+    assert_true(worst < 1e-4);
+    assert_true(moved > 0.01 * sum);
+    cls_image_destroy(one);
+    cls_image_destroy(empty);
+    cls_image_destroy(split);
+    cls_image_destroy(turned);
+    cls_points_destroy(pts);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -218,6 +282,7 @@ int main(void)
         cmocka_unit_test(test_view_only_load),
         cmocka_unit_test(test_cli_view_renders_points_from_the_scene_camera),
         cmocka_unit_test(test_cli_camera_up),
+        cmocka_unit_test(test_second_lobe_adds_linearly),
     };
     return cmocka_run_group_tests(tests, NULL, tu_teardown);
 }

@@ -206,7 +206,7 @@ void tu_resample(const tu_cloud *c, double h, cls__volume *vol, float **ga, floa
     tu_assert_ok(cls__buf_create(ctx, &bci, (size_t)n * 16, c->ci, "test Ci"));
     tu_assert_ok(cls__buf_create(ctx, &bcd, (size_t)n * 4, c->cd, "test Cd"));
     tu_assert_ok(cls__buf_create(ctx, &blr, (size_t)n * 16, c->lr, "test L, R"));
-    tu_assert_ok(cls__resample(ctx, &bpos, &bci, &bcd, &blr, n, h, c->lo, c->hi, 1, vol));
+    tu_assert_ok(cls__resample(ctx, &bpos, &bci, &bcd, &blr, NULL, NULL, n, h, c->lo, c->hi, 1, vol));
     cls__buf_release(ctx, &bpos);
     cls__buf_release(ctx, &bci);
     cls__buf_release(ctx, &bcd);

@@ -26,6 +26,8 @@
     X(FAR_GATHER, far_gather)         /* farfield.cl  */                \
     X(SCATTER_ORDERS, scatter_orders) /* scatter.cl   */                \
     X(SCATTER_ORDERS_HG, scatter_orders_hg) /* scatter.cl */            \
+    X(SCATTER_ORDERS_DIRECT, scatter_orders_direct) /* scatter.cl */    \
+    X(SCATTER_ORDERS_HG_DIRECT, scatter_orders_hg_direct) /* scatter.cl */ \
     X(PASS_UPDATE, pass_update)       /* update.cl    */                \
     X(TAIL_UPDATE, tail_update)       /* update.cl    */                \
     X(TAIL_CHECK, tail_check)         /* update.cl    */                \
@@ -86,6 +88,8 @@ cls_status cls__buf_create(cls_context *ctx, cls__buf *b, size_t bytes, const vo
 void cls__buf_release(cls_context *ctx, cls__buf *b);
 cls_status cls__buf_read(cls_context *ctx, const cls__buf *b, void *host, size_t bytes);
 cls_status cls__buf_zero(cls_context *ctx, cls__buf *b);
+/* Enqueues a copy of the first `bytes` of src into dst. */
+cls_status cls__buf_copy(cls_context *ctx, const cls__buf *src, cls__buf *dst, size_t bytes);
 
 /* Sets kernel arguments from (size, pointer) pairs terminated by size 0. */
 cls_status cls__set_args(cls_context *ctx, int kernel, ...);

@@ -342,6 +342,13 @@ cls_status cls__buf_zero(cls_context *ctx, cls__buf *b)
     return CLS_OK;
 }
 
+cls_status cls__buf_copy(cls_context *ctx, const cls__buf *src, cls__buf *dst, size_t bytes)
+{
+    CLS_CL_CHECK(ctx, clEnqueueCopyBuffer(ctx->queue, src->mem, dst->mem, 0, 0, bytes, 0, NULL, NULL),
+                 "clEnqueueCopyBuffer");
+    return CLS_OK;
+}
+
 cls_status cls__set_args(cls_context *ctx, int kernel, ...)
 {
     va_list ap;

@@ -21,6 +21,7 @@ void cls__bins_release(cls_context *ctx, cls__bins *b)
 cls_status cls__bin(cls_context *ctx, const cls__buf *pos, int n, const cls_grid *g, cls__bins *b)
 {
     b->grid = *g;
+    b->n = n;
     b->coord_host = NULL;
     size_t nn = (size_t)(n > 0 ? n : 0);
     cls__buf keys = {0};

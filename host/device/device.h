@@ -31,7 +31,12 @@ typedef struct cls__bins {
     cls_grid grid;
     cls__buf start, count, coord, hash, order;
     int32_t *coord_host;      /* host copy of coord (4 ints a cell) */
+    int n;                    /* the points binned */
 } cls__bins;
+/* `orders` passes read their sources without tiles where the occupied cells
+ * hold at most this many points on average (kernels/scatter.cl,
+ * scatter_orders_body): one round of a work-group's destinations. */
+#define CLS_SCATTER_DIRECT_POINTS CLS_WG_SCATTER
 /* Bins the float4 positions of `pos` (n of them). */
 cls_status cls__bin(cls_context *ctx, const cls__buf *pos, int n, const cls_grid *g,
                     cls__bins *b);
@@ -85,6 +90,10 @@ cls_status cls__far_interactions(cls_context *ctx, const cls__bins *bins, const 
 typedef struct cls__volume {
     cls_grid nodes;
     cls__buf a, b, c, bricks, brick_coord;
+    /* lobes 2: the later orders' lobe of the scattered light (resample.cl),
+     * D = (D Co, D2 R), E = (D2 L, 0); 0 or 1: one lobe, d and e unused */
+    cls__buf d, e;
+    int lobes;
     /* The density field (kernels/field.cl): its parameters (fp.on = 0: none)
      * and each node's optical depth towards the sun through it. */
     cls_field_params fp;
@@ -92,10 +101,13 @@ typedef struct cls__volume {
 } cls__volume;
 /* The points resampled onto the node grid of their spacing over lo..hi, grown
  * by reach spacings: tents of reach spacings (1: the points' own values at
- * the nodes; 2: a smoothing average, kernels/resample.cl). */
+ * the nodes; 2: a smoothing average, kernels/resample.cl). co2 and lr2 (float4
+ * a point, or both NULL for one lobe): the later orders' light and (L, R),
+ * the first lobe then being Ci - Cd - co2 about lr. */
 cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *ci,
-                         const cls__buf *cd, const cls__buf *lr, int n, double spacing,
-                         const double lo[3], const double hi[3], int reach, cls__volume *vol);
+                         const cls__buf *cd, const cls__buf *lr, const cls__buf *co2,
+                         const cls__buf *lr2, int n, double spacing, const double lo[3],
+                         const double hi[3], int reach, cls__volume *vol);
 void cls__volume_release(cls_context *ctx, cls__volume *v);
 /* The density field of the points (cls_points.sdf; kernels/field.cl) on the
  * resampled grid: the distances into A.w, vol->fp, and with_tau, every stored
@@ -108,7 +120,8 @@ cls_status cls__field_build(cls_context *ctx, const cls_points *pts, float sigma
 /* For tests: a sparse volume from dense host grids over `dense` (nx*ny*nz
  * float4 nodes, x fastest; gb, gc may be NULL), storing the bricks with a
  * nonzero node (all_bricks: every brick, so nothing can be skipped: the dense
- * march); and the dense grids back from a volume (NULL skips one). */
+ * march); and the dense grids back from a volume (NULL skips one; with two
+ * lobes gb's light is the sum of both, B + D). */
 cls_status cls__volume_from_dense(cls_context *ctx, const cls_grid *dense, const float *ga,
                                   const float *gb, const float *gc, int all_bricks,
                                   cls__volume *vol);

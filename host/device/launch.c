@@ -12,10 +12,14 @@ cls_status cls__enqueue_scatter(cls_context *ctx, const cls__buf *pos, const cls
                                 cls__buf *lsum, cls__buf *pairs)
 {
     /* `orders` has kernels shaped for vectorising compilers, one a phase
-     * evaluation; `thesis` keeps the plain one (kernels/scatter.cl). */
-    const int k = pp->mode != CLS_MODE_ORDERS           ? CLS_K_SCATTER_PASS
-                  : pp->phase_eval == CLS_PHASE_EVAL_HG ? CLS_K_SCATTER_ORDERS_HG
-                                                        : CLS_K_SCATTER_ORDERS;
+     * evaluation, each with and without source tiles: without where the
+     * occupied cells hold at most CLS_SCATTER_DIRECT_POINTS points on average
+     * (kernels/scatter.cl, scatter_orders_body); `thesis` keeps the plain one. */
+    const int direct = (double)bins->grid.ncells * CLS_SCATTER_DIRECT_POINTS >= (double)bins->n;
+    const int hg = pp->phase_eval == CLS_PHASE_EVAL_HG;
+    const int k = pp->mode != CLS_MODE_ORDERS ? CLS_K_SCATTER_PASS
+                  : hg ? (direct ? CLS_K_SCATTER_ORDERS_HG_DIRECT : CLS_K_SCATTER_ORDERS_HG)
+                       : (direct ? CLS_K_SCATTER_ORDERS_DIRECT : CLS_K_SCATTER_ORDERS);
     cls_status s = cls__set_args(ctx, k, sizeof(cl_mem), &pos->mem,
                                  sizeof(cl_mem), &lr->mem, sizeof(cl_mem), &src->mem,
                                  sizeof(cl_mem), &aux->mem,
@@ -169,10 +173,16 @@ cls_status cls__enqueue_march_rows(cls_context *ctx, const cls__volume *vol, con
                                    const cls_march_params *mp, cls__buf *fb, cls__buf *steps,
                                    int y0, int rows)
 {
+    /* the grid says whether it holds two lobes; with one, D and E are never
+     * read (A stands in) */
+    cls_march_params m = *mp;
+    m.lobes = vol->lobes == 2 ? 2 : 1;
+    const cls__buf *gd = m.lobes == 2 ? &vol->d : &vol->a, *ge = m.lobes == 2 ? &vol->e : &vol->a;
     cls_status s = cls__set_args(ctx, CLS_K_MARCH, sizeof(cls_grid), &vol->nodes, sizeof(cl_mem),
                                  &vol->bricks.mem, sizeof(cl_mem), &vol->a.mem, sizeof(cl_mem),
                                  &vol->b.mem, sizeof(cl_mem), &vol->c.mem, sizeof(cl_mem),
-                                 &table->mem, sizeof *mp, mp, sizeof vol->fp, &vol->fp,
+                                 &gd->mem, sizeof(cl_mem), &ge->mem, sizeof(cl_mem),
+                                 &table->mem, sizeof m, &m, sizeof vol->fp, &vol->fp,
                                  sizeof(cl_mem), &vol->tau.mem, sizeof(cl_mem), &fb->mem,
                                  sizeof(cl_mem), &steps->mem, (size_t)0);
     if (s != CLS_OK)

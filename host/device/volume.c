@@ -12,6 +12,9 @@ void cls__volume_release(cls_context *ctx, cls__volume *v)
     cls__buf_release(ctx, &v->a);
     cls__buf_release(ctx, &v->b);
     cls__buf_release(ctx, &v->c);
+    cls__buf_release(ctx, &v->d);
+    cls__buf_release(ctx, &v->e);
+    v->lobes = 0;
     cls__buf_release(ctx, &v->bricks);
     cls__buf_release(ctx, &v->brick_coord);
     cls__buf_release(ctx, &v->tau);
@@ -74,9 +77,11 @@ static cls_status unique_keys(uint64_t *k, size_t n, size_t *out)
 }
 
 cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *ci,
-                         const cls__buf *cd, const cls__buf *lr, int n, double h,
-                         const double lo[3], const double hi[3], int reach, cls__volume *vol)
+                         const cls__buf *cd, const cls__buf *lr, const cls__buf *co2,
+                         const cls__buf *lr2, int n, double h, const double lo[3],
+                         const double hi[3], int reach, cls__volume *vol)
 {
+    const int lobes = co2 && lr2 ? 2 : 1;
     /* Nodes one spacing beyond the points on every side, so that the density
      * falls to zero inside the grid and the march sees the cloud's edge. */
     double glo[3], ghi[3];
@@ -125,14 +130,25 @@ cls_status cls__resample(cls_context *ctx, const cls__buf *pos, const cls__buf *
         s = cls__buf_create(ctx, &vol->b, nn, NULL, "render grid (scattered light, ratio)");
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &vol->c, nn, NULL, "render grid (light direction)");
+    if (s == CLS_OK && lobes == 2)
+        s = cls__buf_create(ctx, &vol->d, nn, NULL, "render grid (later orders' light, ratio)");
+    if (s == CLS_OK && lobes == 2)
+        s = cls__buf_create(ctx, &vol->e, nn, NULL, "render grid (later orders' direction)");
+    vol->lobes = lobes;
+    /* one lobe: the later orders' inputs and outputs are never touched (the
+     * positions and A stand in) */
+    const cls__buf *in2 = lobes == 2 ? co2 : pos, *inl2 = lobes == 2 ? lr2 : pos,
+                   *out_d = lobes == 2 ? &vol->d : &vol->a, *out_e = lobes == 2 ? &vol->e : &vol->a;
     if (s == CLS_OK)
         s = cls__set_args(ctx, CLS_K_RESAMPLE_GRID, sizeof(cl_mem), &pos->mem, sizeof(cl_mem),
                           &ci->mem, sizeof(cl_mem), &cd->mem, sizeof(cl_mem), &lr->mem,
-                          sizeof(cl_mem), &bins.order.mem, sizeof(cl_mem), &bins.start.mem,
+                          sizeof(cl_mem), &in2->mem, sizeof(cl_mem), &inl2->mem, sizeof(int),
+                          &lobes, sizeof(cl_mem), &bins.order.mem, sizeof(cl_mem), &bins.start.mem,
                           sizeof(cl_mem), &bins.count.mem, sizeof(cl_mem), &bins.hash.mem,
                           sizeof(cls_grid), &bins.grid, sizeof(cls_grid), &vol->nodes,
                           sizeof(int), &reach, sizeof(cl_mem), &vol->brick_coord.mem, sizeof(cl_mem), &vol->a.mem,
-                          sizeof(cl_mem), &vol->b.mem, sizeof(cl_mem), &vol->c.mem, (size_t)0);
+                          sizeof(cl_mem), &vol->b.mem, sizeof(cl_mem), &vol->c.mem, sizeof(cl_mem),
+                          &out_d->mem, sizeof(cl_mem), &out_e->mem, (size_t)0);
     if (s == CLS_OK)
         s = cls__run1d(ctx, CLS_K_RESAMPLE_GRID, nb * CLS_BRICK_NODES, 0);
     if (s == CLS_OK)
@@ -216,12 +232,15 @@ cls_status cls__volume_read_dense(cls_context *ctx, const cls__volume *vol, floa
                                 : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "render grid: out of host memory");
     if (s == CLS_OK)
         s = cls__buf_read(ctx, &vol->brick_coord, coord, nb * 16);
-    float *dst[3] = {ga, gb, gc};
-    const cls__buf *src[3] = {&vol->a, &vol->b, &vol->c};
-    for (int ch = 0; ch < 3 && s == CLS_OK; ++ch) {
+    /* two lobes: B's light is the first lobe's, D's the later orders' (their
+     * sum, the scattered light, goes to gb) */
+    float *dst[4] = {ga, gb, gc, vol->lobes == 2 ? gb : NULL};
+    const cls__buf *src[4] = {&vol->a, &vol->b, &vol->c, &vol->d};
+    for (int ch = 0; ch < 4 && s == CLS_OK; ++ch) {
         if (!dst[ch])
             continue;
-        memset(dst[ch], 0, dense * 16);
+        if (ch < 3)
+            memset(dst[ch], 0, dense * 16);
         s = cls__buf_read(ctx, src[ch], tmp, nn * 16);
         for (size_t i = 0; s == CLS_OK && i < nb; ++i)
             for (int k = 0; k < CLS_BRICK_NODES; ++k) {
@@ -230,8 +249,13 @@ cls_status cls__volume_read_dense(cls_context *ctx, const cls__volume *vol, floa
                     iz = coord[4 * i + 2] * CLS_BRICK + k / (CLS_BRICK * CLS_BRICK);
                 if (ix >= g->nx || iy >= g->ny || iz >= g->nz)
                     continue;
-                memcpy(dst[ch] + 4 * (((size_t)iz * g->ny + iy) * g->nx + ix),
-                       tmp + 4 * (i * CLS_BRICK_NODES + (size_t)k), 16);
+                float *to = dst[ch] + 4 * (((size_t)iz * g->ny + iy) * g->nx + ix);
+                const float *from = tmp + 4 * (i * CLS_BRICK_NODES + (size_t)k);
+                if (ch < 3)
+                    memcpy(to, from, 16);
+                else
+                    for (int c = 0; c < 3; ++c)
+                        to[c] += from[c];
             }
     }
     free(tmp);

@@ -33,14 +33,19 @@
 /* How far |l| may stray from 1: the solver normalises l in float (error ~1e-7). */
 #define PLY_UNIT_TOL 1e-3
 enum { F_X, F_Y, F_Z, F_LX, F_LY, F_LZ, F_CI_R, F_CI_G, F_CI_B, F_CO_R, F_CO_G, F_CO_B,
-       F_CD_R, F_CD_G, F_CD_B, F_R, F_D, F_SDF, F_COUNT };
+       F_CD_R, F_CD_G, F_CD_B, F_R, F_D, F_SDF,
+       /* the two lobes of the scattered light (cls_points_view co1 .. r2) */
+       F_CO1_R, F_CO1_G, F_CO1_B, F_L1X, F_L1Y, F_L1Z, F_R1, F_CO2_R, F_CO2_G, F_CO2_B, F_L2X,
+       F_L2Y, F_L2Z, F_R2, F_COUNT };
 /* Property names in the order the writer stores them. */
-static const char *const k_field[F_COUNT] = {"x",    "y",    "z",    "lx",   "ly",   "lz",
-                                             "ci_r", "ci_g", "ci_b", "co_r", "co_g", "co_b",
-                                             "cd_r", "cd_g", "cd_b", "r",    "d",
-                                             "sdf"};
+static const char *const k_field[F_COUNT] = {
+    "x",     "y",     "z",     "lx",  "ly",  "lz",  "ci_r",  "ci_g",  "ci_b",  "co_r",
+    "co_g",  "co_b",  "cd_r",  "cd_g", "cd_b", "r",  "d",     "sdf",   "co1_r", "co1_g",
+    "co1_b", "l1x",   "l1y",   "l1z", "r1",  "co2_r", "co2_g", "co2_b", "l2x",  "l2y",
+    "l2z",   "r2"};
 
-/* Where field f of point i lives: base[f][stride[f] * i]. */
+/* Where field f of point i lives: base[f][stride[f] * i]; NULL for a field
+ * the points do not have (sdf, the lobes). */
 static void field_layout(const cls_points *p, float *base[F_COUNT], size_t stride[F_COUNT])
 {
     float *a3[5] = {p->p, p->l, p->ci, p->co, p->cd};
@@ -52,7 +57,17 @@ static void field_layout(const cls_points *p, float *base[F_COUNT], size_t strid
     base[F_D] = p->d;
     base[F_SDF] = p->sdf; /* the density field's distances; NULL: none */
     stride[F_R] = stride[F_D] = stride[F_SDF] = 1;
+    float *lobe[6] = {p->co1, p->l1, p->r1, p->co2, p->l2, p->r2};
+    for (int f = F_CO1_R; f < F_COUNT; f++) {
+        int k = f - F_CO1_R, a = k / 7 * 3 + (k % 7 < 3 ? 0 : k % 7 < 6 ? 1 : 2);
+        int c = k % 7 < 3 ? k % 7 : k % 7 < 6 ? k % 7 - 3 : 0;
+        base[f] = lobe[a] ? lobe[a] + c : NULL;
+        stride[f] = a % 3 == 2 ? 1 : 3;
+    }
 }
+
+/* The lobes' fields, all or none (cls_points.co1 .. r2). */
+static int is_lobe_field(int f) { return f >= F_CO1_R && f < F_COUNT; }
 
 /* ------------------------------------------------------------------ writer */
 
@@ -74,8 +89,15 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
     enum { CHUNK = 4096, VBYTES = F_COUNT * 4 };
     /* The density field (cls_points.sdf, .shell, .field) travels with the
      * points: a vertex property sdf, its settings in 'comment field' and the
-     * outside nodes next to the cloud as the element 'shell'. */
-    const int nf = pts->sdf ? F_COUNT : F_SDF;
+     * outside nodes next to the cloud as the element 'shell'. The two lobes
+     * of the light, where the points have them, follow as properties. */
+    float *base[F_COUNT];
+    size_t stride[F_COUNT];
+    field_layout(pts, base, stride);
+    int field[F_COUNT], nf = 0;
+    for (int k = 0; k < F_COUNT; k++)
+        if (base[k])
+            field[nf++] = k;
     char *tmp = cls__temp_path(path);
     unsigned char *buf = malloc((size_t)CHUNK * VBYTES);
     if (!tmp || !buf) {
@@ -111,23 +133,20 @@ cls_status cls_points_write_ply(const cls_points *pts, const char *path)
                 pts->field.quality > 0 ? pts->field.quality : 1.0);
     fprintf(f, "element vertex %zu\n", pts->n);
     for (int k = 0; k < nf; k++)
-        fprintf(f, "property float %s\n", k_field[k]);
+        fprintf(f, "property float %s\n", k_field[field[k]]);
     if (pts->sdf)
         fprintf(f, "element shell %zu\nproperty float x\nproperty float y\nproperty float z\n"
                    "property float sdf\n",
                 pts->nshell);
     fputs("end_header\n", f);
 
-    float *base[F_COUNT];
-    size_t stride[F_COUNT];
-    field_layout(pts, base, stride);
     int ok = 1;
     for (size_t i0 = 0; i0 < pts->n && ok; i0 += CHUNK) {
         size_t m = pts->n - i0 < CHUNK ? pts->n - i0 : CHUNK;
         unsigned char *b = buf;
         for (size_t i = i0; i < i0 + m; i++)
             for (int k = 0; k < nf; k++, b += 4)
-                put_f32le(b, base[k][stride[k] * i]);
+                put_f32le(b, base[field[k]][stride[field[k]] * i]);
         ok = fwrite(buf, (size_t)nf * 4, m, f) == m;
     }
     for (size_t i0 = 0; pts->sdf && i0 < pts->nshell && ok; i0 += CHUNK) {
@@ -478,8 +497,17 @@ static cls_status parse_header(FILE *f, ply_header *h, const char *path)
     if (!h->have_vertex)
         return cls__fail(CLS_ERROR_IO, "%s: no 'element vertex'", path);
     for (int k = 0; k < F_COUNT; k++)
-        if ((k <= F_Z || (h->is_cls && k != F_SDF)) && !h->have_field[k])
+        if ((k <= F_Z || (h->is_cls && k < F_SDF)) && !h->have_field[k])
             return cls__fail(CLS_ERROR_IO, "%s: vertex property '%s' missing", path, k_field[k]);
+    int lobe_fields = 0;
+    for (int k = 0; k < F_COUNT; k++)
+        lobe_fields += is_lobe_field(k) && h->have_field[k];
+    for (int k = 0; k < F_COUNT && lobe_fields; k++)
+        if (is_lobe_field(k) && !h->have_field[k])
+            return cls__fail(CLS_ERROR_IO,
+                             "%s: vertex property '%s' missing (the light's two lobes, co1_r .. "
+                             "r2, come all or none)",
+                             path, k_field[k]);
     if (h->n == 0)
         return cls__fail(CLS_ERROR_EMPTY_SCENE, "%s: no vertices", path);
     return CLS_OK;
@@ -626,9 +654,12 @@ static cls_status read_data(FILE *f, const ply_header *h, cls_points *pts, doubl
                 /* Light per unit sun is never negative and the solver caps it at
                  * CLS_LIGHT_MAX; the ratio R and the density are fractions. */
                 const char *range = NULL;
-                if (fd >= F_CI_R && fd <= F_CD_B && !(fv >= 0 && fv <= CLS_LIGHT_MAX))
+                int light = (fd >= F_CI_R && fd <= F_CD_B) || (fd >= F_CO1_R && fd <= F_CO1_B) ||
+                            (fd >= F_CO2_R && fd <= F_CO2_B);
+                if (light && !(fv >= 0 && fv <= CLS_LIGHT_MAX))
                     range = "[0, 1e20] (light per unit sun)";
-                else if ((fd == F_R || fd == F_D) && !(fv >= 0 && fv <= 1))
+                else if ((fd == F_R || fd == F_D || fd == F_R1 || fd == F_R2) &&
+                         !(fv >= 0 && fv <= 1))
                     range = "[0, 1]";
                 if (range) {
                     s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
@@ -643,13 +674,19 @@ static cls_status read_data(FILE *f, const ply_header *h, cls_points *pts, doubl
             }
             /* The direction of the scattered light matters where R > 0 (the Mie
              * share of it): there it must be a unit vector. */
-            const float *l = pts->l + 3 * i;
-            double len = sqrt((double)l[0] * l[0] + (double)l[1] * l[1] + (double)l[2] * l[2]);
-            if (s == CLS_OK && have_l && pts->r[i] > 0 && !(fabs(len - 1) <= PLY_UNIT_TOL))
-                s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
-                              "%s: vertex %zu: l = (%g, %g, %g) has length %g: where r > 0 it "
-                              "must be a unit vector (the scattered light's direction)",
-                              path, i, l[0], l[1], l[2], len);
+            const float *dirs[3] = {pts->l, pts->l1, pts->l2}, *rs[3] = {pts->r, pts->r1, pts->r2};
+            static const char *const names[3][2] = {{"l", "r"}, {"l1", "r1"}, {"l2", "r2"}};
+            for (int q = 0; q < 3 && s == CLS_OK; q++) {
+                if (!dirs[q] || (q == 0 && !have_l))
+                    continue;
+                const float *l = dirs[q] + 3 * i;
+                double len = sqrt((double)l[0] * l[0] + (double)l[1] * l[1] + (double)l[2] * l[2]);
+                if (rs[q][i] > 0 && !(fabs(len - 1) <= PLY_UNIT_TOL))
+                    s = cls__fail(CLS_ERROR_INVALID_ARGUMENT,
+                                  "%s: vertex %zu: %s = (%g, %g, %g) has length %g: where %s > 0 "
+                                  "it must be a unit vector (the scattered light's direction)",
+                                  path, i, names[q][0], l[0], l[1], l[2], len, names[q][1]);
+            }
         }
     }
     free(buf);
@@ -802,6 +839,8 @@ cls_status cls_points_read_ply(const char *path, cls_points **out)
         }
         if (h.have_field[F_SDF] && !(pts->sdf = calloc(h.n, sizeof *pts->sdf)))
             s = cls__fail(CLS_ERROR_OUT_OF_MEMORY, "%s: out of memory", path);
+        if (s == CLS_OK && h.have_field[F_CO1_R]) /* the lobes: all there (parse_header) */
+            s = cls__points_set_lobes(pts, 1);
         if (s == CLS_OK)
             s = read_data(f, &h, pts, xyz, path);
     }

@@ -153,6 +153,9 @@ struct cls_points {
     double origin[3];         /* world position of local (0,0,0): the cloud's bbox centre */
     double spacing;
     float *p, *d, *cd, *ci, *co, *l, *r;   /* SoA; xyz arrays are 3n */
+    /* The two lobes of the scattered light (cls_points_view): co1 l1 co2 l2
+     * 3n, r1 r2 n; all NULL for one lobe (cls__points_set_lobes). */
+    float *co1, *l1, *r1, *co2, *l2, *r2;
     int solved;
     double sigma_e;           /* of the last solve (0 before) */
     int iteration;            /* cls_iteration of the last solve */
@@ -185,6 +188,9 @@ struct cls_points {
     cls__field_spec field;
 };
 cls_status cls__points_alloc(size_t n, cls_points **out);
+/* on: allocates the two lobes' arrays (zeroed; kept when there); off: frees
+ * them. */
+cls_status cls__points_set_lobes(cls_points *pts, int on);
 /* Local-frame bounds of the points (lo/hi over positions; zeros when empty). */
 void cls__points_bounds(const cls_points *pts, double lo[3], double hi[3]);
 /* The cloud's largest extent, the one size that sigma_e_rel and the default

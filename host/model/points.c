@@ -32,10 +32,32 @@ cls_status cls__points_alloc(size_t n, cls_points **out)
     return CLS_OK;
 }
 
+cls_status cls__points_set_lobes(cls_points *pts, int on)
+{
+    float **a[6] = {&pts->co1, &pts->l1, &pts->r1, &pts->co2, &pts->l2, &pts->r2};
+    const size_t m = pts->n ? pts->n : 1;
+    int ok = 1;
+    for (int k = 0; k < 6; ++k) {
+        if (!on) {
+            free(*a[k]);
+            *a[k] = NULL;
+        } else if (!*a[k]) {
+            *a[k] = calloc((k % 3 == 2 ? 1 : 3) * m, sizeof(float));
+            ok &= *a[k] != NULL;
+        }
+    }
+    if (ok)
+        return CLS_OK;
+    cls__points_set_lobes(pts, 0);
+    return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "cannot allocate the light's two lobes for %zu points",
+                     pts->n);
+}
+
 void cls_points_destroy(cls_points *pts)
 {
     if (!pts)
         return;
+    cls__points_set_lobes(pts, 0);
     free(pts->p);
     free(pts->l);
     free(pts->ci);
@@ -103,6 +125,12 @@ void cls_points_get_view(const cls_points *pts, cls_points_view *out)
     out->l = pts->l;
     out->r = pts->r;
     out->solved = pts->solved;
+    out->co1 = pts->co1;
+    out->l1 = pts->l1;
+    out->r1 = pts->r1;
+    out->co2 = pts->co2;
+    out->l2 = pts->l2;
+    out->r2 = pts->r2;
 }
 
 cls_status cls_points_from_arrays(size_t n, const double *xyz, const float *density,

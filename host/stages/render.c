@@ -115,13 +115,13 @@ static int view_octaves(const cls_points *pts, const render_plan *p, float *last
 
 /* The device side of a render: inputs, the grid, and the march's outputs. */
 typedef struct render_bufs {
-    cls__buf pos, ci, cd, lr, tab, fb, steps;
+    cls__buf pos, ci, cd, lr, co2, lr2, tab, fb, steps;
     cls__volume vol;
 } render_bufs;
 
 static void release_bufs(cls_context *ctx, render_bufs *b)
 {
-    cls__buf *bl[] = {&b->pos, &b->ci, &b->cd, &b->lr, &b->tab, &b->fb, &b->steps};
+    cls__buf *bl[] = {&b->pos, &b->ci, &b->cd, &b->lr, &b->co2, &b->lr2, &b->tab, &b->fb, &b->steps};
     for (size_t i = 0; i < sizeof bl / sizeof bl[0]; ++i)
         cls__buf_release(ctx, bl[i]);
     cls__volume_release(ctx, &b->vol);
@@ -382,6 +382,13 @@ static cls_status view_phase(cls_context *ctx, const cls_points *pts, const cls_
         s = cls__context_phase_table(ctx, phase, &p->table);
     p->mp.phase_eval = eval;
     p->mp.hg_g = hg_g;
+    if (s == CLS_OK) { /* the later orders' closure (kernels/march.cl, march_lobe) */
+        float g1[3];
+        cls__phase_first_moment(p->table, eval, hg_g, g1);
+        p->mp.g1_r = g1[0];
+        p->mp.g1_g = g1[1];
+        p->mp.g1_b = g1[2];
+    }
     return s;
 }
 
@@ -411,20 +418,41 @@ static cls_status build_grid(cls_context *ctx, const cls_points *pts, const rend
             tmp[i] = pts->cd[3 * i + 1]; /* Cd is grey per unit white sun */
         s = cls__buf_create(ctx, &b->cd, (size_t)n * 4, tmp, "render: direct light");
     }
+    /* two lobes (cls_points_view): the first one's direction and ratio, and
+     * the later orders' light, direction and ratio */
+    const int two = pts->co1 && pts->co2 && pts->l1 && pts->l2 && pts->r1 && pts->r2;
+    const float *l = two ? pts->l1 : pts->l, *r = two ? pts->r1 : pts->r;
     if (s == CLS_OK) {
         for (int i = 0; i < n; ++i) {
             for (int c = 0; c < 3; ++c)
-                tmp[4 * i + c] = pts->l[3 * i + c];
-            tmp[4 * i + 3] = pts->r[i];
+                tmp[4 * i + c] = l[3 * i + c];
+            tmp[4 * i + 3] = r[i];
         }
         s = cls__buf_create(ctx, &b->lr, (size_t)n * 16, tmp, "render: directions");
+    }
+    if (s == CLS_OK && two) {
+        for (int i = 0; i < n; ++i) {
+            for (int c = 0; c < 3; ++c)
+                tmp[4 * i + c] = pts->co2[3 * i + c];
+            tmp[4 * i + 3] = 0;
+        }
+        s = cls__buf_create(ctx, &b->co2, (size_t)n * 16, tmp, "render: later orders' light");
+    }
+    if (s == CLS_OK && two) {
+        for (int i = 0; i < n; ++i) {
+            for (int c = 0; c < 3; ++c)
+                tmp[4 * i + c] = pts->l2[3 * i + c];
+            tmp[4 * i + 3] = pts->r2[i];
+        }
+        s = cls__buf_create(ctx, &b->lr2, (size_t)n * 16, tmp, "render: later orders' directions");
     }
     free(tmp);
     if (s == CLS_OK)
         s = cls__buf_create(ctx, &b->tab, CLS__PHASE_BUF_BYTES(p->table), p->table, "phase table");
     const int field = pts->sdf && !p->coarse;
     if (s == CLS_OK)
-        s = cls__resample(ctx, &b->pos, &b->ci, &b->cd, &b->lr, n, pts->spacing, lo, hi,
+        s = cls__resample(ctx, &b->pos, &b->ci, &b->cd, &b->lr, two ? &b->co2 : NULL,
+                          two ? &b->lr2 : NULL, n, pts->spacing, lo, hi,
                           march && field ? CLS_FIELD_REACH : 1, &b->vol);
     rs->seconds_resample = cls__now() - t0;
     /* The cloud's own density field on the grid, with the sun's optical

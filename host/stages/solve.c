@@ -14,6 +14,9 @@
 typedef struct solve_bufs {
     cls__buf pos, posq, lr, lrq, ci, ciq, cd, c[2], lsum, lacc, pairs, table, zero4, sums, aux,
         auxq;
+    /* the first lobe (cls_solve_options.lobes): Ci and the direction sums after
+     * pass CLS_LOBE_ORDERS; lacc then sums the later orders only */
+    cls__buf ci1, lacc1;
     cls__volume vol;
     cls__bins bins;
     cls__far far;
@@ -46,12 +49,14 @@ typedef struct solve_run {
      * before. */
     double a[2], err_before;
     int tail;                 /* the options' tail, for an automatic `orders` solve */
+    int lobes;                /* 2: the first lobe was taken (after pass CLS_LOBE_ORDERS) */
 } solve_run;
 
 static void release_all(cls_context *ctx, solve_bufs *b)
 {
     cls__buf *list[] = {&b->aux, &b->auxq, &b->pos, &b->posq, &b->lr, &b->lrq, &b->ci, &b->ciq, &b->cd,
-                        &b->c[0], &b->c[1], &b->lsum, &b->lacc, &b->pairs, &b->table, &b->zero4, &b->sums};
+                        &b->c[0], &b->c[1], &b->lsum, &b->lacc, &b->pairs, &b->table, &b->zero4, &b->sums,
+                        &b->ci1, &b->lacc1};
     for (size_t i = 0; i < sizeof list / sizeof list[0]; ++i)
         cls__buf_release(ctx, list[i]);
     cls__volume_release(ctx, &b->vol);
@@ -108,6 +113,9 @@ static cls_status plan_passes(solve_run *r)
                          o->far_theta);
     r->far_on = o->far_field == 0 && o->iteration != CLS_ITER_THESIS;
     r->tail = r->automatic ? o->tail : CLS_TAIL_OFF; /* automatic: `orders` */
+    if (o->lobes < 0 || o->lobes > 2)
+        return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "lobes: %d must be 0 (one), 1 or 2",
+                         o->lobes);
     return CLS_OK;
 }
 
@@ -183,7 +191,8 @@ static cls_status direct_light(solve_run *r)
     double lo[3], hi[3];
     cls__points_bounds(r->pts, lo, hi);
     double t0 = cls__now();
-    cls_status s = cls__resample(ctx, &b->pos, &b->zero4, &b->cd, &b->lr, r->n, h, lo, hi, 1, &b->vol);
+    cls_status s = cls__resample(ctx, &b->pos, &b->zero4, &b->cd, &b->lr, NULL, NULL, r->n, h, lo, hi, 1,
+                                 &b->vol);
     /* through the cloud's own density field where the points carry one (the
      * density the render draws), with the points' own octaves */
     if (s == CLS_OK)
@@ -474,6 +483,26 @@ static cls_status series_after_pass(solve_run *r, int k, double a_k, double tota
     return s;
 }
 
+/* The first lobe, after pass CLS_LOBE_ORDERS: Ci and the direction sums so
+ * far are kept, and the sums start again for the later orders (their tail
+ * included). A series that stops here keeps one lobe (download). */
+static cls_status take_first_lobe(solve_run *r)
+{
+    solve_bufs *b = &r->b;
+    const size_t bytes = (size_t)r->n * 16;
+    cls_status s = cls__buf_create(r->ctx, &b->ci1, bytes, NULL, "light Ci of the first lobe");
+    if (s == CLS_OK)
+        s = cls__buf_create(r->ctx, &b->lacc1, bytes, NULL, "direction sums of the first lobe");
+    if (s == CLS_OK)
+        s = cls__buf_copy(r->ctx, &b->ciq, &b->ci1, bytes);
+    if (s == CLS_OK)
+        s = cls__buf_copy(r->ctx, &b->lacc, &b->lacc1, bytes);
+    if (s == CLS_OK)
+        s = cls__buf_zero(r->ctx, &b->lacc);
+    r->lobes = s == CLS_OK ? 2 : 0;
+    return s;
+}
+
 /* The passes. `orders` ping-pongs the scattered light by pass parity: pass
  * k scatters c[k & 1] (the previous order) into c[(k + 1) & 1]. `thesis`
  * scatters all of Ci every pass into c[1]. Automatic `orders` stops when a
@@ -514,6 +543,9 @@ static cls_status run_passes(solve_run *r)
         double sum_add = 0, sum_all = 0;
         if (s == CLS_OK)
             s = cls__update_sums(ctx, r->n, &b->sums, &sum_add, &sum_all); /* also waits */
+        if (s == CLS_OK && orders && r->o->lobes == 2 && k + 1 == CLS_LOBE_ORDERS &&
+            k + 1 < r->passes)
+            s = take_first_lobe(r);
         double before = added;
         added = sum_all > 0 ? sum_add / sum_all : 0;
         if (k < CLS_PASS_STATS)
@@ -557,24 +589,49 @@ static cls_status run_passes(solve_run *r)
     return s;
 }
 
+/* A point's direction and ratio from its direction sums a (xyz the summed
+ * vector, w the summed light): unchanged in lr where there is none. */
+static void direction_of_sums(const double a[4], float lr[4])
+{
+    /* double: the sums of faint light can be ~1e-30 */
+    double len = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    if (len > 0 && a[3] > 0) {
+        for (int c = 0; c < 3; ++c)
+            lr[c] = (float)(a[c] / len);
+        lr[3] = (float)fmin(len / a[3], 1.0);
+    }
+}
+
 /* `orders`: the render shades the sum of all orders, so its direction and
- * ratio come from the direction sums over all passes (lr4 in cell order). */
-static cls_status direction_of_all_orders(solve_run *r, float *lr4)
+ * ratio come from the direction sums over all passes (lr4 in cell order);
+ * with two lobes (acc1 non-NULL) those of the first lobe and of the later
+ * orders, in lr1 and lr2, and of their sum in lr4. */
+static cls_status direction_of_all_orders(solve_run *r, float *lr4, float *acc1, float *lr1,
+                                          float *lr2)
 {
     const int n = r->n;
     float *acc = malloc((size_t)n * 16);
     cls_status s = acc ? CLS_OK : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "solve: out of host memory");
     if (s == CLS_OK)
         s = cls__buf_read(r->ctx, &r->b.lacc, acc, (size_t)n * 16);
+    if (s == CLS_OK && acc1)
+        s = cls__buf_read(r->ctx, &r->b.lacc1, acc1, (size_t)n * 16);
     for (int k = 0; s == CLS_OK && k < n; ++k) {
-        const float *a = acc + 4 * k;
-        /* double: the sums of faint light can be ~1e-30 */
-        double len = sqrt((double)a[0] * a[0] + (double)a[1] * a[1] + (double)a[2] * a[2]);
-        if (len > 0 && a[3] > 0) {
-            for (int c = 0; c < 3; ++c)
-                lr4[4 * k + c] = (float)(a[c] / len);
-            lr4[4 * k + 3] = (float)fmin(len / a[3], 1.0);
+        double a[4], a1[4] = {0, 0, 0, 0};
+        for (int c = 0; c < 4; ++c) {
+            a[c] = acc[4 * k + c];
+            if (acc1)
+                a1[c] = acc1[4 * k + c];
         }
+        if (acc1) {
+            memcpy(lr1 + 4 * k, lr4 + 4 * k, 16); /* no light: as the order before */
+            memcpy(lr2 + 4 * k, lr4 + 4 * k, 16);
+            direction_of_sums(a1, lr1 + 4 * k);
+            direction_of_sums(a, lr2 + 4 * k);
+            for (int c = 0; c < 4; ++c)
+                a[c] += a1[c];
+        }
+        direction_of_sums(a, lr4 + 4 * k);
     }
     free(acc);
     return s;
@@ -589,7 +646,11 @@ static cls_status download(solve_run *r)
     double t0 = cls__now();
     uint32_t *order = malloc((size_t)n * 4), *pairs = malloc((size_t)n * 4);
     float *lr4 = malloc((size_t)n * 16), *host4 = r->host4;
-    cls_status s = order && pairs && lr4
+    /* the two lobes: Ci after the first, and the lobes' directions */
+    const int two = r->lobes == 2;
+    float *ci1 = two ? malloc((size_t)n * 16) : NULL, *lr1 = two ? malloc((size_t)n * 16) : NULL,
+          *lr2 = two ? malloc((size_t)n * 16) : NULL;
+    cls_status s = order && pairs && lr4 && (!two || (ci1 && lr1 && lr2))
                        ? CLS_OK
                        : cls__fail(CLS_ERROR_OUT_OF_MEMORY, "solve: out of host memory");
     if (s == CLS_OK)
@@ -599,7 +660,11 @@ static cls_status download(solve_run *r)
     if (s == CLS_OK)
         s = cls__buf_read(ctx, &r->b.lrq, lr4, (size_t)n * 16);
     if (s == CLS_OK && r->pp.mode == CLS_MODE_ORDERS && r->passes > 0)
-        s = direction_of_all_orders(r, lr4);
+        s = direction_of_all_orders(r, lr4, ci1, lr1, lr2); /* ci1: scratch for the sums */
+    if (s == CLS_OK && two)
+        s = cls__buf_read(ctx, &r->b.ci1, ci1, (size_t)n * 16);
+    if (s == CLS_OK)
+        s = cls__points_set_lobes(pts, two);
     if (s == CLS_OK && r->passes > 0)
         s = cls__buf_read(ctx, &r->b.pairs, pairs, (size_t)n * 4);
     if (s == CLS_OK) {
@@ -613,6 +678,19 @@ static cls_status download(solve_run *r)
                 pts->l[3 * i + c] = lr4[4 * k + c];
             }
             pts->r[i] = lr4[4 * k + 3];
+            for (int c = 0; two && c < 3; ++c) {
+                /* the first lobe: Ci after its orders less Cd; the later
+                 * orders: the rest */
+                float c1 = ci1[4 * k + c];
+                pts->co1[3 * i + c] = fmaxf(c1 - cdv, 0.0f);
+                pts->co2[3 * i + c] = fmaxf(host4[4 * k + c] - c1, 0.0f);
+                pts->l1[3 * i + c] = lr1[4 * k + c];
+                pts->l2[3 * i + c] = lr2[4 * k + c];
+            }
+            if (two) {
+                pts->r1[i] = lr1[4 * k + 3];
+                pts->r2[i] = lr2[4 * k + 3];
+            }
             if (r->passes > 0)
                 total_pairs += pairs[k];
         }
@@ -635,6 +713,9 @@ static cls_status download(solve_run *r)
     free(order);
     free(pairs);
     free(lr4);
+    free(ci1);
+    free(lr1);
+    free(lr2);
     return s;
 }
 
@@ -656,6 +737,7 @@ static void finish_stats(const solve_run *r, cls_solve_stats *out)
     st.far_levels = r->b.far.levels;
     st.far_theta = r->far_on ? 1.0 / r->reach_late : 0;
     st.far_device_bytes = r->b.far.bytes;
+    st.lobes = r->lobes == 2 ? 2 : 1;
     if (st.far_field_used)
         snprintf(st.cutoff_rule + strlen(st.cutoff_rule),
                  sizeof st.cutoff_rule - strlen(st.cutoff_rule),
