@@ -571,58 +571,24 @@ static void scatter_orders_body(__global const float4 *pos, __global const float
     }
 }
 
-/* `orders` with the phase table (CLS_PHASE_EVAL_TABLE, _ISO). */
-__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
-void scatter_orders(__global const float4 *pos, __global const float4 *lr,
-                    __global const float4 *csrc, __global const float4 *aux, __global const uint *cell_start,
-                    __global const uint *cell_count, __global const int4 *cell_coord,
-                    __global const uint4 *cell_hash, const cls_grid g, const cls_pass_params pp,
-                    __global const float4 *table, __global float4 *co_out,
-                    __global float4 *lsum_out, __global uint *pairs_out)
-{
-    __local scatter_tile ts;
-    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
-                        table, co_out, lsum_out, pairs_out, &ts, 0, 0);
-}
-
-/* The same without tiles, for cells of few points (see scatter_orders_body). */
-__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
-void scatter_orders_direct(__global const float4 *pos, __global const float4 *lr,
-                           __global const float4 *csrc, __global const float4 *aux,
-                           __global const uint *cell_start, __global const uint *cell_count,
-                           __global const int4 *cell_coord, __global const uint4 *cell_hash,
-                           const cls_grid g, const cls_pass_params pp,
-                           __global const float4 *table, __global float4 *co_out,
-                           __global float4 *lsum_out, __global uint *pairs_out)
-{
-    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
-                        table, co_out, lsum_out, pairs_out, NULL, 0, 1);
-}
-
-/* `orders` with the HG formula (CLS_PHASE_EVAL_HG). */
-__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
-void scatter_orders_hg(__global const float4 *pos, __global const float4 *lr,
-                       __global const float4 *csrc, __global const float4 *aux, __global const uint *cell_start,
-                       __global const uint *cell_count, __global const int4 *cell_coord,
-                       __global const uint4 *cell_hash, const cls_grid g,
-                       const cls_pass_params pp, __global const float4 *table,
-                       __global float4 *co_out, __global float4 *lsum_out,
-                       __global uint *pairs_out)
-{
-    __local scatter_tile ts;
-    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
-                        table, co_out, lsum_out, pairs_out, &ts, 1, 0);
-}
-
-__kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1)))
-void scatter_orders_hg_direct(__global const float4 *pos, __global const float4 *lr,
-                              __global const float4 *csrc, __global const float4 *aux,
-                              __global const uint *cell_start, __global const uint *cell_count,
-                              __global const int4 *cell_coord, __global const uint4 *cell_hash,
-                              const cls_grid g, const cls_pass_params pp,
-                              __global const float4 *table, __global float4 *co_out,
-                              __global float4 *lsum_out, __global uint *pairs_out)
-{
-    scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, g, pp,
-                        table, co_out, lsum_out, pairs_out, NULL, 1, 1);
-}
+/* The four `orders` kernels: the phase table (CLS_PHASE_EVAL_TABLE, _ISO) or
+ * the HG formula (CLS_PHASE_EVAL_HG), each with source tiles and without
+ * them (direct, for cells of few points: scatter_orders_body). */
+#define SCATTER_ORDERS_KERNEL(NAME, HG, DIRECT)                                                  \
+    __kernel __attribute__((reqd_work_group_size(CLS_WG_SCATTER, 1, 1))) void NAME(             \
+        __global const float4 *pos, __global const float4 *lr, __global const float4 *csrc,    \
+        __global const float4 *aux, __global const uint *cell_start,                           \
+        __global const uint *cell_count, __global const int4 *cell_coord,                      \
+        __global const uint4 *cell_hash, const cls_grid g, const cls_pass_params pp,           \
+        __global const float4 *table, __global float4 *co_out, __global float4 *lsum_out,      \
+        __global uint *pairs_out)                                                              \
+    {                                                                                          \
+        __local scatter_tile ts;                                                               \
+        scatter_orders_body(pos, lr, csrc, aux, cell_start, cell_count, cell_coord, cell_hash, \
+                            g, pp, table, co_out, lsum_out, pairs_out, DIRECT ? NULL : &ts,    \
+                            HG, DIRECT);                                                       \
+    }
+SCATTER_ORDERS_KERNEL(scatter_orders, 0, 0)
+SCATTER_ORDERS_KERNEL(scatter_orders_direct, 0, 1)
+SCATTER_ORDERS_KERNEL(scatter_orders_hg, 1, 0)
+SCATTER_ORDERS_KERNEL(scatter_orders_hg_direct, 1, 1)

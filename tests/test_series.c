@@ -196,6 +196,21 @@ static void test_tail_off_is_the_plain_series(void **state)
  * two add up to the light of the whole series, which keeping one lobe does
  * not change. A snapshot a pass early or late, or direction sums not
  * restarted for the later orders, fails here. */
+/* A copy of the points' light, direction and ratio (co, l, r: 7 floats a
+ * point in three blocks), which must be kept in one lobe. */
+static float *one_lobe_light(const cls_points *pts)
+{
+    cls_points_view v;
+    cls_points_get_view(pts, &v);
+    assert_null(v.co1);
+    float *c = malloc(v.n * 7 * sizeof(float));
+    assert_non_null(c);
+    memcpy(c, v.co, 3 * v.n * sizeof(float));
+    memcpy(c + 3 * v.n, v.l, 3 * v.n * sizeof(float));
+    memcpy(c + 6 * v.n, v.r, v.n * sizeof(float));
+    return c;
+}
+
 static void test_two_lobes_are_the_first_orders_and_the_rest(void **state)
 {
     (void)state;
@@ -207,25 +222,13 @@ static void test_two_lobes_are_the_first_orders_and_the_rest(void **state)
     tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
     assert_int_equal(st.lobes, 1);
     cls_points_view v;
-    cls_points_get_view(pts, &v);
-    assert_null(v.co1);
-    float *first = malloc(n * 7 * sizeof(float));
-    assert_non_null(first);
-    memcpy(first, v.co, 3 * n * sizeof(float));
-    memcpy(first + 3 * n, v.l, 3 * n * sizeof(float));
-    memcpy(first + 6 * n, v.r, n * sizeof(float));
+    float *first = one_lobe_light(pts);
 
     so.passes = 0; /* the automatic series, with its tail; one lobe (the default) */
     tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
     assert_int_equal(st.lobes, 1);
     assert_true(st.passes_run > CLS_LOBE_ORDERS);
-    cls_points_get_view(pts, &v);
-    assert_null(v.co1);
-    float *one = malloc(n * 7 * sizeof(float));
-    assert_non_null(one);
-    memcpy(one, v.co, 3 * n * sizeof(float));
-    memcpy(one + 3 * n, v.l, 3 * n * sizeof(float));
-    memcpy(one + 6 * n, v.r, n * sizeof(float));
+    float *one = one_lobe_light(pts);
 
     so.lobes = 2;
     tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
