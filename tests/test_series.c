@@ -274,6 +274,17 @@ static void test_two_lobes_are_the_first_orders_and_the_rest(void **state)
     assert_true(worst_dir < 1e-4);
     /* the later orders are a real share of this cloud's light, not a rounding */
     assert_true(later > 0.2 * all && later < 0.8 * all);
+    /* a series that stops by itself at the first lobe's last pass, without a
+     * tail, keeps one lobe: a tolerance between the added fractions of the
+     * passes before and at CLS_LOBE_ORDERS */
+    so.tail = CLS_TAIL_OFF;
+    so.tolerance = 0.5 * (st.added_fraction[CLS_LOBE_ORDERS - 2] +
+                          st.added_fraction[CLS_LOBE_ORDERS - 1]);
+    tu_assert_ok(cls_solve(tu_context(), pts, &so, &st));
+    assert_int_equal(st.passes_run, CLS_LOBE_ORDERS);
+    assert_int_equal(st.lobes, 1);
+    cls_points_get_view(pts, &v);
+    assert_null(v.co1);
     so.lobes = 3;
     tu_expect_status(cls_solve(tu_context(), pts, &so, NULL), CLS_ERROR_INVALID_ARGUMENT,
                      "lobes: 3");

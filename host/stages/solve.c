@@ -646,8 +646,11 @@ static cls_status download(solve_run *r)
     double t0 = cls__now();
     uint32_t *order = malloc((size_t)n * 4), *pairs = malloc((size_t)n * 4);
     float *lr4 = malloc((size_t)n * 16), *host4 = r->host4;
-    /* the two lobes: Ci after the first, and the lobes' directions */
-    const int two = r->lobes == 2;
+    /* the two lobes: Ci after the first, and the lobes' directions; a series
+     * that stopped at the first lobe's last pass, with no tail after it,
+     * keeps one (its second would hold no light) */
+    const int two = r->lobes == 2 && (r->st.passes_run > CLS_LOBE_ORDERS || r->st.tail_used);
+    r->lobes = two ? 2 : 0;
     float *ci1 = two ? malloc((size_t)n * 16) : NULL, *lr1 = two ? malloc((size_t)n * 16) : NULL,
           *lr2 = two ? malloc((size_t)n * 16) : NULL;
     cls_status s = order && pairs && lr4 && (!two || (ci1 && lr1 && lr2))
