@@ -187,7 +187,7 @@ static void test_orders_converges_to_path_tracer(void **state)
 #define LOBE_H 30
 
 static double lobe_error(cls_points *pts, int lobes, const float *pa, const float *pb,
-                         double *noise_out, double *mean_out)
+                         double *noise_out)
 {
     cls_solve_options so = {0};
     so.phase.kind = CLS_PHASE_HG;
@@ -203,7 +203,7 @@ static double lobe_error(cls_points *pts, int lobes, const float *pa, const floa
     cls_image *im;
     tu_assert_ok(cls_render(tu_context(), pts, &ro, &im, NULL));
     const float *m = cls_image_pixels_const(im);
-    double num = 0, den = 0, noise = 0, sm = 0;
+    double num = 0, den = 0, noise = 0;
     for (int i = 0; i < LOBE_W * LOBE_H; ++i) {
         const float *x = m + i * CLS_CHANNELS, *a = pa + i * CLS_CHANNELS, *b = pb + i * CLS_CHANNELS;
         if (!(0.5 * (a[CLS_CH_A] + b[CLS_CH_A]) > 0.05))
@@ -217,12 +217,10 @@ static double lobe_error(cls_points *pts, int lobes, const float *pa, const floa
             num += (v - ref) * (v - ref);
             den += ref * ref;
             noise += 0.25 * e * e;
-            sm += v - ref;
         }
     }
     cls_image_destroy(im);
     *noise_out = sqrt(noise / den);
-    *mean_out = sm;
     return sqrt(fmax(num - noise, 0.0) / den);
 }
 
@@ -243,8 +241,8 @@ static void test_two_lobes_closer_to_path_tracer(void **state)
     ro.seed = 22;
     tu_assert_ok(cls_render(tu_context(), pts, &ro, &pb, NULL));
     const float *a = cls_image_pixels_const(pa), *b = cls_image_pixels_const(pb);
-    double n1, n2, m1, m2;
-    double e1 = lobe_error(pts, 1, a, b, &n1, &m1), e2 = lobe_error(pts, 2, a, b, &n2, &m2);
+    double n1, n2;
+    double e1 = lobe_error(pts, 1, a, b, &n1), e2 = lobe_error(pts, 2, a, b, &n2);
     print_message("multiply-scattered light per cloud pixel against the path tracer: relative "
                   "RMS %.4f with one lobe, %.4f with two (path tracer noise %.4f)\n",
                   e1, e2, n1);
