@@ -17,15 +17,17 @@ option(CLS_FUZZ "Build the libFuzzer targets fuzz_gltf, fuzz_ply, fuzz_csv (clan
 
 # What the build links, each from a Debian 12 package that tools/install-deps.sh
 # installs: OpenCL headers and ICD loader (opencl-headers, ocl-icd-opencl-dev;
-# PoCL, pocl-opencl-icd, is the device the tests run on), OpenImageIO
-# (libopenimageio-dev), nlohmann/json under the strict glTF reader
-# (nlohmann-json3-dev), OpenVDB for .vdb volumes in and out (libopenvdb-dev)
-# and CMocka for the tests (libcmocka-dev).
+# PoCL, pocl-opencl-icd, is the device the tests run on), OpenEXR and libpng
+# for the images (libopenexr-dev, libpng-dev), nlohmann/json under the strict
+# glTF reader (nlohmann-json3-dev), OpenVDB for .vdb volumes in and out
+# (libopenvdb-dev), and for the tests CMocka (libcmocka-dev) and OpenImageIO
+# (libopenimageio-dev), which reads the images back independently of the
+# writers. The library does not link OpenImageIO: its 260 shared libraries
+# took 0.27-0.31 s to load at every start of the command-line tool.
 find_package(OpenCL REQUIRED)
-# Debian 12's OpenImageIOConfig.cmake references the command-line tools of a
-# package we do not need (openimageio-tools), so OIIO comes through pkg-config.
 find_package(PkgConfig REQUIRED)
-pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+find_package(OpenEXR CONFIG REQUIRED)
+find_package(PNG REQUIRED)
 # glTF: the adapter reads the JSON with nlohmann/json (the parser tinygltf itself
 # uses) and reads geometry strictly; tinygltf 2.7 replaces invalid values with
 # defaults (a byteOffset of -12 becomes 0), which renders the wrong shape.
@@ -91,7 +93,7 @@ target_include_directories(clscatter
 target_compile_definitions(clscatter PRIVATE CL_TARGET_OPENCL_VERSION=120)
 target_link_libraries(clscatter
   PUBLIC OpenCL::OpenCL Threads::Threads m
-  PRIVATE PkgConfig::OIIO nlohmann_json::nlohmann_json OpenVDB::openvdb Imath::Imath)
+  PRIVATE OpenEXR::OpenEXR PNG::PNG nlohmann_json::nlohmann_json OpenVDB::openvdb Imath::Imath)
 include(cmake/LinkInterface.cmake)  # what a C program linking the static library needs
 if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(clscatter PRIVATE -Wall -Wextra -Wno-unused-parameter)
@@ -157,10 +159,18 @@ if(CLS_BUILD_TESTS OR CLS_BUILD_TOOLS)
   if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
     target_compile_options(cls_reference PRIVATE -Wall -Wextra)
   endif()
+  # The image reader of the tests and the benchmark (tests/oiio/): OpenImageIO,
+  # through pkg-config (Debian 12's OpenImageIOConfig.cmake references the
+  # command-line tools of a package we do not need, openimageio-tools).
+  pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
+  add_library(cls_image_read STATIC tests/oiio/image_read.cpp)
+  target_include_directories(cls_image_read PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/tests/oiio
+                             PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host)
+  target_link_libraries(cls_image_read PUBLIC clscatter PRIVATE PkgConfig::OIIO)
 endif()
 if(CLS_BUILD_TOOLS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench.c)
   add_executable(cls_bench tools/bench.c tools/bench_e2e.c)
-  target_link_libraries(cls_bench PRIVATE clscatter cls_reference)
+  target_link_libraries(cls_bench PRIVATE clscatter cls_reference cls_image_read)
   target_include_directories(cls_bench PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/host
                              ${CMAKE_CURRENT_SOURCE_DIR}/kernels)
 endif()

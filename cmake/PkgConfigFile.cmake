@@ -3,7 +3,7 @@
 # program. A dependency that ships a .pc file goes into CLS_PC_REQUIRES, one
 # that does not into CLS_PC_LIBS (flags, in link order after -lclscatter);
 # append to them before this file is included.
-list(APPEND CLS_PC_REQUIRES OpenImageIO)
+list(APPEND CLS_PC_REQUIRES OpenEXR libpng)
 pkg_check_modules(CLS_PC_OPENCL QUIET OpenCL)
 if(CLS_PC_OPENCL_FOUND)
   list(APPEND CLS_PC_REQUIRES OpenCL)

@@ -7,7 +7,7 @@ find_path(CMOCKA_INCLUDE_DIR cmocka.h REQUIRED)
 add_library(cls_testutil STATIC testutil.c testutil_kernels.c)
 target_include_directories(cls_testutil PUBLIC ${CMOCKA_INCLUDE_DIR}
   ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/host ${CMAKE_SOURCE_DIR}/kernels)
-target_link_libraries(cls_testutil PUBLIC clscatter cls_reference ${CMOCKA_LIBRARY})
+target_link_libraries(cls_testutil PUBLIC clscatter cls_reference cls_image_read ${CMOCKA_LIBRARY})
 target_compile_definitions(cls_testutil PUBLIC
   CLS_TEST_TMPDIR="${CMAKE_CURRENT_BINARY_DIR}/tmp"
   CLS_SOURCE_DIR="${CMAKE_SOURCE_DIR}"

@@ -5,6 +5,7 @@
  * weights of the 8-bit sRGB values, 0..1) must reach MIN_LUMINANCE. Prints the
  * figures; exit 0 when both hold, 1 otherwise. For tests/check_consumer.cmake:
  * the consumer builds against the installed library, which has no reader. */
+#include "image_read.h"
 #include "io/io.h"
 
 #include <math.h>

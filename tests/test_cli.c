@@ -1,6 +1,7 @@
 /* The command-line tool as an artist runs it: default render, a glTF render,
  * a render from saved points, and clear failures that leave no output. */
 #include "testutil.h"
+#include "image_read.h"
 #include "io/io.h"
 
 #include <math.h>

@@ -2,6 +2,7 @@
  * failed write never crashes, never leaves a file behind, never clobbers a target.
  * No OpenCL needed. */
 #include "testutil.h"
+#include "image_read.h"
 #include "io/io.h"
 #include <dirent.h>
 #include <float.h>
@@ -11,7 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* The test-only reader is declared in io/io.h (host/io/image_oiio.cpp). */
+/* The images are read back with OpenImageIO (tests/oiio/image_read.h), not the writers. */
 
 static const char *const k_names[CLS_CHANNELS] = {
     "R",        "G",        "B",     "A",     "direct.R", "direct.G",  "direct.B",  "mie.R",
@@ -261,14 +262,18 @@ static void test_image_unwritable(void **state)
         assert_false(tu_file_exists(dir));
     }
     assert_int_equal(count_temp_files(), 0);
-    /* The adapter alone: OIIO's own error text, on one line, naming the file. */
-    char path[4200];
-    snprintf(path, sizeof path, "%.4000s/direct.exr", tu_tmp("no-such-dir"));
+    /* The encoders alone: their own error text, on one line, naming the file. */
     cls_image_write_options o = {0};
-    assert_int_not_equal(cls__image_write_oiio(img, path, "exr", &o), CLS_OK);
-    assert_non_null(strstr(cls_last_error(), path));
-    assert_null(strchr(cls_last_error(), '\n'));
-    assert_false(tu_file_exists(path));
+    for (int k = 0; k < 2; k++) {
+        char path[4200];
+        snprintf(path, sizeof path, "%.4000s/direct.%s", tu_tmp("no-such-dir"), exts[k]);
+        assert_int_not_equal(k ? cls__png_write(img, path, &o) : cls__exr_write(img, path, &o),
+                             CLS_OK);
+        if (!strstr(cls_last_error(), path))
+            fail_msg("error does not name %s: %s", path, cls_last_error());
+        assert_null(strchr(cls_last_error(), '\n'));
+        assert_false(tu_file_exists(path));
+    }
     cls_image_destroy(img);
 }
 

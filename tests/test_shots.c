@@ -2,6 +2,7 @@
  * so the camera at each time is known by hand), broken animations refused with
  * a warning, and the CLI's --frames / --orbit / --resume writing frame files. */
 #include "testutil.h"
+#include "image_read.h"
 #include "io/io.h"
 
 #include <math.h>

@@ -2,6 +2,7 @@
  * camera and the sun of a glTF scene (saved points rendered from the scene's
  * camera), through the library and the command line. */
 #include "testutil.h"
+#include "image_read.h"
 #include "io/io.h"
 #include "model/model.h"
 

@@ -16,6 +16,7 @@
 #include "bench_e2e.h"
 
 #include "clscatter.h"
+#include "image_read.h"
 #include "io/io.h"
 
 #include <errno.h>

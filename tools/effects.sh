@@ -30,7 +30,7 @@ for p in /usr/bin/python3 python3; do
 done
 
 echo "effects: writes $out/glory.png, fogbow.png, silver-lining.png and phase.png"
-echo "effects: needs a clscatter build in $dir (cmake, g++, OpenCL, OpenImageIO: tools/install-deps.sh)"
+echo "effects: needs a clscatter build in $dir (cmake, g++, OpenCL, OpenEXR, libpng: tools/install-deps.sh)"
 echo "effects: each render solves the cloud on the OpenCL device: minutes each on a CPU"
 if [ -z "$py" ]; then
   echo "effects: phase.png needs python3 matplotlib: run tools/install-deps.sh --plots" \

@@ -15,7 +15,7 @@ for a in "$@"; do
   esac
 done
 pkgs=(cmake g++ make pkg-config pocl-opencl-icd ocl-icd-opencl-dev opencl-headers
-      libopenimageio-dev nlohmann-json3-dev libcmocka-dev libopenvdb-dev
+      libopenexr-dev libpng-dev libopenimageio-dev nlohmann-json3-dev libcmocka-dev libopenvdb-dev
       libboost-iostreams-dev "${extra[@]}")
 missing=()
 for p in "${pkgs[@]}"; do

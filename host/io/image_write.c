@@ -1,5 +1,5 @@
-/* cls_image_write: checks, then the OpenImageIO encoder (io/image_oiio.cpp)
- * on a temporary name that is renamed over the output when complete. */
+/* cls_image_write: checks, then the EXR (io/image_exr.cpp) or PNG
+ * (io/image_png.c) encoder on a temporary name that is renamed over the output when complete. */
 #define _POSIX_C_SOURCE 200809L
 #include "io/io.h"
 
@@ -91,7 +91,7 @@ cls_status cls_image_write(const cls_image *img, const char *path,
     }
     close(fd);
 
-    s = cls__image_write_oiio(img, tmp, format, opt);
+    s = strcmp(format, "exr") == 0 ? cls__exr_write(img, tmp, opt) : cls__png_write(img, tmp, opt);
     if (s != CLS_OK) {
         char msg[1024];
         snprintf(msg, sizeof msg, "%s", cls_last_error());

@@ -1,5 +1,5 @@
 /* Files in and out: the strict glTF reader (C++ inside, io/gltf.cpp), PLY point
- * sets, images through OpenImageIO (io/image_oiio.cpp) and phase tables as CSV.
+ * sets, images (EXR through OpenEXR, PNG through libpng) and phase tables as CSV.
  * Readers name the file in every error. Private: never installed. */
 #ifndef CLS_IO_H
 #define CLS_IO_H
@@ -32,15 +32,13 @@ cls_status cls__vdb_write(const char *path, const char *shown, const cls__vdb_ou
                           int ngrids, const int dims[3], const double xf[12],
                           const cls__vdb_meta *meta);
 
-/* Images (io/image_oiio.cpp): writes exactly `path` (the caller handles the
- * temporary name and rename). `format` is "exr" or "png". */
-cls_status cls__image_write_oiio(const cls_image *img, const char *path, const char *format,
-                                 const cls_image_write_options *opt);
-/* For the tests: reads every channel of an image as float, the stored values
- * unchanged (no alpha association), with up to max_names channel names.
- * *pixels is malloc'd: free() it. */
-cls_status cls__image_read_oiio_for_test(const char *path, int *w, int *h, int *nch,
-                                         char names[][32], int max_names, float **pixels);
+/* Images: each writes exactly `path` (the caller handles the temporary name
+ * and rename); opt is not NULL. EXR through OpenEXR (io/image_exr.cpp), PNG
+ * through libpng (io/image_png.c). */
+cls_status cls__exr_write(const cls_image *img, const char *path,
+                          const cls_image_write_options *opt);
+cls_status cls__png_write(const cls_image *img, const char *path,
+                          const cls_image_write_options *opt);
 
 /* " (a FIFO)", " (a directory)", " (a device)", " (a socket)" for a stat mode
  * that is not a regular file ("" otherwise), for messages (io/files.c). */
