@@ -595,8 +595,7 @@ static int write_stats(const cli_args *a, const run *r, int render)
         return 0;
     return cli_write_stats(cli_output_stage(&r->out, r->out_stats), r->have_solve ? &r->ss : NULL, render ? &r->rs : NULL,
                            cls_context_device_name(r->ctx), r->t_points, r->t_write, r->pts,
-                           r->scene, cls_context_phase_note(r->ctx),
-                           cls_context_kernels_note(r->ctx));
+                           r->scene, cls_context_phase_note(r->ctx));
 }
 
 /* The render's sun: the given or the scene's colour, times --sun-intensity. */

@@ -151,8 +151,7 @@ static void write_render_stats(FILE *f, const cls_render_stats *rs)
 /* Writes the stats JSON to path (a staged name: cli/outputs.c renames it). */
 int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_render_stats *rs,
                     const char *device, double seconds_points, double seconds_write,
-                    const cls_points *pts, const cls_scene *scene, const char *phase_note,
-                    const char *kernels_note)
+                    const cls_points *pts, const cls_scene *scene, const char *phase_note)
 {
     double spacing = pts ? cls_points_spacing(pts) : 0;
     size_t triangles = scene ? cls_scene_triangle_count(scene) : 0;
@@ -167,11 +166,6 @@ int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_rende
     if (phase_note && *phase_note) { /* the phase table: the cache, or computed and why */
         fputs("  \"phase_table\": ", f);
         json_str(f, phase_note);
-        fputs(",\n", f);
-    }
-    if (kernels_note && *kernels_note) { /* the kernels: the cache, or built and why */
-        fputs("  \"kernels\": ", f);
-        json_str(f, kernels_note);
         fputs(",\n", f);
     }
     write_model_stats(f, pts, scene);

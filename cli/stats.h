@@ -8,7 +8,6 @@
  * scene may be NULL (what did not run). Returns 0, or 1 after printing why. */
 int cli_write_stats(const char *path, const cls_solve_stats *ss, const cls_render_stats *rs,
                     const char *device, double seconds_points, double seconds_write,
-                    const cls_points *pts, const cls_scene *scene, const char *phase_note,
-                    const char *kernels_note);
+                    const cls_points *pts, const cls_scene *scene, const char *phase_note);
 
 #endif

@@ -117,11 +117,6 @@ const char *cls_context_build_log(const cls_context *ctx);
  * PATH", or "computed in S s (WHY NOT READ), cached in PATH" (or "not
  * cached: WHY"), or "computed in S s (no cache)"; "" before any. */
 const char *cls_context_phase_note(const cls_context *ctx);
-/* Where the kernels came from: "read from the cache PATH" (the driver's
- * binary, stored by an earlier run on the same device, driver and sources),
- * or "built from source (cache: WHY NOT READ)", "built from source (no
- * cache)", with "; not stored: WHY" when storing failed. */
-const char *cls_context_kernels_note(const cls_context *ctx);
 const char *cls_context_device_name(const cls_context *ctx);
 const char *cls_context_platform_name(const cls_context *ctx);
 

@@ -1,5 +1,4 @@
-/* The cache of phase tables (host/core/cache.c, host/physics/phase.c) and of
- * the kernels' binary (host/core/context.c, through the CLI below): an
+/* The cache of phase tables (host/core/cache.c, host/physics/phase.c): an
  * entry read back is the computed table bit for bit; a corrupt, truncated,
  * foreign or other-key file is refused, the table computed and the entry
  * rewritten; a folder that cannot be made still gives the table; each phase
@@ -84,25 +83,17 @@ static void only_entry(const char *dir, char *path, size_t cap)
     assert_int_equal(n, 1);
 }
 
-/* The entries of one kind ("phase-", "kernels-") in dir; the last one's
- * path in `last` when not NULL. */
-static int count_kind(const char *dir, const char *kind, char *last, size_t cap)
+static int count_entries(const char *dir)
 {
     DIR *d = opendir(dir);
     assert_non_null(d);
     int n = 0;
     struct dirent *e;
     while ((e = readdir(d)))
-        if (strncmp(e->d_name, kind, strlen(kind)) == 0) {
-            n++;
-            if (last)
-                snprintf(last, cap, "%s/%s", dir, e->d_name);
-        }
+        n += strncmp(e->d_name, "phase-", 6) == 0;
     closedir(d);
     return n;
 }
-
-static int count_entries(const char *dir) { return count_kind(dir, "phase-", NULL, 0); }
 
 static void test_cache_entry_is_the_computed_table(void **state)
 {
@@ -355,75 +346,48 @@ static void test_cache_folder_rules(void **state)
     setenv("CLSCATTER_CACHE_DIR", "", 1);
 }
 
-/* The CLI: a solve computes and caches the table and stores the kernels'
- * binary, a view of its points reads both, --no-cache computes the table and
- * builds the kernels again, a damaged binary is refused and rewritten, and
- * the images agree bit for bit. */
-static void stats_say(const char *stats, const char *field, const char *note, const char *args)
-{
-    char *text = tu_slurp(stats, NULL);
-    assert_non_null(text);
-    char key[64];
-    snprintf(key, sizeof key, "\"%s\": ", field);
-    const char *p = strstr(text, key);
-    if (!p || !strstr(p, note) || strstr(p, note) > strchr(p, '\n'))
-        fail_msg("clscatter %s: --stats %s does not say \"%s\": %s", args, field, note, text);
-    free(text);
-}
-
-static void cli(const char *dir, const char *args, const char *stats, const char *note,
-                const char *kernels)
+/* The CLI: a solve computes and caches the table, a view of its points
+ * reads it, --no-cache computes it again, and the images agree bit for bit. */
+static void cli(const char *dir, const char *args, const char *stats, const char *note)
 {
     char cmd[16384];
     snprintf(cmd, sizeof cmd, "CLSCATTER_CACHE_DIR='%s' '%s' %s --quiet --stats '%s'", dir,
              CLS_CLI_PATH, args, stats);
     assert_int_equal(tu_run(cmd, tu_tmp("cli.log")), 0);
-    stats_say(stats, "phase_table", note, args);
-    stats_say(stats, "kernels", kernels, args);
-}
-
-static void same_file(const char *a, const char *b)
-{
-    size_t na = 0, nb = 0;
-    char *pa = tu_slurp(a, &na), *pb = tu_slurp(b, &nb);
-    assert_non_null(pa);
-    assert_non_null(pb);
-    assert_int_equal(na, nb);
-    if (memcmp(pa, pb, na) != 0)
-        fail_msg("%s and %s differ", a, b);
-    free(pa);
-    free(pb);
+    char *text = tu_slurp(stats, NULL);
+    assert_non_null(text);
+    const char *p = strstr(text, "\"phase_table\": ");
+    if (!p || !strstr(p, note) || strstr(p, note) > strchr(p, '\n'))
+        fail_msg("clscatter %s: --stats phase_table does not say \"%s\": %s", args, note, text);
+    free(text);
 }
 
 static void test_cache_cli_solve_then_view(void **state)
 {
     (void)state;
-    char dir[4096], ply[4200], a[4200], b[4200], c[4200], stats[4200], args[16384];
+    char dir[4096], ply[4200], a[4200], b[4200], stats[4200], args[16384];
     snprintf(dir, sizeof dir, "%s", fresh_dir("cli"));
     snprintf(ply, sizeof ply, "%s/cloud.ply", dir);
     snprintf(a, sizeof a, "%s/a.png", dir);
     snprintf(b, sizeof b, "%s/b.png", dir);
-    snprintf(c, sizeof c, "%s/c.png", dir);
     snprintf(stats, sizeof stats, "%s/stats.json", dir);
     char cache[4200];
     snprintf(cache, sizeof cache, "%s/cache", dir);
     snprintf(args, sizeof args, "solve -o '%s' --spacing 0.06r --passes 1", ply);
-    cli(cache, args, stats, "cached in", "built from source (cache: not cached yet)");
-    char bin[4400];
-    assert_int_equal(count_kind(cache, "kernels-", bin, sizeof bin), 1);
+    cli(cache, args, stats, "cached in");
     snprintf(args, sizeof args, "render --points '%s' -o '%s' --res 48x32", ply, a);
-    cli(cache, args, stats, "read from the cache", "read from the cache");
+    cli(cache, args, stats, "read from the cache");
     snprintf(args, sizeof args, "render --points '%s' -o '%s' --res 48x32 --no-cache", ply, b);
-    cli(cache, args, stats, "(no cache)", "built from source (no cache)");
-    same_file(a, b);
-    /* a damaged binary: refused by its checksum, built again and rewritten */
-    corrupt_payload(bin);
-    snprintf(args, sizeof args, "render --points '%s' -o '%s' --res 48x32", ply, c);
-    cli(cache, args, stats, "read from the cache", "built from source (cache: refused: checksum");
-    same_file(a, c);
-    cli(cache, args, stats, "read from the cache", "read from the cache");
+    cli(cache, args, stats, "(no cache)");
+    size_t na = 0, nb = 0;
+    char *pa = tu_slurp(a, &na), *pb = tu_slurp(b, &nb);
+    assert_non_null(pa);
+    assert_non_null(pb);
+    assert_int_equal(na, nb);
+    assert_memory_equal(pa, pb, na);
+    free(pa);
+    free(pb);
     assert_int_equal(count_entries(cache), 1);
-    assert_int_equal(count_kind(cache, "kernels-", NULL, 0), 1);
 }
 
 int main(void)

@@ -179,49 +179,6 @@ int cls__cache_load(const char *dir, const char *name, const char *key, void *pa
     return 1;
 }
 
-int cls__cache_load_alloc(const char *dir, const char *name, const char *key, size_t max_bytes,
-                          void **payload, size_t *bytes, char *note, size_t cap)
-{
-    *payload = NULL;
-    *bytes = 0;
-    char path[4096];
-    if (!dir || !*dir || strlen(key) > KEY_MAX ||
-        !cls__cache_path(dir, name, key, path, sizeof path)) {
-        note_set(note, cap, "no cache%s%s", "", "");
-        return 0;
-    }
-    /* The payload's size from the header; cls__cache_load then checks all of
-     * it again, so a file replaced between the two reads is only a miss. */
-    int fd = open(path, O_RDONLY | O_CLOEXEC);
-    if (fd < 0) {
-        note_set(note, cap, "%s%s", errno == ENOENT ? "not cached yet" : "cannot open: ",
-                 errno == ENOENT ? "" : strerror(errno));
-        return 0;
-    }
-    unsigned char head[HEADER_BYTES];
-    uint64_t n = 0;
-    int ok = read_all(fd, head, sizeof head) && memcmp(head, "CLSCACHE", 8) == 0;
-    close(fd);
-    if (ok)
-        memcpy(&n, head + 24, sizeof n);
-    if (!ok || n == 0 || n > max_bytes) {
-        note_set(note, cap, "refused: %s%s", ok ? "payload size out of range" : "foreign header", "");
-        return 0;
-    }
-    void *p = malloc((size_t)n);
-    if (!p) {
-        note_set(note, cap, "refused: %s%s", "out of memory", "");
-        return 0;
-    }
-    if (!cls__cache_load(dir, name, key, p, (size_t)n, note, cap)) {
-        free(p);
-        return 0;
-    }
-    *payload = p;
-    *bytes = (size_t)n;
-    return 1;
-}
-
 /* mkdir -p dir, new folders private to the user (as XDG asks of its base
  * folders); 1 when dir is a folder afterwards. */
 static int make_dirs(const char *dir)

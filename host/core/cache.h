@@ -1,5 +1,5 @@
 /* A folder of results that do not change between runs (the cone-averaged
- * phase tables, the kernels built for a device), each file keyed by the full text of its inputs and checked
+ * phase tables), each file keyed by the full text of its inputs and checked
  * on every read. Private. */
 #ifndef CLS_CORE_CACHE_H
 #define CLS_CORE_CACHE_H
@@ -29,12 +29,6 @@ int cls__cache_path(const char *dir, const char *name, const char *key, char *pa
  * success. Never records an error. */
 int cls__cache_load(const char *dir, const char *name, const char *key, void *payload,
                     size_t bytes, char *note, size_t cap);
-
-/* As cls__cache_load for a payload of any size up to max_bytes, which it
- * mallocs into *payload (free() it) with its size in *bytes; *payload is
- * NULL on a miss. */
-int cls__cache_load_alloc(const char *dir, const char *name, const char *key, size_t max_bytes,
-                          void **payload, size_t *bytes, char *note, size_t cap);
 
 /* Writes the entry of key (creating dir and its parents as needed) under a
  * temporary name in dir, then renames it over the entry, so that a reader

@@ -63,7 +63,6 @@ struct cls_context {
     char phase_key[1100];            /* the phase spec of the cached table */
     float *phase_table;              /* CLS_PHASE_TABLE_BYTES, built once a spec */
     char phase_note[1400];           /* where it came from (cache or computed, why) */
-    char kernels_note[1400];         /* where the built kernels came from */
     /* The cache folder (core/cache.h), chosen at creation; "" = none. */
     char cache_dir[1024];
     /* Tests only: a deliberate fault in the far field's grouping

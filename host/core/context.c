@@ -171,114 +171,17 @@ static cls_status pick_device(cls_context *ctx, const char *want_platform, const
     return CLS_OK;
 }
 
-static cls_status create_kernels(cls_context *ctx)
-{
-    for (int i = 0; i < CLS_K_COUNT; ++i) {
-        cl_int err;
-        ctx->k[i] = clCreateKernel(ctx->program, kernel_names[i], &err);
-        if (err != CL_SUCCESS) {
-            char what[96];
-            snprintf(what, sizeof what, "clCreateKernel(%s)", kernel_names[i]);
-            return cls__cl_fail(ctx, err, what);
-        }
-    }
-    return CLS_OK;
-}
-
-/* The key of the built kernels in the result cache (core/cache.h): the
- * device, its driver and OpenCL versions, the build options and two 64-bit
- * hashes of the sources with their length. */
-static void kernels_key(const cls_context *ctx, const char *opts, char *key, size_t cap)
-{
-    char driver[256] = "", version[256] = "";
-    clGetDeviceInfo(ctx->device, CL_DRIVER_VERSION, sizeof driver, driver, NULL);
-    clGetDeviceInfo(ctx->device, CL_DEVICE_VERSION, sizeof version, version, NULL);
-    uint64_t h1 = CLS__HASH64_SEED, h2 = ~CLS__HASH64_SEED;
-    size_t total = 0;
-    for (int i = 0; i < cls_kernel_count; ++i) {
-        h1 = cls__hash64(h1, cls_kernel_sources[i], cls_kernel_lengths[i]);
-        h2 = cls__hash64(h2 ^ (uint64_t)i, cls_kernel_sources[i], cls_kernel_lengths[i]);
-        total += cls_kernel_lengths[i];
-    }
-    snprintf(key, cap,
-             "clscatter kernels 1\nplatform %s\ndevice %s\ndriver %s\nversion %s\n"
-             "options %s\nsources %zu %016llx %016llx\n",
-             ctx->platform_name, ctx->device_name, driver, version, opts, total,
-             (unsigned long long)h1, (unsigned long long)h2);
-}
-
-/* The program from the driver's binary in the cache: 1 when it built. A
- * binary the driver refuses is only a miss (the sources build as before). */
-static int build_from_cache(cls_context *ctx, const char *key, const char *opts)
-{
-    void *bin = NULL;
-    size_t n = 0;
-    char note[1200];
-    if (!cls__cache_load_alloc(ctx->cache_dir, "kernels", key, (size_t)1 << 30, &bin, &n, note,
-                               sizeof note)) {
-        snprintf(ctx->kernels_note, sizeof ctx->kernels_note, "built from source (cache: %s)",
-                 note);
-        return 0;
-    }
-    cl_int err, status = CL_SUCCESS;
-    const unsigned char *b = bin;
-    cl_program p = clCreateProgramWithBinary(ctx->cl, 1, &ctx->device, &n, &b, &status, &err);
-    if (err == CL_SUCCESS && status == CL_SUCCESS &&
-        clBuildProgram(p, 1, &ctx->device, opts, NULL, NULL) == CL_SUCCESS) {
-        ctx->program = p;
-        snprintf(ctx->kernels_note, sizeof ctx->kernels_note, "read from the cache %s", note);
-        free(bin);
-        return 1;
-    }
-    if (err == CL_SUCCESS)
-        clReleaseProgram(p);
-    snprintf(ctx->kernels_note, sizeof ctx->kernels_note,
-             "built from source (the driver refused the cached binary)");
-    free(bin);
-    return 0;
-}
-
-/* Stores the built program's binary for the next run; a failure is only noted. */
-static void store_in_cache(cls_context *ctx, const char *key)
-{
-    size_t n = 0;
-    if (!ctx->cache_dir[0] || clGetProgramInfo(ctx->program, CL_PROGRAM_BINARY_SIZES, sizeof n,
-                                               &n, NULL) != CL_SUCCESS || n == 0)
-        return;
-    unsigned char *bin = malloc(n);
-    if (!bin)
-        return;
-    char note[1200];
-    if (clGetProgramInfo(ctx->program, CL_PROGRAM_BINARIES, sizeof bin, &bin, NULL) ==
-            CL_SUCCESS &&
-        !cls__cache_store(ctx->cache_dir, "kernels", key, bin, n, note, sizeof note)) {
-        size_t used = strlen(ctx->kernels_note);
-        snprintf(ctx->kernels_note + used, sizeof ctx->kernels_note - used,
-                 "; not stored: %s", note);
-    }
-    free(bin);
-}
-
 static cls_status build_program(cls_context *ctx, const char *extra)
 {
     cl_int err;
-    /* Strict IEEE maths on purpose: -cl-fast-relaxed-math would make the NaN and
-     * division checks in the kernels undefined. */
-    char opts[1024];
-    snprintf(opts, sizeof opts, "-DCLS_EMBEDDED -cl-std=CL1.2 %s", extra ? extra : "");
-    /* A driver's binary, cached by its inputs, skips the compiler's front end:
-     * PoCL preprocesses the whole source on every clBuildProgram to find its
-     * own cache entry (0.05 s a run against 0.01 s from the binary). */
-    char key[2048];
-    kernels_key(ctx, opts, key, sizeof key);
-    if (ctx->cache_dir[0] && build_from_cache(ctx, key, opts))
-        return create_kernels(ctx);
-    if (!ctx->cache_dir[0])
-        snprintf(ctx->kernels_note, sizeof ctx->kernels_note, "built from source (no cache)");
     ctx->program = clCreateProgramWithSource(ctx->cl, (cl_uint)cls_kernel_count,
                                              (const char **)cls_kernel_sources,
                                              cls_kernel_lengths, &err);
     CLS_CL_CHECK(ctx, err, "clCreateProgramWithSource");
+    /* Strict IEEE maths on purpose: -cl-fast-relaxed-math would make the NaN and
+     * division checks in the kernels undefined. */
+    char opts[1024];
+    snprintf(opts, sizeof opts, "-DCLS_EMBEDDED -cl-std=CL1.2 %s", extra ? extra : "");
     err = clBuildProgram(ctx->program, 1, &ctx->device, opts, NULL, NULL);
     size_t len = 0;
     clGetProgramBuildInfo(ctx->program, ctx->device, CL_PROGRAM_BUILD_LOG, 0, NULL, &len);
@@ -293,8 +196,15 @@ static cls_status build_program(cls_context *ctx, const char *extra)
                          "building the kernels for %s failed: %s (%d); see the build log",
                          ctx->device_name, cls_cl_error_name(err), (int)err);
     }
-    store_in_cache(ctx, key);
-    return create_kernels(ctx);
+    for (int i = 0; i < CLS_K_COUNT; ++i) {
+        ctx->k[i] = clCreateKernel(ctx->program, kernel_names[i], &err);
+        if (err != CL_SUCCESS) {
+            char what[96];
+            snprintf(what, sizeof what, "clCreateKernel(%s)", kernel_names[i]);
+            return cls__cl_fail(ctx, err, what);
+        }
+    }
+    return CLS_OK;
 }
 
 cls_status cls_context_create(const cls_context_options *opt, cls_context **out)
@@ -368,11 +278,6 @@ const char *cls_context_build_log(const cls_context *ctx)
 const char *cls_context_phase_note(const cls_context *ctx)
 {
     return ctx ? ctx->phase_note : "";
-}
-
-const char *cls_context_kernels_note(const cls_context *ctx)
-{
-    return ctx ? ctx->kernels_note : "";
 }
 const char *cls_context_device_name(const cls_context *ctx) { return ctx ? ctx->device_name : ""; }
 const char *cls_context_platform_name(const cls_context *ctx) { return ctx ? ctx->platform_name : ""; }
