@@ -96,6 +96,7 @@ static int on_boundary(const int n[3], const unsigned char *inside, int i, int j
  * threads write disjoint nodes. */
 typedef struct sdf_job {
     const double *tri, *ctr;
+    const double *ball;       /* per triangle: centre (less ctr) and radius */
     const int *n;
     const double *x0;
     double h;
@@ -118,6 +119,7 @@ static void *sdf_worker(void *arg)
     const float *depth = J->depth;
     float *sdf = J->sdf;
     const uint32_t *start = J->start, *list = J->list;
+    const double *ball = J->ball;
     for (int k = J->t; k < n[2]; k += J->stride)
         for (int j = 0; j < n[1]; ++j)
             for (int i = 0; i < n[0]; ++i) {
@@ -137,8 +139,17 @@ static void *sdf_worker(void *arg)
                 for (int c = 0; c < 3; ++c)
                     g[c] = (int)fmin(fmax(floor((p[c] - x0[c]) / cell), 0), gn[c] - 1);
                 size_t q = ((size_t)g[2] * gn[1] + g[1]) * gn[0] + g[0];
-                double best = reach * reach;
+                double best = reach * reach, lim = reach;
                 for (uint32_t e = start[q]; e < start[q + 1]; ++e) {
+                    /* A triangle whose ball lies beyond the nearest so far
+                     * cannot be nearer: skipped before the exact distance
+                     * (with a margin, so that only those tri_dist2 would
+                     * reject go: the distances are the same to the bit). */
+                    const double *bs = ball + 4 * (size_t)list[e];
+                    double ex = p[0] - bs[0], ey = p[1] - bs[1], ez = p[2] - bs[2];
+                    double far = lim * (1 + 1e-9) + bs[3];
+                    if (ex * ex + ey * ey + ez * ez > far * far)
+                        continue;
                     const double *v = tri + 9 * (size_t)list[e];
                     double a[3], b[3], c3[3];
                     for (int c = 0; c < 3; ++c) {
@@ -158,6 +169,7 @@ static void *sdf_worker(void *arg)
                     if (node_at(n, qi, qj, qk) >= 0 && !on_boundary(n, inside, qi, qj, qk))
                         continue;
                     best = d2;
+                    lim = sqrt(best);
                 }
                 double d = sqrt(best);
                 if (d >= reach) /* nothing within reach: the chamfer's estimate */
@@ -225,12 +237,33 @@ cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3],
         }
         free(fill);
     }
+    /* Each triangle's bounding ball (centre at the vertices' mean, less ctr):
+     * the workers' cheap test before the exact distance. */
+    double *ball = malloc((ntri ? ntri : 1) * 4 * sizeof *ball);
+    if (!ball) {
+        free(start);
+        free(list);
+        return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "surface distance: out of host memory");
+    }
+    for (size_t t = 0; t < ntri; ++t) {
+        const double *v = tri + 9 * t;
+        double *b = ball + 4 * t, r2 = 0;
+        for (int c = 0; c < 3; ++c)
+            b[c] = (v[c] + v[3 + c] + v[6 + c]) / 3.0 - ctr[c];
+        for (int w = 0; w < 3; ++w) {
+            double dx = v[3 * w] - ctr[0] - b[0], dy = v[3 * w + 1] - ctr[1] - b[1],
+                   dz = v[3 * w + 2] - ctr[2] - b[2];
+            r2 = fmax(r2, dx * dx + dy * dy + dz * dz);
+        }
+        b[3] = sqrt(r2) * (1 + 1e-9); /* rounding of the centre, covered */
+    }
     enum { THREADS = 8 };
     pthread_t th[THREADS];
     sdf_job jobs[THREADS];
     int started = 0;
     for (int t = 0; t < THREADS; ++t) {
-        jobs[t] = (sdf_job){tri, ctr, n, x0, h, inside, depth, sdf, start, list, {gn[0], gn[1], gn[2]},
+        jobs[t] = (sdf_job){tri, ctr, ball, n, x0, h, inside, depth, sdf, start, list,
+                            {gn[0], gn[1], gn[2]},
                             reach, cell, t, THREADS};
         if (pthread_create(&th[t], NULL, sdf_worker, &jobs[t]) == 0)
             started |= 1 << t;
@@ -240,6 +273,7 @@ cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3],
     for (int t = 0; t < THREADS; ++t)
         if (started & (1 << t))
             pthread_join(th[t], NULL);
+    free(ball);
     free(start);
     free(list);
     return CLS_OK;

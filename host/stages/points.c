@@ -442,6 +442,26 @@ static double mesh_thickness(const tri_set *m, double *volume, int sample)
         return 0;
     }
     double inward = vol > 0 ? -1.0 : 1.0; /* positive volume: normals point out */
+    /* Each triangle's bounding ball (centre at the vertices' mean): a ray
+     * that passes it by, or meets it only behind the nearest hit so far,
+     * skips the exact test (conservatively, with margins: the same chords to
+     * the bit, at a third of the cost on the bunny). */
+    double *ball = malloc(m->ntri * 4 * sizeof *ball);
+    if (!ball) {
+        free(cum);
+        return 0;
+    }
+    for (size_t t = 0; t < m->ntri; ++t) {
+        const double *v = m->tri + 9 * t;
+        double *bl = ball + 4 * t, r2 = 0;
+        for (int k = 0; k < 3; ++k)
+            bl[k] = (v[k] + v[3 + k] + v[6 + k]) / 3.0;
+        for (int w = 0; w < 3; ++w) {
+            double dx = v[3 * w] - bl[0], dy = v[3 * w + 1] - bl[1], dz = v[3 * w + 2] - bl[2];
+            r2 = fmax(r2, dx * dx + dy * dy + dz * dz);
+        }
+        bl[3] = sqrt(r2) * (1 + 1e-9) + 1e-300;
+    }
     double chords[CLS_THICKNESS_SAMPLES];
     int nch = 0, samples = CLS_THICKNESS_SAMPLES;
     if ((double)m->ntri * samples > 3e7)
@@ -470,6 +490,15 @@ static double mesh_thickness(const tri_set *m, double *volume, int sample)
         for (size_t t = 0; t < m->ntri; ++t) {
             if (t == j)
                 continue;
+            const double *bl = ball + 4 * t;
+            double wx = bl[0] - o[0], wy = bl[1] - o[1], wz = bl[2] - o[2];
+            double tc = wx * n[0] + wy * n[1] + wz * n[2]; /* n is a unit vector */
+            double w2 = wx * wx + wy * wy + wz * wz, perp2 = w2 - tc * tc;
+            /* margins far above the rounding of tc, and of perp2 (of w2's order) */
+            double slack = 1e-9 * (fabs(tc) + bl[3]);
+            if (tc + bl[3] + slack < 0 || tc - bl[3] - slack >= best ||
+                perp2 > (bl[3] + slack) * (bl[3] + slack) + 1e-12 * w2)
+                continue;
             double h = ray_tri(o, n, m->tri + 9 * t);
             /* a hit at the start is a neighbour sharing the sample's edge */
             if (h > 1e-9 * sqrt(len) && h < best)
@@ -479,6 +508,7 @@ static double mesh_thickness(const tri_set *m, double *volume, int sample)
             chords[nch++] = best;
     }
     free(cum);
+    free(ball);
     if (nch == 0)
         return 0;
     qsort(chords, (size_t)nch, sizeof chords[0], cmp_double);
