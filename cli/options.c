@@ -334,7 +334,7 @@ static const option k_options[] = {
     {.flag = "--step", .metavar = "S", .type = V_DOUBLE, .cmds = CLI_RENDER, .group = G_RENDER,
      .off = AT(ropt.step), .zero = Z_ZERO, .fields = "step",
      .needs = N_MARCH,
-     .help = "march step in spacings (default 0.5)"},
+     .help = "march step in spacings (default 0.75)"},
     {.flag = "--mie-scale", .metavar = "M", .type = V_DOUBLE, .cmds = CLI_RENDER,
      .group = G_RENDER, .off = AT(ropt.mie_scale), .zero = Z_ZERO, .fields = "mie_scale",
      .needs = N_MARCH,

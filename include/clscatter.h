@@ -607,6 +607,16 @@ enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
 /* The ambient sky radiance a render gets when cls_render_options.sky is all
  * zero (a comma list: double sky[3] = {CLS_DEFAULT_SKY}). */
 #define CLS_DEFAULT_SKY 0.035, 0.05, 0.08
+/* The march's step in spacings (cls_render_options.step). What the march
+ * samples varies on the scale of a spacing (the points' light and the sun's
+ * optical depth interpolated between nodes; the field's finest octaves are
+ * finer than any step and average out along the ray). Measured at 640x480
+ * against the path tracer: 0.75 scores as 0.5 on the built-in cloud (FLIP
+ * 0.0234 against 0.0235, per-pixel relative RMS 0.206 against 0.207) and
+ * the bunny (0.0207 and 0.147 both), 1.0 loses on the bunny's thin ears
+ * (0.152); on the silver-lining shot 0.75 is 0.25 % RMS from 0.5. A third
+ * fewer samples than 0.5. */
+#define CLS_DEFAULT_MARCH_STEP 0.75
 
 typedef struct cls_render_options {
     int width, height;        /* 0 = CLS_DEFAULT_WIDTH x CLS_DEFAULT_HEIGHT            */
@@ -616,7 +626,8 @@ typedef struct cls_render_options {
     cls_sun sun;
     double sky[3];            /* ambient sky radiance; all zero = CLS_DEFAULT_SKY     */
     int no_sky;               /* 1: no ambient term                                   */
-    double step;              /* march step in units of the point spacing; 0 = 0.5; a
+    double step;              /* march step in units of the point spacing; 0 =
+                                 CLS_DEFAULT_MARCH_STEP; a
                                  ray takes at most CLS_MAX_RAY_SAMPLES of them across
                                  the cloud (a smaller step is refused)               */
     double mie_scale;         /* 0 = 1; >= 0 (the EXR keeps each term in its layer) */
