@@ -612,10 +612,10 @@ enum { CLS_METHOD_POINTS = 0, CLS_METHOD_PATHTRACE = 1 };
  * optical depth interpolated between nodes; the field's finest octaves are
  * finer than any step and average out along the ray). Measured at 640x480
  * against the path tracer: 0.75 scores as 0.5 on the built-in cloud (FLIP
- * 0.0234 against 0.0235, per-pixel relative RMS 0.206 against 0.207) and
- * the bunny (0.0207 and 0.147 both), 1.0 loses on the bunny's thin ears
- * (0.152); on the silver-lining shot 0.75 is 0.25 % RMS from 0.5. A third
- * fewer samples than 0.5. */
+ * 0.0231 both, per-pixel relative RMS 0.202 against 0.203) and the bunny
+ * (FLIP 0.0203 against 0.0202, RMS 0.147 both), 1.0 loses on the bunny's
+ * thin ears (0.0204, 0.152); on the silver-lining shot 0.75 is 0.26 % RMS
+ * from 0.5. A third fewer samples than 0.5. */
 #define CLS_DEFAULT_MARCH_STEP 0.75
 
 typedef struct cls_render_options {

@@ -200,6 +200,12 @@ void cls__points_bounds(const cls_points *pts, double lo[3], double hi[3]);
 double cls__points_extent(const cls_points *pts);
 
 /* ---- the surface as a signed distance on the lattice (model/surface.c) */
+/* Each triangle's bounding ball (world space, 9 doubles a triangle, less
+ * shift; shift may be NULL): out gets 4 doubles a triangle, the centre (the
+ * vertices' mean) and a radius grown past its rounding, so that a point or
+ * ray beyond the ball is certainly beyond the triangle (model/surface.c). */
+void cls__triangle_balls(const double *tri, size_t ntri, const double shift[3], double *out);
+
 /* sdf (n[0] n[1] n[2] nodes, x fastest, node (i,j,k) at x0 + (i,j,k) h in the
  * local frame, world = local + ctr) from the triangles (world space, 9 doubles
  * each) and the inside flags: exact distances at the nodes next to the

@@ -68,6 +68,25 @@ static double tri_dist2(const double p[3], const double *a, const double *b, con
 #undef DOT
 }
 
+void cls__triangle_balls(const double *tri, size_t ntri, const double shift[3], double *out)
+{
+    const double zero[3] = {0, 0, 0};
+    if (!shift)
+        shift = zero;
+    for (size_t t = 0; t < ntri; ++t) {
+        const double *v = tri + 9 * t;
+        double *b = out + 4 * t, r2 = 0;
+        for (int c = 0; c < 3; ++c)
+            b[c] = (v[c] + v[3 + c] + v[6 + c]) / 3.0 - shift[c];
+        for (int w = 0; w < 3; ++w) {
+            double dx = v[3 * w] - shift[0] - b[0], dy = v[3 * w + 1] - shift[1] - b[1],
+                   dz = v[3 * w + 2] - shift[2] - b[2];
+            r2 = fmax(r2, dx * dx + dy * dy + dz * dz);
+        }
+        b[3] = sqrt(r2) * (1 + 1e-9) + 1e-300; /* the centre's rounding, covered */
+    }
+}
+
 /* Node (i, j, k) of the lattice, or -1 beyond it. */
 static long long node_at(const int n[3], int i, int j, int k)
 {
@@ -245,18 +264,7 @@ cls_status cls__surface_sdf(const double *tri, size_t ntri, const double ctr[3],
         free(list);
         return cls__fail(CLS_ERROR_OUT_OF_MEMORY, "surface distance: out of host memory");
     }
-    for (size_t t = 0; t < ntri; ++t) {
-        const double *v = tri + 9 * t;
-        double *b = ball + 4 * t, r2 = 0;
-        for (int c = 0; c < 3; ++c)
-            b[c] = (v[c] + v[3 + c] + v[6 + c]) / 3.0 - ctr[c];
-        for (int w = 0; w < 3; ++w) {
-            double dx = v[3 * w] - ctr[0] - b[0], dy = v[3 * w + 1] - ctr[1] - b[1],
-                   dz = v[3 * w + 2] - ctr[2] - b[2];
-            r2 = fmax(r2, dx * dx + dy * dy + dz * dz);
-        }
-        b[3] = sqrt(r2) * (1 + 1e-9); /* rounding of the centre, covered */
-    }
+    cls__triangle_balls(tri, ntri, ctr, ball);
     enum { THREADS = 8 };
     pthread_t th[THREADS];
     sdf_job jobs[THREADS];

@@ -451,17 +451,7 @@ static double mesh_thickness(const tri_set *m, double *volume, int sample)
         free(cum);
         return 0;
     }
-    for (size_t t = 0; t < m->ntri; ++t) {
-        const double *v = m->tri + 9 * t;
-        double *bl = ball + 4 * t, r2 = 0;
-        for (int k = 0; k < 3; ++k)
-            bl[k] = (v[k] + v[3 + k] + v[6 + k]) / 3.0;
-        for (int w = 0; w < 3; ++w) {
-            double dx = v[3 * w] - bl[0], dy = v[3 * w + 1] - bl[1], dz = v[3 * w + 2] - bl[2];
-            r2 = fmax(r2, dx * dx + dy * dy + dz * dz);
-        }
-        bl[3] = sqrt(r2) * (1 + 1e-9) + 1e-300;
-    }
+    cls__triangle_balls(m->tri, m->ntri, NULL, ball);
     double chords[CLS_THICKNESS_SAMPLES];
     int nch = 0, samples = CLS_THICKNESS_SAMPLES;
     if ((double)m->ntri * samples > 3e7)

@@ -179,6 +179,12 @@ static cls_status light_of(const cls_render_options *o, double sun_rgb[3], doubl
     return CLS_OK;
 }
 
+/* The march's step in spacings: the option's, or the default. */
+static double march_step(const cls_render_options *o)
+{
+    return o->step == 0.0 ? CLS_DEFAULT_MARCH_STEP : o->step;
+}
+
 /* The march's work a ray: the grid's diagonal over the step. */
 static cls_status check_ray_samples(const cls_points *pts, const cls_render_options *o)
 {
@@ -186,7 +192,7 @@ static cls_status check_ray_samples(const cls_points *pts, const cls_render_opti
     cls__points_bounds(pts, lo, hi);
     for (int c = 0; c < 3; ++c)
         diag2 += (hi[c] - lo[c] + 2 * pts->spacing) * (hi[c] - lo[c] + 2 * pts->spacing);
-    double step = (o->step == 0.0 ? CLS_DEFAULT_MARCH_STEP : o->step) * pts->spacing;
+    double step = march_step(o) * pts->spacing;
     double samples = sqrt(diag2) / step;
     if (o->method == CLS_METHOD_POINTS && !(samples <= CLS_MAX_RAY_SAMPLES))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT,
@@ -238,7 +244,7 @@ cls_status cls_render_check_options(const cls_points *pts, const cls_render_opti
         if (s != CLS_OK)
             return s;
     }
-    double step = o->step == 0.0 ? CLS_DEFAULT_MARCH_STEP : o->step;
+    double step = march_step(o);
     if (!(step > 0.0 && step <= 100.0))
         return cls__fail(CLS_ERROR_INVALID_ARGUMENT, "step: %g must lie in (0, 100]", step);
     double mie_scale = o->mie_scale == 0.0 ? 1.0 : o->mie_scale;
@@ -354,7 +360,7 @@ static cls_status view_light(const cls_points *pts, const cls_render_options *o,
     mp->sun_r = (float)sun_rgb[0]; mp->sun_g = (float)sun_rgb[1]; mp->sun_b = (float)sun_rgb[2];
     mp->sky_r = (float)sky[0]; mp->sky_g = (float)sky[1]; mp->sky_b = (float)sky[2];
     mp->sigma_e = (float)su->sigma_e;
-    mp->step = (float)((o->step == 0.0 ? CLS_DEFAULT_MARCH_STEP : o->step) * pts->spacing);
+    mp->step = (float)(march_step(o) * pts->spacing);
     mp->mie_scale = (float)(o->mie_scale == 0.0 ? 1.0 : o->mie_scale);
     /* Most gathered light comes from within a mean free path: the point
      * volume (radius a) seen from there sets the spread of its direction. */
